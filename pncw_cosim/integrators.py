@@ -4,23 +4,27 @@ The chamber pressure is stiff near the tank pressure (the orifice's laminar regi
 tank branch a fast first-order lag) and so is the friction's stick band; an explicit method
 would need microsecond steps. :func:`sdirk2_step` is the two-stage, L-stable, second-order
 singly diagonally implicit Runge-Kutta method (Alexander 1977; gamma = 1 - 1/sqrt(2)), each
-stage solved by a simplified Newton iteration with a finite-difference Jacobian taken once
-per step. :class:`ReusingStepper` splits a communication step into equal substeps, keeps
+stage solved by a simplified Newton iteration (finite-difference Jacobian) that stops on an
+error estimate from its contraction rate. :class:`ReusingStepper` splits a communication step into equal substeps, keeps
 the iteration matrix across substeps while Newton converges with it, and retries a failed
 substep with halved steps.
 
 The systems are tiny (3 or 4 states) and stepped every millisecond, so the arithmetic is
-plain Python floats and lists: numpy's per-call overhead would dominate it.
+plain Python floats and lists (numpy's per-call overhead would dominate it), written out
+element by element for the three-state plant.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from operator import mul, sub, truediv
 
 GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
-NEWTON_TOL = 1e-10  # relative to the state scale
+NEWTON_TOL = 1e-10  # on the stage values, relative to the state scale
 NEWTON_MAX_ITER = 12
+SLOW_CONTRACTION = 0.9  # a Newton iteration contracting more slowly than this has failed
+FIRST_ITERATION_ACCEPT = 0.1  # a first correction this small (in tolerances) is converged
 MAX_HALVINGS = 6
 Vector = list[float]
 
@@ -61,22 +65,62 @@ def inverse(A: list[Vector]) -> list[Vector]:
     return [row[n:] for row in M]
 
 
-def _solve_stage(f, base: Vector, gh: float, guess: Vector, Minv, scale) -> Vector:
-    """Solve k = f(base + gh*k) for the stage slope k by simplified Newton."""
-    n = len(base)
-    k = list(guess)
+def _verdict(size: float, previous: float) -> bool:
+    """Whether a simplified-Newton iteration has converged, from the size of its last
+    correction and of the one before (0 on the first iteration), both in tolerances.
+
+    It has when the error estimate from the observed contraction rate theta,
+    theta/(1 - theta)*size (Hairer & Wanner, Solving ODEs II, IV.8), is within tolerance;
+    it has failed when theta exceeds SLOW_CONTRACTION: there a small correction does not
+    mean a small error (an end stop or the stick band entered within the step, a stale
+    iteration matrix).
+    """
+    if previous == 0.0:
+        return size <= FIRST_ITERATION_ACCEPT
+    theta = size / previous
+    if theta >= SLOW_CONTRACTION:
+        raise IntegrationError(f"Newton iteration of an implicit stage contracts too slowly "
+                               f"(rate {theta:.2f})")  # fmt: skip
+    return theta / (1.0 - theta) * size <= 1.0
+
+
+def _solve_stage(f, base: Vector, gh: float, Y: Vector, Minv, tol: Vector) -> Vector:
+    """The stage value Y = base + gh*f(Y) by simplified Newton from the guess Y;
+    ``tol[i]`` bounds the error of Y[i]."""
+    previous = 0.0
     for _ in range(NEWTON_MAX_ITER):
-        fk = f([base[i] + gh * k[i] for i in range(n)])
-        residual = [k[i] - fk[i] for i in range(n)]
-        converged = True
-        for i in range(n):
-            delta = sum(Minv[i][j] * residual[j] for j in range(n))
-            k[i] -= delta
-            if not abs(gh * delta) <= NEWTON_TOL * scale[i]:
-                converged = False
-        if converged:
-            return k
-    raise IntegrationError("Newton iteration of the implicit stage did not converge")
+        fY = f(Y)
+        residual = [y - b - gh * w for y, b, w in zip(Y, base, fY, strict=True)]
+        delta = [sum(map(mul, row, residual)) for row in Minv]
+        Y = list(map(sub, Y, delta))
+        size = max(map(truediv, map(abs, delta), tol))
+        if _verdict(size, previous):
+            return Y
+        previous = size
+    raise IntegrationError("Newton iteration of an implicit stage did not converge")
+
+
+def _solve_stage3(f, base: Vector, gh: float, Y: Vector, Minv, tol: Vector) -> Vector:
+    """:func:`_solve_stage` written out for three states (the plant with an ideal tank):
+    the same arithmetic in the same order without the per-element list overhead, which
+    dominates the cost of so small a system."""
+    b0, b1, b2 = base
+    y0, y1, y2 = Y
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = Minv
+    t0, t1, t2 = tol
+    previous = 0.0
+    for _ in range(NEWTON_MAX_ITER):
+        w0, w1, w2 = f([y0, y1, y2])
+        r0, r1, r2 = y0 - b0 - gh * w0, y1 - b1 - gh * w1, y2 - b2 - gh * w2
+        d0 = m00 * r0 + m01 * r1 + m02 * r2
+        d1 = m10 * r0 + m11 * r1 + m12 * r2
+        d2 = m20 * r0 + m21 * r1 + m22 * r2
+        y0, y1, y2 = y0 - d0, y1 - d1, y2 - d2
+        size = max(abs(d0) / t0, abs(d1) / t1, abs(d2) / t2)
+        if _verdict(size, previous):
+            return [y0, y1, y2]
+        previous = size
+    raise IntegrationError("Newton iteration of an implicit stage did not converge")
 
 
 def iteration_matrix_inverse(f, x, fx, h: float, scale) -> list[Vector]:
@@ -103,16 +147,18 @@ def sdirk2_step(
     here unless given (a caller may reuse one: the Newton iteration then converges to the
     same solution, in more iterations if the Jacobian has changed).
     """
-    n = len(x)
     x = list(x)
     fx = f(x)
     gh = GAMMA * h
     if Minv is None:
         Minv = iteration_matrix_inverse(f, x, fx, h, scale)
-    k1 = _solve_stage(f, x, gh, fx, Minv, scale)
-    base = [x[i] + (1.0 - GAMMA) * h * k1[i] for i in range(n)]
-    k2 = _solve_stage(f, base, gh, k1, Minv, scale)
-    x_new = [x[i] + h * ((1.0 - GAMMA) * k1[i] + GAMMA * k2[i]) for i in range(n)]
+    solve = _solve_stage3 if len(x) == 3 else _solve_stage
+    tol = [NEWTON_TOL * s for s in scale]
+    # stage values Y_i = base_i + gamma*h*k_i; the method is stiffly accurate: x_new = Y_2
+    Y1 = solve(f, x, gh, [a + gh * b for a, b in zip(x, fx, strict=True)], Minv, tol)
+    c = (1.0 - GAMMA) / GAMMA
+    base = [a + c * (y - a) for a, y in zip(x, Y1, strict=True)]  # x + (1 - gamma)*h*k_1
+    x_new = solve(f, base, gh, [b + y - a for a, b, y in zip(x, base, Y1, strict=True)], Minv, tol)
     if not all(math.isfinite(v) for v in x_new):
         raise IntegrationError("the state became non-finite")
     if valid is not None and not valid(x_new):

@@ -6,7 +6,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pncw_cosim.integrators import IntegrationError, ReusingStepper
+from pncw_cosim.integrators import (
+    GAMMA,
+    NEWTON_TOL,
+    SLOW_CONTRACTION,
+    IntegrationError,
+    ReusingStepper,
+    _solve_stage,
+    _solve_stage3,
+    iteration_matrix_inverse,
+)
 from pncw_cosim.params import default_parameters
 from pncw_cosim.plant import CylinderTankPlant
 from pncw_cosim.reference_results import _balance
@@ -83,3 +92,28 @@ def test_reusing_the_iteration_matrix_converges_to_the_same_steps():
         x, y = fresh.step(x, 1e-3, F_m, 1e-3), reusing.step(y, 1e-3, F_m, 1e-3)
         assert all(abs(a - b) <= lim for a, b, lim in zip(x, y, bound, strict=True)), k
     assert reusing.stepper.age > 1  # the matrix was reused
+
+
+def test_three_state_stage_solver_is_the_general_one_written_out():
+    f = lambda y: PLANT.derivatives(y, _balance(P) + 250.0, 1e-3)  # noqa: E731
+    x, h = [0.1, 0.05, P.P_d + 3e3], 1e-3
+    fx, gh = f(x), GAMMA * h
+    Minv = iteration_matrix_inverse(f, x, fx, h, PLANT.scale)
+    tol = [NEWTON_TOL * s for s in PLANT.scale]
+    guess = [a + gh * b for a, b in zip(x, fx, strict=True)]
+    assert _solve_stage3(f, x, gh, guess, Minv, tol) == _solve_stage(f, x, gh, guess, Minv, tol)
+
+
+@pytest.mark.parametrize("rate", [0.3, 0.95])
+def test_newton_stops_on_its_error_estimate_and_refuses_slow_contraction(rate):
+    # Y = b - gh*lam*Y with a deliberately poor iteration matrix: the iteration contracts at
+    # `rate`; a small correction then does not mean a small error
+    lam, gh, b = 50.0, 1e-3, 1.0
+    exact = b / (1.0 + gh * lam)
+    Minv = [[(1.0 - rate) / (1.0 + gh * lam)]]
+    f = lambda y: [-lam * y[0]]  # noqa: E731
+    if rate > SLOW_CONTRACTION:
+        with pytest.raises(IntegrationError):
+            _solve_stage(f, [b], gh, [0.0], Minv, [1e-4])
+    else:
+        assert abs(_solve_stage(f, [b], gh, [0.0], Minv, [1e-4])[0] - exact) <= 1e-4
