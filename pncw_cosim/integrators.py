@@ -5,9 +5,9 @@ tank branch a fast first-order lag) and so is the friction's stick band; an expl
 would need microsecond steps. :func:`sdirk2_step` is the two-stage, L-stable, second-order
 singly diagonally implicit Runge-Kutta method (Alexander 1977; gamma = 1 - 1/sqrt(2)), each
 stage solved by a simplified Newton iteration (finite-difference Jacobian) that stops on an
-error estimate from its contraction rate. :class:`ReusingStepper` splits a communication step into equal substeps, keeps
-the iteration matrix across substeps while Newton converges with it, and retries a failed
-substep with halved steps.
+error estimate from its contraction rate. :class:`ReusingStepper` splits a communication
+step into equal substeps, keeps the iteration matrix across substeps while Newton converges
+with it, and retries a failed substep with halved steps.
 
 The systems are tiny (3 or 4 states) and stepped every millisecond, so the arithmetic is
 plain Python floats and lists (numpy's per-call overhead would dominate it), written out

@@ -100,7 +100,7 @@ class PncwSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._spec = {v.name: v for v in self.VARIABLES}
-        self._values = {v.name: v.start for v in self.VARIABLES if v.causality != "output"}
+        self._values = {v.name: v.start for v in self.VARIABLES if v.causality == "parameter"}
         self._input_values = {v.name: v.start for v in self.VARIABLES if v.causality == "input"}
         self._mode = "instantiated"
         self._time = 0.0
@@ -116,6 +116,15 @@ class PncwSlave(Fmi2Slave):
         self._setters = {t: {vr: v.setter for vr, v in self.vars.items()
                              if isinstance(v, cls) and v.setter is not None}
                          for t, cls in _TYPES.items()}  # fmt: skip
+        # the per-step fast path: lists of Real outputs read, of Real inputs written
+        real = [v for v in self.VARIABLES if v.type == "Real"]
+        self._real_outputs = {self._vr(v): v.name for v in real if v.causality == "output"}
+        self._real_inputs = {self._vr(v): v.name for v in real if v.causality == "input"}
+        self._output_reads: dict = {}
+        self._input_writes: dict = {}
+
+    def _vr(self, var: Variable) -> int:
+        return next(vr for vr, v in self.vars.items() if v.name == var.name)
 
     # --- registration -------------------------------------------------------------------------
     def _register(self, var: Variable) -> None:
@@ -125,7 +134,8 @@ class PncwSlave(Fmi2Slave):
             kwargs["initial"] = Fmi2Initial.calculated
             kwargs["getter"] = lambda n=var.name: self._output(n)
         else:
-            kwargs["getter"] = lambda n=var.name: self._values[n]
+            values = self._values if var.causality == "parameter" else self._input_values
+            kwargs["getter"] = lambda n=var.name: values[n]
             kwargs["setter"] = lambda x, n=var.name: self._set(n, x)
         self.register_variable(_TYPES[var.type](var.name, **kwargs))
 
@@ -148,8 +158,22 @@ class PncwSlave(Fmi2Slave):
                 f"{kind} variable: expected one of {sorted(table)}"
             ) from None
 
+    @staticmethod
+    def _names(plans: dict, table: dict, key: tuple) -> list:
+        """The variable names of ``key`` if all are in ``table``, else [] (remembered)."""
+        names = plans.get(key)
+        if names is None:
+            if len(plans) > 256:  # a host asking ever new combinations
+                plans.clear()
+            names = plans[key] = [table[vr] for vr in key] if all(vr in table for vr in key) else []
+        return names
+
     def get_real(self, vrs):
-        return [float(g()) for g in self._refs(self._getters["Real"], vrs, "Real")]
+        names = self._names(self._output_reads, self._real_outputs, tuple(vrs))
+        if not names:  # not a list of outputs only: the general path
+            return [float(g()) for g in self._refs(self._getters["Real"], vrs, "Real")]
+        values = self._cache if self._cache is not None else self._compute_outputs()
+        return [values[n] for n in names]
 
     def get_integer(self, vrs):
         return [int(g()) for g in self._refs(self._getters["Integer"], vrs, "Integer")]
@@ -158,9 +182,16 @@ class PncwSlave(Fmi2Slave):
         return [bool(g()) for g in self._refs(self._getters["Boolean"], vrs, "Boolean")]
 
     def set_real(self, vrs, values):
-        for setter, value in zip(self._refs(self._setters["Real"], vrs, "Real"), values,
-                                 strict=True):  # fmt: skip
-            setter(value)
+        names = self._names(self._input_writes, self._real_inputs, tuple(vrs))
+        if not names or not all(map(math.isfinite, values)):  # the general, checking path
+            for setter, value in zip(self._refs(self._setters["Real"], vrs, "Real"), values,
+                                     strict=True):  # fmt: skip
+                setter(value)
+            return
+        inputs = self._input_values
+        for name, value in zip(names, values, strict=True):
+            inputs[name] = value
+        self._cache = None
 
     def set_integer(self, vrs, values):
         for setter, value in zip(self._refs(self._setters["Integer"], vrs, "Integer"), values,
@@ -182,7 +213,7 @@ class PncwSlave(Fmi2Slave):
                              f"finite value in {var.range_text()}")  # fmt: skip
             self.log(self._refused, Fmi2Status.error)
             return
-        self._values[name] = self._input_values[name] = value
+        self._input_values[name] = value
         self._cache = None
 
     def _set_parameter(self, var: Variable, value) -> None:
@@ -219,10 +250,12 @@ class PncwSlave(Fmi2Slave):
     def _inputs(self) -> dict:
         return self._input_values
 
+    def _compute_outputs(self) -> dict:
+        self._cache = self._ensure_model().outputs(self._time, self._inputs())
+        return self._cache
+
     def _output(self, name: str):
-        if self._cache is None:
-            self._cache = self._ensure_model().outputs(self._time, self._inputs())
-        return self._cache[name]
+        return (self._cache if self._cache is not None else self._compute_outputs())[name]
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._time = float(start_time)
@@ -265,12 +298,15 @@ class PncwSlave(Fmi2Slave):
 
     # --- FMU state: everything, not only the registered variables -----------------------------
     def _get_fmu_state(self) -> dict:
-        return {"time": self._time, "mode": self._mode, "values": dict(self._values),
+        return {"time": self._time, "mode": self._mode, "parameters": dict(self._values),
+                "inputs": dict(self._input_values),
                 "model": None if self._model is None else self._model.get_state()}  # fmt: skip
 
     def _set_fmu_state(self, state: dict) -> None:
-        self._values = dict(state["values"])
-        self._input_values = {n: self._values[n] for n in self._input_values}
+        self._values.clear()
+        self._values.update(state["parameters"])  # the getters hold these two dicts
+        self._input_values.clear()
+        self._input_values.update(state["inputs"])
         self._time, self._mode = state["time"], state["mode"]
         self._model = None
         if state["model"] is not None:

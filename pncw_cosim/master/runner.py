@@ -3,10 +3,11 @@
 Time is an integer count k of base steps, t = k*base_step. An instance with step m*base_step
 steps when k is a multiple of m. Coupling is Gauss-Seidel in the scenario's order (each
 instance's inputs are set from the latest outputs just before it steps) or Jacobi (all
-inputs set from the outputs at t_k, then all step). Every FMI call goes through fmpy's status
-check; a non-OK status, a non-finite output or an early stop ends the run with a
-:class:`RunError` naming the instance, the time and the FMU's log messages, after the
-results computed so far are written. The master knows no physics: metrics come from
+inputs set from the outputs at t_k, then all step). Every FMI call's status goes through one
+check (fmpy's for the set-up calls; :func:`_check` for the per-step get, set and doStep,
+which call the FMU's functions directly on preallocated buffers); a status above Warning,
+a non-finite output or an early stop ends the run with a :class:`RunError` naming the
+instance, the time and the FMU's log messages, after the results computed so far are written. The master knows no physics: metrics come from
 :func:`pncw_cosim.metrics.run_summary`.
 """
 
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import math
 import shutil
 import tempfile
@@ -27,10 +29,15 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
     calloc,
+    fmi2Boolean,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Component,
+    fmi2Real,
+    fmi2Status,
+    fmi2ValueReference,
     free,
 )
 
@@ -83,6 +90,23 @@ class Logs:
         self.by_instance.setdefault(instance.decode(errors="replace"), []).append(text)
 
 
+_REAL_IO = [fmi2Component, ctypes.POINTER(fmi2ValueReference), ctypes.c_size_t,
+            ctypes.POINTER(fmi2Real)]  # fmt: skip
+
+
+def _prototype(dll, name: str, argtypes: list):
+    function = getattr(dll, name)
+    function.argtypes, function.restype = argtypes, fmi2Status
+    return function
+
+
+def _check(status: int, slave: _Slave, what: str, t: float) -> None:
+    """The status check of the per-step calls: above fmi2Warning the run ends."""
+    if status > 1:
+        name = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        raise RunError(slave.name, t, f"{what} returned fmi2{name}", [])
+
+
 class _Slave:
     """One FMU instance with preallocated value-reference and value buffers."""
 
@@ -103,7 +127,7 @@ class _Slave:
             self.out_names.append(variable)
         return self.out_names.index(variable)
 
-    def allocate(self) -> None:
+    def allocate_outputs(self) -> None:
         vr = self.inst.variables
         self.out_vr = (ctypes.c_uint * len(self.out_names))(
             *[vr[n].value_reference for n in self.out_names]
@@ -111,21 +135,34 @@ class _Slave:
         self.out_val = (ctypes.c_double * len(self.out_names))()
         self.out_view = np.frombuffer(self.out_val, dtype=np.float64)
         self.pending = (ctypes.c_double * len(self.out_names))()
+
+    def allocate_inputs(self) -> None:
+        """Input buffers and the calls on them (after every instance has its outputs')."""
+        vr = self.inst.variables
         self.in_vr = (ctypes.c_uint * len(self.inputs))(
             *[vr[n].value_reference for n, _, _ in self.inputs]
         )
         self.in_val = (ctypes.c_double * len(self.inputs))()
+        self.copies = [(i, source.out_val, index) for i, (_, source, index) in
+                       enumerate(self.inputs)]  # fmt: skip
+        dll, c = self.fmu.dll, self.fmu.component
+        get = _prototype(dll, "fmi2GetReal", _REAL_IO)
+        put = _prototype(dll, "fmi2SetReal", _REAL_IO)
+        step = _prototype(dll, "fmi2DoStep", [fmi2Component, fmi2Real, fmi2Real, fmi2Boolean])
+        self.get = functools.partial(get, c, self.out_vr, len(self.out_names))
+        self.put = functools.partial(put, c, self.in_vr, len(self.inputs), self.in_val)
+        self.step = functools.partial(step, c)
 
-    def read(self, into=None) -> None:
+    def read(self, t: float, into=None) -> None:
         if self.out_names:
-            self.fmu.fmi2GetReal(self.fmu.component, self.out_vr, len(self.out_names),
-                                 self.out_val if into is None else into)  # fmt: skip
+            _check(self.get(self.out_val if into is None else into), self, "fmi2GetReal", t)
 
-    def write_inputs(self) -> None:
-        if self.inputs:
-            for i, (_, source, index) in enumerate(self.inputs):
-                self.in_val[i] = source.out_val[index]
-            self.fmu.fmi2SetReal(self.fmu.component, self.in_vr, len(self.inputs), self.in_val)
+    def write_inputs(self, t: float) -> None:
+        if self.copies:
+            values = self.in_val
+            for i, outputs, index in self.copies:
+                values[i] = outputs[index]
+            _check(self.put(), self, "fmi2SetReal", t)
 
 
 def _set_parameters(slave: _Slave) -> None:
@@ -156,7 +193,9 @@ def _wire(scenario: Scenario, slaves: dict[str, _Slave]) -> list[tuple[_Slave, i
             source.feedthrough = True
     recorded = [(slaves[i], slaves[i].add_output(v)) for i, v in scenario.record]
     for slave in slaves.values():
-        slave.allocate()
+        slave.allocate_outputs()
+    for slave in slaves.values():
+        slave.allocate_inputs()
     return recorded
 
 
@@ -168,8 +207,7 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
     h = scenario.base_step
     n = math.ceil(stop_time / h - 1e-9)
     columns = [f"{i}.{v}" for i, v in scenario.record]
-    data = np.full((n + 1, len(columns)), np.nan)
-    k, current = 0, None
+    k, current, recording = 0, None, None
     result = RunResult(scenario, np.arange(n + 1) * h, {}, {}, {})
     try:
         for name, inst in scenario.instances.items():
@@ -187,42 +225,43 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         for _ in range(2):  # settle the initial values through the connections
             for slave in order:
                 current = slave.name
-                slave.write_inputs()
-                slave.read()
+                slave.write_inputs(0.0)
+                slave.read(0.0)
         for slave in order:
             current = slave.name
             slave.fmu.exitInitializationMode()
-            slave.read()
+            slave.read(0.0)
         for slave in order:
             current = slave.name
             result.parameters[slave.name] = _parameters_used(slave)
-        record = _recorder(recorded, len(columns))
-        record(data, 0)
+        recording = _Recording(order, recorded, n + 1)
+        recording.record(0)
         loop_start = time.perf_counter()
         step = _jacobi_step if scenario.coupling == "jacobi" else _gauss_seidel_step
         multirate = [s for s in order if s.decimation > 1]
+        record = recording.record
         for k in range(n):
-            current = step(order, k, n, h)
+            step(order, k, n, h)
             for slave in multirate:  # outputs of a multi-rate step become valid at its end
                 if slave.due == k + 1:
                     ctypes.memmove(slave.out_val, slave.pending, ctypes.sizeof(slave.pending))
-            record(data, k + 1)
+            record(k + 1)
             if progress is not None and k % 100 == 0:
                 progress(k, n)
         k = n
         loop = time.perf_counter() - loop_start
         result.timing = {"setup_s": loop_start - started, "loop_s": loop, "macro_steps": n}
     except FMICallException as exc:
-        raise _fail(result, data, k, columns, current, h, str(exc), logs) from None
+        raise _fail(result, recording, k, columns, current, h, str(exc), logs) from None
     except RunError as exc:
-        raise _fail(result, data, k + 1, columns, exc.instance, h, exc.what, logs) from None
+        raise _fail(result, recording, k + 1, columns, exc.instance, h, exc.what, logs) from None
     finally:
         for slave in slaves.values():
             _close(slave)
         shutil.rmtree(tmp, ignore_errors=True)
     if abs(k * h - n * h) > 1e-12 or n * h < stop_time - 1e-9:
         raise RunError("(master)", k * h, f"stopped before the stop time {stop_time:g} s", [])
-    _fill(result, data, n + 1, columns)
+    _fill(result, recording, n + 1, columns)
     return result
 
 
@@ -236,12 +275,12 @@ def _gauss_seidel_step(order: list[_Slave], k: int, n: int, h: float) -> None:
     for slave in order:
         if k % slave.decimation:
             continue
-        slave.write_inputs()
+        slave.write_inputs(t)
         if slave.feedthrough:
-            slave.read()
+            slave.read(t)
             _check_finite(slave, t)
         steps = min(slave.decimation, n - k)
-        _do_step(slave, t, steps * h)
+        _check(slave.step(t, steps * h, 1), slave, "fmi2DoStep", t)
         if not slave.feedthrough:
             _read_after_step(slave, k, steps, h)
 
@@ -251,47 +290,40 @@ def _jacobi_step(order: list[_Slave], k: int, n: int, h: float) -> None:
     t = k * h
     active = [s for s in order if k % s.decimation == 0]
     for slave in active:
-        slave.write_inputs()
+        slave.write_inputs(t)
     for slave in active:
-        _do_step(slave, t, min(slave.decimation, n - k) * h)
+        _check(slave.step(t, min(slave.decimation, n - k) * h, 1), slave, "fmi2DoStep", t)
     for slave in active:
         _read_after_step(slave, k, min(slave.decimation, n - k), h)
 
 
-def _do_step(slave: _Slave, t: float, h: float) -> None:
-    try:
-        slave.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-    except FMICallException as exc:
-        raise RunError(slave.name, t, str(exc), []) from None
-
-
 def _read_after_step(slave: _Slave, k: int, steps: int, h: float) -> None:
+    t = (k + steps) * h
     if steps == 1:
-        slave.read()
-        _check_finite(slave, (k + 1) * h)
+        slave.read(t)
+        _check_finite(slave, t)
         return
-    slave.read(into=slave.pending)
+    slave.read(t, into=slave.pending)
     slave.due = k + steps
     if not all(math.isfinite(x) for x in slave.pending):
-        raise RunError(slave.name, (k + steps) * h, "non-finite output", [])
+        raise RunError(slave.name, t, "non-finite output", [])
 
 
-def _recorder(recorded: list[tuple[_Slave, int]], width: int):
-    """A function writing the recorded outputs into row k of the data array: one numpy
-    gather per instance instead of a Python loop over the columns."""
-    groups = {}
-    for column, (slave, index) in enumerate(recorded):
-        groups.setdefault(slave, ([], []))
-        groups[slave][0].append(column)
-        groups[slave][1].append(index)
-    plan = [(s.out_view, np.array(cols), np.array(idx)) for s, (cols, idx) in groups.items()]
+class _Recording:
+    """Every instance's outputs at every base step: one memmove per instance and step into a
+    preallocated log; the recorded columns are cut from the logs at the end."""
 
-    def record(data, k):
-        row = data[k]
-        for view, cols, idx in plan:
-            row[cols] = view[idx]
+    def __init__(self, order: list[_Slave], recorded: list[tuple[_Slave, int]], rows: int):
+        self.logs = {s: np.full((rows, len(s.out_names)), np.nan) for s in order if s.out_names}
+        self.plan = [(s.out_val, log.ctypes.data, log.strides[0]) for s, log in self.logs.items()]
+        self.recorded = recorded
 
-    return record
+    def record(self, k: int) -> None:
+        for values, address, row_bytes in self.plan:
+            ctypes.memmove(address + k * row_bytes, values, row_bytes)
+
+    def columns(self, rows: int) -> list[np.ndarray]:
+        return [self.logs[slave][:rows, index].copy() for slave, index in self.recorded]
 
 
 def _check_finite(slave: _Slave, t: float) -> None:
@@ -305,15 +337,19 @@ def _check_finite(slave: _Slave, t: float) -> None:
         raise RunError(slave.name, t, f"non-finite output {', '.join(bad)}", [])
 
 
-def _fill(result: RunResult, data, rows: int, columns) -> None:
+def _fill(result: RunResult, recording, rows: int, columns) -> None:
     result.t = result.t[:rows]
-    result.columns = {c: data[:rows, j].copy() for j, c in enumerate(columns)}
+    if recording is None:  # failed before the first record
+        values = [np.full(rows, np.nan) for _ in columns]
+    else:
+        values = recording.columns(rows)
+    result.columns = dict(zip(columns, values, strict=True))
     sc = result.scenario
     result.units = {c: sc.unit(*c.split(".")) for c in columns}
 
 
-def _fail(result, data, rows, columns, instance, h, what, logs) -> RunError:
-    _fill(result, data, max(rows, 1), columns)
+def _fail(result, recording, rows, columns, instance, h, what, logs) -> RunError:
+    _fill(result, recording, max(rows, 1), columns)
     result.complete = False
     messages = logs.by_instance.get(instance, [])
     return RunError(instance, (rows - 1) * h if rows else 0.0, what, messages, result)
