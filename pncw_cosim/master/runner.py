@@ -7,7 +7,8 @@ inputs set from the outputs at t_k, then all step). Every FMI call's status goes
 check (fmpy's for the set-up calls; :func:`_check` for the per-step get, set and doStep,
 which call the FMU's functions directly on preallocated buffers); a status above Warning,
 a non-finite output or an early stop ends the run with a :class:`RunError` naming the
-instance, the time and the FMU's log messages, after the results computed so far are written. The master knows no physics: metrics come from
+instance, the time and the FMU's log messages, after the results computed so far are
+written. The master knows no physics: metrics come from
 :func:`pncw_cosim.metrics.run_summary`.
 """
 
@@ -134,7 +135,10 @@ class _Slave:
         )
         self.out_val = (ctypes.c_double * len(self.out_names))()
         self.out_view = np.frombuffer(self.out_val, dtype=np.float64)
+        # memoryviews: iterating one is 7x cheaper than iterating the ctypes array
+        self.out_mv = memoryview(self.out_val).cast("B").cast("d")
         self.pending = (ctypes.c_double * len(self.out_names))()
+        self.pending_mv = memoryview(self.pending).cast("B").cast("d")
 
     def allocate_inputs(self) -> None:
         """Input buffers and the calls on them (after every instance has its outputs')."""
@@ -305,7 +309,7 @@ def _read_after_step(slave: _Slave, k: int, steps: int, h: float) -> None:
         return
     slave.read(t, into=slave.pending)
     slave.due = k + steps
-    if not all(math.isfinite(x) for x in slave.pending):
+    if not math.isfinite(sum(slave.pending_mv)):
         raise RunError(slave.name, t, "non-finite output", [])
 
 
@@ -328,7 +332,7 @@ class _Recording:
 
 def _check_finite(slave: _Slave, t: float) -> None:
     # the sum of finite outputs is finite (barring overflow); one Python call per instance
-    if math.isfinite(sum(slave.out_val)):
+    if math.isfinite(sum(slave.out_mv)):
         return
     if not np.isfinite(slave.out_view).all():
         bad = [
