@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,8 @@ from pncw_cosim.reference_results import COMPONENTS, read_csv  # noqa: E402
 SCENARIOS = ROOT / "scenarios"
 FMUS = ROOT / "fmus"
 PASSTHROUGH = ROOT / "benchmarks" / ".passthrough"
+NULL = ROOT / "benchmarks" / ".null"
+NULL_SOURCE = ROOT / "benchmarks" / "null_fmu.c"
 OUT_JSON = ROOT / "benchmarks" / "results.json"
 OUT_DOC = ROOT / "docs" / "performance.md"
 COMMAND = "python benchmarks/run.py"
@@ -60,11 +63,34 @@ def timed_runs(scenario: Path, fmu_dir: Path, reps: int, **kw):
     return runs[-1], stats(wall), stats(loop)
 
 
+def build_null_fmus() -> None:
+    """Copies of the pass-through twins (same model descriptions) whose binary is the null
+    FMU of null_fmu.c: every call returns at once, so a master stepping them measures its
+    own overhead alone."""
+    import fmpy
+
+    headers = Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 headers fmpy ships
+    NULL.mkdir(exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        library = Path(tmp) / "null.so"
+        subprocess.run(["gcc", "-O2", "-Wall", "-Wextra", "-shared", "-fPIC", "-I", str(headers),
+                        "-o", str(library), str(NULL_SOURCE)], check=True)  # fmt: skip
+        for name in ADAPTERS:
+            null_path = NULL / f"{name}.fmu"
+            with zipfile.ZipFile(PASSTHROUGH / f"{name}.fmu") as twin, \
+                    zipfile.ZipFile(null_path, "w", zipfile.ZIP_DEFLATED) as null:  # fmt: skip
+                for item in twin.infolist():
+                    if not item.filename.startswith(("binaries/", "resources/")):
+                        null.writestr(item, twin.read(item))
+                null.write(library, f"binaries/{fmpy.platform}/{name}.so")
+
+
 def speed(reps: int) -> dict:
     out = {}
     for method in ("conventional", "active"):
         run, wall, loop = timed_runs(SCENARIOS / f"{method}.toml", FMUS, reps)
         _, floor_wall, floor_loop = timed_runs(SCENARIOS / f"{method}.toml", PASSTHROUGH, reps)
+        _, _, null_loop = timed_runs(SCENARIOS / f"{method}.toml", NULL, reps)
         ref_times, ref = [], None
         for _ in range(3):
             start = time.perf_counter()
@@ -79,6 +105,7 @@ def speed(reps: int) -> dict:
             "ratio_to_floor_wall": wall["median"] / floor_wall["median"],
             "ratio_to_floor_loop": loop["median"] / floor_loop["median"],
             "floor_us_per_macro_step": floor_loop["median"] / steps * 1e6,
+            "master_us_per_macro_step": null_loop["median"] / steps * 1e6,
             "us_per_macro_step": loop["median"] / steps * 1e6,
             "reference_wall_s": stats(ref_times),
             "max_dP_b_vs_reference_Pa": float(np.max(np.abs(run["plant.P_b"] - ref["P_b"]))),
@@ -123,17 +150,17 @@ def per_fmu_cost(n: int = 2000) -> dict:
     return out
 
 
-def bookkeeping(speed_rows: dict, costs: dict) -> dict:
-    """The master's own time per macro step: the floor less the pass-through FMI calls."""
+def bookkeeping(speed_rows: dict) -> dict:
+    """Per macro step: the floor, the master alone (null FMUs) and what the pass-through
+    FMUs' calls cost inside them (the difference), per call too."""
     out = {}
     for method, row in speed_rows.items():
         scenario = load_scenario(SCENARIOS / f"{method}.toml", fmu_dir=PASSTHROUGH)
-        fmi_us = 0.0
-        for inst in scenario.instances.values():
-            c = costs[inst.fmu]["passthrough"]
-            fmi_us += (c["set_us"] + c["doStep_us"] + c["get_us"]) / inst.decimation
-        out[method] = {"floor_us": row["floor_us_per_macro_step"], "fmi_calls_us": fmi_us,
-                       "master_us": row["floor_us_per_macro_step"] - fmi_us}  # fmt: skip
+        calls = sum(3 / inst.decimation for inst in scenario.instances.values())  # set, do, get
+        inside = row["floor_us_per_macro_step"] - row["master_us_per_macro_step"]
+        out[method] = {"floor_us": row["floor_us_per_macro_step"], "fmi_calls_us": inside,
+                       "master_us": row["master_us_per_macro_step"], "calls": calls,
+                       "us_per_call": inside / calls}  # fmt: skip
     return out
 
 
@@ -145,7 +172,7 @@ def libcosim(reps: int) -> dict:
         jacobi = Path(tmp) / "active.toml"
         jacobi.write_text((SCENARIOS / "active.toml").read_text()
                           .replace('coupling = "gauss-seidel"', 'coupling = "jacobi"'))  # fmt: skip
-        for label, fmu_dir in (("real", FMUS), ("passthrough", PASSTHROUGH)):
+        for label, fmu_dir in (("real", FMUS), ("passthrough", PASSTHROUGH), ("null", NULL)):
             walls, samples = [], None
             for i in range(reps):
                 folder = Path(tmp) / f"{label}{i}"
@@ -236,11 +263,16 @@ def render(results: dict) -> str:
     lines.append(markdown_table(["FMU", "doStep [us]", "setReal [us]", "getReal [us]",
                                  "pass-through doStep [us]", "setReal [us]", "getReal [us]"],
                                 rows))  # fmt: skip
-    lines += ["", "The master's own bookkeeping per macro step (the floor less the "
-              "pass-through FMI calls it makes):", ""]  # fmt: skip
-    lines.append(markdown_table(["scenario", "floor [us]", "FMI calls [us]", "master [us]"],
-                                [[m, f"{b['floor_us']:.0f}", f"{b['fmi_calls_us']:.0f}",
-                                  f"{b['master_us']:.0f}"] for m, b in bk.items()]))  # fmt: skip
+    lines += ["", "Per macro step: the floor; the master alone, stepping null FMUs (the "
+              "pass-through twins' model descriptions over a C binary, `benchmarks/"
+              "null_fmu.c`, that returns at once); the difference, spent inside the "
+              "pass-through FMUs' calls (pythonfmu's C++ wrapper, the GIL, the slave's Python "
+              "method), also per call:", ""]  # fmt: skip
+    lines.append(markdown_table(["scenario", "floor [us]", "master alone [us]",
+                                 "inside the FMI calls [us]", "calls", "per call [us]"],
+                                [[m, f"{b['floor_us']:.0f}", f"{b['master_us']:.0f}",
+                                  f"{b['fmi_calls_us']:.0f}", f"{b['calls']:.1f}",
+                                  f"{b['us_per_call']:.1f}"] for m, b in bk.items()]))  # fmt: skip
     lines += ["", "## libcosim (libcosimpy), active rig, Jacobi coupling, same steps", ""]
     rows = [[label, f"{e['libcosim_wall_s']['median']:.3f}",
              f"{e['libcosim_us_per_macro_step']:.0f}", f"{e['ours_us_per_macro_step']:.0f}",
@@ -271,23 +303,34 @@ def targets(results: dict) -> str:
     """The targets of the benchmark issue beside the measured figures."""
     act = results["speed"]["active"]
     loop_rtf = act["simulated_s"] / act["loop_s"]["median"]
+    floor_rtf = act["simulated_s"] / act["floor_wall_s"]["median"]
     plant = results["per_fmu"]["CylinderTank"]["real"]["doStep_us"]
-    calls = statistics.mean(c["passthrough"][k] for c in results["per_fmu"].values()
-                            for k in ("set_us", "doStep_us", "get_us"))  # fmt: skip
-    pt = results["libcosim"]["passthrough"]
-    ratio = pt["libcosim_us_per_macro_step"] / pt["ours_us_per_macro_step"]
     bk = results["bookkeeping"]["active"]
+    lc = results["libcosim"]
+    pt, null = lc["passthrough"], lc["null"]
+    pt_ratio = pt["libcosim_us_per_macro_step"] / pt["ours_us_per_macro_step"]
+    null_ratio = null["libcosim_us_per_macro_step"] / null["ours_us_per_macro_step"]
+    inside_libcosim = pt["libcosim_us_per_macro_step"] - null["libcosim_us_per_macro_step"]
     return f"""## Against the targets
 
 - Real-time factor of `active` at the default step: target >= 20; measured
-  {act["real_time_factor"]:.1f} (the stepping loop alone {loop_rtf:.1f}). Total time against
-  the floor: target <= 2; measured {act["ratio_to_floor_wall"]:.1f}. The largest item is the
-  CylinderTank doStep, {plant:.0f} us per 1 ms step (the implicit integrator in Python), then
-  pythonfmu's own cost of {calls:.1f} us for every set, get and doStep call.
-- Our floor per macro step against libcosim's on the same pass-through FMUs: target >= 10x
-  lower; measured {ratio:.1f}x. {bk["fmi_calls_us"]:.0f} of our {bk["floor_us"]:.0f} us are the
-  pass-through FMUs' own per-call cost inside pythonfmu, which no master avoids; the master's
-  own bookkeeping is {bk["master_us"]:.0f} us per macro step.
+  {act["real_time_factor"]:.1f} (the stepping loop alone {loop_rtf:.1f}). Not reachable with
+  pythonfmu FMUs at a 1 ms step on this machine: the floor alone, FMUs that do nothing,
+  runs at {floor_rtf:.1f} times real time. Of its {bk["floor_us"]:.0f} us per macro step,
+  {bk["fmi_calls_us"]:.0f} us are spent inside the {bk["calls"]:.1f} FMI calls
+  ({bk["us_per_call"]:.1f} us each: pythonfmu's wrapper takes the GIL, builds Python lists
+  and calls a Python method) and {bk["master_us"]:.0f} us in the master (ctypes calls at
+  about 1.5 us each included). The physics adds the rest; its largest item is the
+  CylinderTank doStep, {plant:.0f} us per 1 ms step (the implicit integrator in Python).
+- Total time against the floor: target <= 2; measured {act["ratio_to_floor_wall"]:.2f}
+  (loop alone {act["ratio_to_floor_loop"]:.2f}).
+- Our master against libcosim: on the pass-through FMUs our floor is {pt_ratio:.1f}x lower
+  (target 10x). The null FMUs show where libcosim's time goes: libcosim alone costs
+  {null["libcosim_us_per_macro_step"]:.0f} us per macro step, our master alone
+  {null["ours_us_per_macro_step"]:.0f} us ({null_ratio:.2f}x); the other
+  {inside_libcosim:.0f} us of libcosim's pass-through figure are spent inside pythonfmu's
+  calls as libcosim makes them. A master's own overhead cannot be 10x below that of
+  libcosim's C++ loop; the pass-through figure is set by the FMUs' cost per call.
 - Default step: 1 ms is the largest step that keeps max |dP_b| <= 1 kPa at every setting
   velocity (docs/cosim.md); 2 ms passes at 0.5 m/s only.
 """
@@ -300,13 +343,14 @@ def main() -> None:
     ensure_built(FMUS, ADAPTERS)
     subprocess.run([sys.executable, "-m", "pncw_cosim.build", "--passthrough", "--dest",
                     str(PASSTHROUGH)], check=True, capture_output=True)  # fmt: skip
+    build_null_fmus()
     results = {"machine": f"{platform.node()} ({platform.processor() or platform.machine()}, "
                f"Python {platform.python_version()})", "revision": source_revision()}  # fmt: skip
     print("speed ...", flush=True)
     results["speed"] = speed(args.reps)
     print("per-FMU cost ...", flush=True)
     results["per_fmu"] = per_fmu_cost()
-    results["bookkeeping"] = bookkeeping(results["speed"], results["per_fmu"])
+    results["bookkeeping"] = bookkeeping(results["speed"])
     print("libcosim ...", flush=True)
     results["libcosim"] = libcosim(args.reps)
     print("accuracy against cost ...", flush=True)

@@ -289,20 +289,21 @@ def validate(values: Mapping[str, float]) -> None:
 
 
 class ParameterSet(Mapping[str, float]):
-    """An immutable, validated set of parameter values with attribute access (``p.M``)."""
+    """An immutable, validated set of parameter values with attribute access (``p.M``).
 
-    __slots__ = ("_values",)
+    The values are also the instance's attributes, so ``p.M`` is a plain attribute lookup:
+    the models read parameters inside their per-step arithmetic.
+    """
 
     def __init__(self, values: Mapping[str, float]):
         values = {name: values[name] for name in values}
         validate(values)
-        object.__setattr__(self, "_values", {n: float(x) for n, x in values.items()})
+        floats = {n: float(x) for n, x in values.items()}
+        object.__setattr__(self, "_values", floats)
+        self.__dict__.update(floats)
 
-    def __getattr__(self, name: str) -> float:
-        try:
-            return self._values[name]
-        except KeyError:
-            raise AttributeError(name) from None
+    def __getattr__(self, name: str) -> float:  # only for names that are not parameters
+        raise AttributeError(f"no parameter {name!r}")
 
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("ParameterSet is immutable: use replace()")
@@ -322,6 +323,10 @@ class ParameterSet(Mapping[str, float]):
     def replace(self, **changes: float) -> ParameterSet:
         """A new validated set with ``changes`` applied."""
         return ParameterSet({**self._values, **changes})
+
+
+# a parameter named like a method of ParameterSet would hide it
+assert not set(PARAMETERS_BY_NAME) & set(dir(ParameterSet)), "parameter name clashes"
 
 
 def default_parameters() -> ParameterSet:
