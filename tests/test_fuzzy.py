@@ -8,7 +8,6 @@ import pytest
 from pncw_cosim.fuzzy import (
     CENTRES,
     LABELS,
-    OUTPUT_GRID_SIZE,
     RULES,
     FuzzyInference,
     input_memberships,
@@ -41,7 +40,7 @@ def test_rule_table_obeys_the_reaching_condition():
 def test_memberships_partition_unity_and_saturate_outside():
     for x in np.linspace(-1.5, 1.5, 61):
         mu = input_memberships(x)
-        assert mu.sum() == pytest.approx(1.0, abs=1e-12)
+        assert sum(mu) == pytest.approx(1.0, abs=1e-12)
         assert np.count_nonzero(mu) <= 2
     assert input_memberships(-3.0)[0] == 1.0 and input_memberships(3.0)[-1] == 1.0
 
@@ -59,12 +58,12 @@ def test_zero_inputs_give_zero_output_and_the_output_is_odd():
         assert f(-e, -de) == pytest.approx(-f(e, de), abs=1e-12)
 
 
-def skfuzzy_system():
+def skfuzzy_system(output_points: int):
     skfuzzy = pytest.importorskip("skfuzzy")
     from skfuzzy import control as ctrl
 
     universe_in = np.linspace(-1, 1, 601)
-    universe_out = np.linspace(-1, 1, OUTPUT_GRID_SIZE)
+    universe_out = np.linspace(-1, 1, output_points)
     e = ctrl.Antecedent(universe_in, "e")
     de = ctrl.Antecedent(universe_in, "de")
     u = ctrl.Consequent(universe_out, "u", defuzzify_method="centroid")
@@ -81,14 +80,32 @@ def skfuzzy_system():
     return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
 
 
-@pytest.mark.filterwarnings("ignore::DeprecationWarning")
-def test_inference_agrees_with_scikit_fuzzy_on_a_21_by_21_grid():
-    reference = skfuzzy_system()
-    e, de = (grid.ravel() for grid in np.meshgrid(np.linspace(-1, 1, 21), np.linspace(-1, 1, 21)))
+def _skfuzzy_outputs(output_points: int, e, de):
+    reference = skfuzzy_system(output_points)
     reference.input["e"] = e
     reference.input["de"] = de
     reference.compute()
+    return reference.output["u"]
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_inference_agrees_with_scikit_fuzzy_on_a_21_by_21_grid():
+    # inputs on a 0.1 grid put every bend of the aggregated set on scikit-fuzzy's 301-point
+    # output universe: its sampled centroid is then exact too
+    e, de = (grid.ravel() for grid in np.meshgrid(np.linspace(-1, 1, 21), np.linspace(-1, 1, 21)))
     ours = FuzzyInference()
     mine = np.array([ours(a, b) for a, b in zip(e, de, strict=True)])
-    assert np.max(np.abs(reference.output["u"] - mine)) < 1e-6  # of the normalised full scale
+    assert np.max(np.abs(_skfuzzy_outputs(301, e, de) - mine)) < 1e-12
     assert np.ptp(mine) > 1.0  # the grid spans the output range
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_exact_centroid_is_the_limit_of_scikit_fuzzys_sampled_one():
+    # off-grid inputs bend the aggregated set between samples: scikit-fuzzy's centroid on a
+    # universe of step h is then off by O(h^2); ours has no grid
+    e, de = np.random.default_rng(7).uniform(-1.2, 1.2, size=(2, 60))
+    ours = FuzzyInference()
+    mine = np.array([ours(a, b) for a, b in zip(e, de, strict=True)])
+    for points in (301, 30001):
+        h = 2.0 / (points - 1)
+        assert np.max(np.abs(_skfuzzy_outputs(points, e, de) - mine)) < h**2
