@@ -22,13 +22,15 @@ import subprocess
 import sys
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from null_fmus import build_null_fmus  # noqa: E402
 
 from pncw_cosim.build import ensure_built, source_revision  # noqa: E402
 from pncw_cosim.convergence import convergence  # noqa: E402
@@ -43,8 +45,7 @@ from pncw_cosim.reference_results import COMPONENTS, read_csv  # noqa: E402
 SCENARIOS = ROOT / "scenarios"
 FMUS = ROOT / "fmus"
 PASSTHROUGH = ROOT / "benchmarks" / ".passthrough"
-NULL = ROOT / "benchmarks" / ".null"
-NULL_SOURCE = ROOT / "benchmarks" / "null_fmu.c"
+NULL = ROOT / "benchmarks" / ".null"  # null twins: the masters alone (null_fmus.py)
 OUT_JSON = ROOT / "benchmarks" / "results.json"
 OUT_DOC = ROOT / "docs" / "performance.md"
 COMMAND = "python benchmarks/run.py"
@@ -61,28 +62,6 @@ def timed_runs(scenario: Path, fmu_dir: Path, reps: int, **kw):
     wall = [r.timing["setup_s"] + r.timing["loop_s"] for r in runs]
     loop = [r.timing["loop_s"] for r in runs]
     return runs[-1], stats(wall), stats(loop)
-
-
-def build_null_fmus() -> None:
-    """Copies of the pass-through twins (same model descriptions) whose binary is the null
-    FMU of null_fmu.c: every call returns at once, so a master stepping them measures its
-    own overhead alone."""
-    import fmpy
-
-    headers = Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 headers fmpy ships
-    NULL.mkdir(exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        library = Path(tmp) / "null.so"
-        subprocess.run(["gcc", "-O2", "-Wall", "-Wextra", "-shared", "-fPIC", "-I", str(headers),
-                        "-o", str(library), str(NULL_SOURCE)], check=True)  # fmt: skip
-        for name in ADAPTERS:
-            null_path = NULL / f"{name}.fmu"
-            with zipfile.ZipFile(PASSTHROUGH / f"{name}.fmu") as twin, \
-                    zipfile.ZipFile(null_path, "w", zipfile.ZIP_DEFLATED) as null:  # fmt: skip
-                for item in twin.infolist():
-                    if not item.filename.startswith(("binaries/", "resources/")):
-                        null.writestr(item, twin.read(item))
-                null.write(library, f"binaries/{fmpy.platform}/{name}.so")
 
 
 def speed(reps: int) -> dict:
@@ -343,7 +322,7 @@ def main() -> None:
     ensure_built(FMUS, ADAPTERS)
     subprocess.run([sys.executable, "-m", "pncw_cosim.build", "--passthrough", "--dest",
                     str(PASSTHROUGH)], check=True, capture_output=True)  # fmt: skip
-    build_null_fmus()
+    build_null_fmus(PASSTHROUGH, NULL, ADAPTERS)
     results = {"machine": f"{platform.node()} ({platform.processor() or platform.machine()}, "
                f"Python {platform.python_version()})", "revision": source_revision()}  # fmt: skip
     print("speed ...", flush=True)

@@ -1,0 +1,44 @@
+"""The benchmark's null FMUs: valid FMI 2.0 binaries that do nothing, in both importers.
+
+The benchmark reads a master's own overhead off them (benchmarks/null_fmus.py); that figure
+means something only if the same master runs them through the same scenario.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+
+import numpy as np
+import pytest
+from fmi_host import ROOT, build
+
+from pncw_cosim.fmu import ADAPTERS
+from pncw_cosim.master import run_scenario
+from pncw_cosim.osp import osp_from_scenario, run_libcosim
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from null_fmus import build_null_fmus
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+
+
+@pytest.fixture(scope="module")
+def null_dir(tmp_path_factory):
+    donors = build(tmp_path_factory.mktemp("fmus"))["CylinderTank"].parent
+    dest = tmp_path_factory.mktemp("null")
+    build_null_fmus(donors, dest, ADAPTERS)
+    return dest
+
+
+def test_our_master_runs_the_active_rig_on_null_fmus(null_dir):
+    run = run_scenario(ROOT / "scenarios" / "active.toml", fmu_dir=null_dir, build=False)
+    assert run.complete and run.timing["macro_steps"] == 2420
+    assert all(np.all(column == 0.0) for column in run.columns.values())  # zeros, every step
+
+
+def test_libcosim_runs_the_active_rig_on_null_fmus(null_dir, tmp_path):
+    pytest.importorskip("libcosimpy.CosimExecution")
+    osp_from_scenario(ROOT / "scenarios" / "active.toml", null_dir, tmp_path)
+    _, samples = run_libcosim(tmp_path, 2.42, "plant", "P_b")
+    assert len(samples) == 2420 and not np.any(samples)
