@@ -37,7 +37,7 @@ class CylinderTankModel:
 
     def reset(self, inputs) -> None:
         self.x = self.plant.initial_state(self.z0)
-        self.plant.stepper.set_state({"Minv": None, "h_used": 0.0, "age": 0})
+        self.plant.stepper.set_state({"Minv": None, "h_used": 0.0, "age": 0, "slope": None})
 
     def outputs(self, time, inputs) -> dict:
         out = self.plant.outputs(self.x, inputs["F_m"])

@@ -139,66 +139,93 @@ def sdirk2_step(
     scale,
     valid: Callable | None = None,
     Minv: list[Vector] | None = None,
-) -> Vector:
+    slope: Vector | None = None,
+) -> tuple[Vector, Vector]:
     """One L-stable SDIRK2 step of dx/dt = f(x) (autonomous: inputs held) of size h.
 
+    Returns the new state and the slope of its last stage, an estimate of dx/dt there.
     ``valid(x)`` may reject a physically impossible result (a negative pressure): the step
     then fails like a Newton failure. ``Minv``, the inverse iteration matrix, is computed
     here unless given (a caller may reuse one: the Newton iteration then converges to the
-    same solution, in more iterations if the Jacobian has changed).
+    same solution, in more iterations if the Jacobian has changed). ``slope`` predicts the
+    first stage (the last stage's slope of the step before saves evaluating f(x)); without
+    it the prediction is f(x).
     """
     x = list(x)
-    fx = f(x)
-    gh = GAMMA * h
-    if Minv is None:
-        Minv = iteration_matrix_inverse(f, x, fx, h, scale)
-    solve = _solve_stage3 if len(x) == 3 else _solve_stage
+    if slope is None or Minv is None:
+        slope = f(x)
+        if Minv is None:
+            Minv = iteration_matrix_inverse(f, x, slope, h, scale)
     tol = [NEWTON_TOL * s for s in scale]
-    # stage values Y_i = base_i + gamma*h*k_i; the method is stiffly accurate: x_new = Y_2
-    Y1 = solve(f, x, gh, [a + gh * b for a, b in zip(x, fx, strict=True)], Minv, tol)
-    c = (1.0 - GAMMA) / GAMMA
-    base = [a + c * (y - a) for a, y in zip(x, Y1, strict=True)]  # x + (1 - gamma)*h*k_1
-    x_new = solve(f, base, gh, [b + y - a for a, b, y in zip(x, base, Y1, strict=True)], Minv, tol)
-    if not all(math.isfinite(v) for v in x_new):
+    stages = _stages3 if len(x) == 3 else _stages
+    x_new, k2 = stages(f, x, GAMMA * h, slope, Minv, tol)
+    if not math.isfinite(sum(x_new)):  # finite terms have a finite sum, barring overflow
         raise IntegrationError("the state became non-finite")
     if valid is not None and not valid(x_new):
         raise IntegrationError(f"the state left its physical range: {x_new}")
-    return x_new
+    return x_new, k2
 
 
-def _substep(f, x, h, scale, valid, halvings_left):
+def _stages(f, x: Vector, gh: float, slope: Vector, Minv, tol: Vector):
+    """The two stages of a step from x: (x_new, the last stage's slope).
+
+    Stage values Y_i = base_i + gamma*h*k_i; the method is stiffly accurate, x_new = Y_2.
+    """
+    Y1 = _solve_stage(f, x, gh, [a + gh * b for a, b in zip(x, slope, strict=True)], Minv, tol)
+    c = (1.0 - GAMMA) / GAMMA
+    base = [a + c * (y - a) for a, y in zip(x, Y1, strict=True)]  # x + (1 - gamma)*h*k_1
+    guess = [b + y - a for a, b, y in zip(x, base, Y1, strict=True)]  # k_2 = k_1
+    x_new = _solve_stage(f, base, gh, guess, Minv, tol)
+    return x_new, [(y - b) / gh for y, b in zip(x_new, base, strict=True)]
+
+
+def _stages3(f, x: Vector, gh: float, slope: Vector, Minv, tol: Vector):
+    """:func:`_stages` written out for three states, as :func:`_solve_stage3`."""
+    x0, x1, x2 = x
+    s0, s1, s2 = slope
+    y0, y1, y2 = _solve_stage3(f, x, gh, [x0 + gh * s0, x1 + gh * s1, x2 + gh * s2], Minv, tol)
+    c = (1.0 - GAMMA) / GAMMA
+    b0, b1, b2 = x0 + c * (y0 - x0), x1 + c * (y1 - x1), x2 + c * (y2 - x2)
+    guess = [b0 + y0 - x0, b1 + y1 - x1, b2 + y2 - x2]
+    x_new = _solve_stage3(f, [b0, b1, b2], gh, guess, Minv, tol)
+    z0, z1, z2 = x_new
+    return x_new, [(z0 - b0) / gh, (z1 - b1) / gh, (z2 - b2) / gh]
+
+
+def _substep(f, x, h, scale, valid, halvings_left) -> tuple[Vector, Vector]:
     """One substep with a fresh iteration matrix; on failure two halves, recursively."""
     try:
         return sdirk2_step(f, x, h, scale, valid)
     except (IntegrationError, OverflowError, ZeroDivisionError) as exc:
         if halvings_left == 0:
             raise IntegrationError(f"no valid step down to substeps of {h:.3g} s: {exc}") from None
-        half = _substep(f, x, h / 2, scale, valid, halvings_left - 1)
+        half, _ = _substep(f, x, h / 2, scale, valid, halvings_left - 1)
         return _substep(f, half, h / 2, scale, valid, halvings_left - 1)
 
 
 class ReusingStepper:
     """SDIRK2 substeps that keep the iteration matrix for up to ``reuse`` substeps of the same
-    size, refreshing it at once when a Newton iteration fails. Its memory (matrix, size and
-    age) is part of the integrator's state: :meth:`get_state` / :meth:`set_state`."""
+    size, refreshing it at once when a Newton iteration fails, and predict each substep's
+    first stage from the last stage of the one before. Its memory (matrix, size, age and
+    slope) is part of the integrator's state: :meth:`get_state` / :meth:`set_state`."""
 
     def __init__(self, scale, h_max: float, valid: Callable | None = None, reuse: int = 10):
         self.scale, self.h_max, self.valid, self.reuse = scale, h_max, valid, reuse
-        self.Minv, self.h_used, self.age = None, 0.0, 0
+        self.Minv, self.h_used, self.age, self.slope = None, 0.0, 0, None
 
     def advance(self, f: Callable, x: Sequence[float], h: float) -> Vector:
         n = max(1, math.ceil(h / self.h_max - 1e-9))
         x = list(x)
         for _ in range(n):
-            x = self._substep(f, x, h / n)
+            x, self.slope = self._substep(f, x, h / n)
         return x
 
     def _substep(self, f, x, h):
         if self.Minv is not None and self.h_used == h and self.age < self.reuse:
             try:
-                x_new = sdirk2_step(f, x, h, self.scale, self.valid, self.Minv)
+                done = sdirk2_step(f, x, h, self.scale, self.valid, self.Minv, self.slope)
                 self.age += 1
-                return x_new
+                return done
             except (IntegrationError, OverflowError, ZeroDivisionError):
                 pass  # a stale matrix: refresh it below
         fx = f(list(x))
@@ -209,13 +236,14 @@ class ReusingStepper:
             return _substep(f, x, h, self.scale, self.valid, MAX_HALVINGS)
         self.h_used, self.age = h, 1
         try:
-            return sdirk2_step(f, x, h, self.scale, self.valid, self.Minv)
+            return sdirk2_step(f, x, h, self.scale, self.valid, self.Minv, fx)
         except (IntegrationError, OverflowError, ZeroDivisionError):
             self.Minv = None
             return _substep(f, x, h, self.scale, self.valid, MAX_HALVINGS)
 
     def get_state(self) -> dict:
-        return {"Minv": self.Minv, "h_used": self.h_used, "age": self.age}
+        return {"Minv": self.Minv, "h_used": self.h_used, "age": self.age, "slope": self.slope}
 
     def set_state(self, state: dict) -> None:
         self.Minv, self.h_used, self.age = state["Minv"], state["h_used"], state["age"]
+        self.slope = state["slope"]

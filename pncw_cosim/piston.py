@@ -35,7 +35,8 @@ def acceleration(
     (a :class:`~pncw_cosim.params.ParameterSet` or anything with those attributes).
     """
     F_applied = F_m + F_p - p.M * p.g - p.beta * z_dot
-    F_applied += end_stop_force(z, z_dot, p.L, p.k_stop, p.c_stop)
+    if z < 0.0 or z > p.L:  # beyond the stroke (inside it the stops exert nothing)
+        F_applied += end_stop_force(z, z_dot, p.L, p.k_stop, p.c_stop)
     F_f = 0.0
     if with_friction:
         F_f = friction_force(

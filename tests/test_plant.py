@@ -14,6 +14,8 @@ from pncw_cosim.integrators import (
     ReusingStepper,
     _solve_stage,
     _solve_stage3,
+    _stages,
+    _stages3,
     iteration_matrix_inverse,
 )
 from pncw_cosim.params import default_parameters
@@ -102,6 +104,7 @@ def test_three_state_stage_solver_is_the_general_one_written_out():
     tol = [NEWTON_TOL * s for s in PLANT.scale]
     guess = [a + gh * b for a, b in zip(x, fx, strict=True)]
     assert _solve_stage3(f, x, gh, guess, Minv, tol) == _solve_stage(f, x, gh, guess, Minv, tol)
+    assert _stages3(f, x, gh, fx, Minv, tol) == _stages(f, x, gh, fx, Minv, tol)
 
 
 @pytest.mark.parametrize("rate", [0.3, 0.95])
