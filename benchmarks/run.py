@@ -308,8 +308,10 @@ def targets(results: dict) -> str:
   {null["libcosim_us_per_macro_step"]:.0f} us per macro step, our master alone
   {null["ours_us_per_macro_step"]:.0f} us ({null_ratio:.2f}x); the other
   {inside_libcosim:.0f} us of libcosim's pass-through figure are spent inside pythonfmu's
-  calls as libcosim makes them. A master's own overhead cannot be 10x below that of
-  libcosim's C++ loop; the pass-through figure is set by the FMUs' cost per call.
+  calls as libcosim makes them (from its worker threads, each call taking the GIL). So the
+  10x is not a master's own overhead: a Python master spends about 1.5 us on each of its
+  13 ctypes calls per macro step (9.3 FMI calls, 4 copies into the record) before any
+  bookkeeping, which alone exceeds a tenth of libcosim's floor.
 - Default step: 1 ms is the largest step that keeps max |dP_b| <= 1 kPa at every setting
   velocity (docs/cosim.md); 2 ms passes at 0.5 m/s only.
 """
