@@ -102,7 +102,8 @@ def _prototype(dll, name: str, argtypes: list):
 
 
 def _check(status: int, slave: _Slave, what: str, t: float) -> None:
-    """The status check of the per-step calls: above fmi2Warning the run ends."""
+    """The status check of the per-step calls: above fmi2Warning the run ends. (The hot
+    path tests ``status > 1`` itself and calls this only then.)"""
     if status > 1:
         name = STATUS[status] if 0 <= status < len(STATUS) else str(status)
         raise RunError(slave.name, t, f"{what} returned fmi2{name}", [])
@@ -128,12 +129,16 @@ class _Slave:
             self.out_names.append(variable)
         return self.out_names.index(variable)
 
-    def allocate_outputs(self) -> None:
+    def allocate_outputs(self, block, offset: int) -> None:
+        """Output buffers: this instance's slice of ``block``, from element ``offset``."""
         vr = self.inst.variables
         self.out_vr = (ctypes.c_uint * len(self.out_names))(
             *[vr[n].value_reference for n in self.out_names]
         )
-        self.out_val = (ctypes.c_double * len(self.out_names))()
+        self.offset = offset
+        self.out_val = (ctypes.c_double * len(self.out_names)).from_buffer(
+            block, offset * ctypes.sizeof(ctypes.c_double)
+        )
         self.out_view = np.frombuffer(self.out_val, dtype=np.float64)
         # memoryviews: iterating one is 7x cheaper than iterating the ctypes array
         self.out_mv = memoryview(self.out_val).cast("B").cast("d")
@@ -159,14 +164,18 @@ class _Slave:
 
     def read(self, t: float, into=None) -> None:
         if self.out_names:
-            _check(self.get(self.out_val if into is None else into), self, "fmi2GetReal", t)
+            status = self.get(self.out_val if into is None else into)
+            if status > 1:
+                _check(status, self, "fmi2GetReal", t)
 
     def write_inputs(self, t: float) -> None:
         if self.copies:
             values = self.in_val
             for i, outputs, index in self.copies:
                 values[i] = outputs[index]
-            _check(self.put(), self, "fmi2SetReal", t)
+            status = self.put()
+            if status > 1:
+                _check(status, self, "fmi2SetReal", t)
 
 
 def _set_parameters(slave: _Slave) -> None:
@@ -189,18 +198,23 @@ def _parameters_used(slave: _Slave) -> dict[str, dict]:
     return used
 
 
-def _wire(scenario: Scenario, slaves: dict[str, _Slave]) -> list[tuple[_Slave, int]]:
+def _wire(scenario: Scenario, slaves: dict[str, _Slave]):
+    """Connect the instances; returns the output block and the recorded (instance, index)."""
     for c in scenario.connections:
         source = slaves[c.source]
         slaves[c.target].inputs.append((c.input, source, source.add_output(c.output)))
         if scenario.feeds_through(c.source, c.output):
             source.feedthrough = True
     recorded = [(slaves[i], slaves[i].add_output(v)) for i, v in scenario.record]
+    # every instance's outputs in one block: one copy per macro step records them all
+    block = (ctypes.c_double * sum(len(s.out_names) for s in slaves.values()))()
+    offset = 0
     for slave in slaves.values():
-        slave.allocate_outputs()
+        slave.allocate_outputs(block, offset)
+        offset += len(slave.out_names)
     for slave in slaves.values():
         slave.allocate_inputs()
-    return recorded
+    return block, recorded
 
 
 def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> RunResult:
@@ -219,7 +233,7 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
             if inst.path not in folders:
                 folders[inst.path] = extract(str(inst.path), unzipdir=str(tmp / inst.fmu))
             slaves[name] = _Slave(scenario, name, folders[inst.path], logs)
-        recorded = _wire(scenario, slaves)
+        block, recorded = _wire(scenario, slaves)
         order = [slaves[name] for name in scenario.order]
         for slave in order:
             current = slave.name
@@ -238,7 +252,7 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         for slave in order:
             current = slave.name
             result.parameters[slave.name] = _parameters_used(slave)
-        recording = _Recording(order, recorded, n + 1)
+        recording = _Recording(block, recorded, n + 1)
         recording.record(0)
         loop_start = time.perf_counter()
         step = _jacobi_step if scenario.coupling == "jacobi" else _gauss_seidel_step
@@ -284,7 +298,9 @@ def _gauss_seidel_step(order: list[_Slave], k: int, n: int, h: float) -> None:
             slave.read(t)
             _check_finite(slave, t)
         steps = min(slave.decimation, n - k)
-        _check(slave.step(t, steps * h, 1), slave, "fmi2DoStep", t)
+        status = slave.step(t, steps * h, 1)
+        if status > 1:
+            _check(status, slave, "fmi2DoStep", t)
         if not slave.feedthrough:
             _read_after_step(slave, k, steps, h)
 
@@ -314,20 +330,19 @@ def _read_after_step(slave: _Slave, k: int, steps: int, h: float) -> None:
 
 
 class _Recording:
-    """Every instance's outputs at every base step: one memmove per instance and step into a
-    preallocated log; the recorded columns are cut from the logs at the end."""
+    """Every instance's outputs at every base step: the output block copied into a row of a
+    preallocated log by one memmove per step; the recorded columns are cut out at the end."""
 
-    def __init__(self, order: list[_Slave], recorded: list[tuple[_Slave, int]], rows: int):
-        self.logs = {s: np.full((rows, len(s.out_names)), np.nan) for s in order if s.out_names}
-        self.plan = [(s.out_val, log.ctypes.data, log.strides[0]) for s, log in self.logs.items()]
-        self.recorded = recorded
+    def __init__(self, block, recorded: list[tuple[_Slave, int]], rows: int):
+        self.block, self.recorded = block, recorded
+        self.log = np.full((rows, len(block)), np.nan)
+        self.address, self.row_bytes = self.log.ctypes.data, self.log.strides[0]
 
     def record(self, k: int) -> None:
-        for values, address, row_bytes in self.plan:
-            ctypes.memmove(address + k * row_bytes, values, row_bytes)
+        ctypes.memmove(self.address + k * self.row_bytes, self.block, self.row_bytes)
 
     def columns(self, rows: int) -> list[np.ndarray]:
-        return [self.logs[slave][:rows, index].copy() for slave, index in self.recorded]
+        return [self.log[:rows, slave.offset + index].copy() for slave, index in self.recorded]
 
 
 def _check_finite(slave: _Slave, t: float) -> None:
