@@ -290,6 +290,7 @@ def targets(results: dict) -> str:
     pt_ratio = pt["libcosim_us_per_macro_step"] / pt["ours_us_per_macro_step"]
     null_ratio = null["libcosim_us_per_macro_step"] / null["ours_us_per_macro_step"]
     inside_libcosim = pt["libcosim_us_per_macro_step"] - null["libcosim_us_per_macro_step"]
+    per_c_call = bk["master_us"] / (bk["calls"] + 1)
     return f"""## Against the targets
 
 - Real-time factor of `active` at the default step: target >= 20; measured
@@ -298,8 +299,8 @@ def targets(results: dict) -> str:
   runs at {floor_rtf:.1f} times real time. Of its {bk["floor_us"]:.0f} us per macro step,
   {bk["fmi_calls_us"]:.0f} us are spent inside the {bk["calls"]:.1f} FMI calls
   ({bk["us_per_call"]:.1f} us each: pythonfmu's wrapper takes the GIL, builds Python lists
-  and calls a Python method) and {bk["master_us"]:.0f} us in the master (ctypes calls at
-  about 1.5 us each included). The physics adds the rest; its largest item is the
+  and calls a Python method) and {bk["master_us"]:.0f} us in the master, the C calls it
+  makes included. The physics adds the rest; its largest item is the
   CylinderTank doStep, {plant:.0f} us per 1 ms step (the implicit integrator in Python).
 - Total time against the floor: target <= 2; measured {act["ratio_to_floor_wall"]:.2f}
   (loop alone {act["ratio_to_floor_loop"]:.2f}).
@@ -309,9 +310,10 @@ def targets(results: dict) -> str:
   {null["ours_us_per_macro_step"]:.0f} us ({null_ratio:.2f}x); the other
   {inside_libcosim:.0f} us of libcosim's pass-through figure are spent inside pythonfmu's
   calls as libcosim makes them (from its worker threads, each call taking the GIL). So the
-  10x is not a master's own overhead: a Python master spends about 1.5 us on each of its
-  13 ctypes calls per macro step (9.3 FMI calls, 4 copies into the record) before any
-  bookkeeping, which alone exceeds a tenth of libcosim's floor.
+  10x is not a master's own overhead: ours makes {bk["calls"] + 1:.1f} C calls per macro step
+  through ctypes ({bk["calls"]:.1f} FMI calls, one copy into the record), {per_c_call:.1f} us
+  each with its bookkeeping, and already the calls alone exceed a tenth of libcosim's
+  floor.
 - Default step: 1 ms is the largest step that keeps max |dP_b| <= 1 kPa at every setting
   velocity (docs/cosim.md); 2 ms passes at 0.5 m/s only.
 """

@@ -325,10 +325,6 @@ class ParameterSet(Mapping[str, float]):
         return ParameterSet({**self._values, **changes})
 
 
-# a parameter named like a method of ParameterSet would hide it
-assert not set(PARAMETERS_BY_NAME) & set(dir(ParameterSet)), "parameter name clashes"
-
-
 def default_parameters() -> ParameterSet:
     """The documented default parameter set (paper values, data sheet, calibration)."""
     return ParameterSet({p.name: p.value for p in PARAMETERS})

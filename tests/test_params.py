@@ -10,6 +10,7 @@ from pncw_cosim.params import (
     PARAMETERS,
     PROVENANCES,
     ParameterError,
+    ParameterSet,
     default_parameters,
 )
 
@@ -26,6 +27,12 @@ def test_every_parameter_is_documented():
 def test_names_are_unique():
     names = [p.name for p in PARAMETERS]
     assert len(names) == len(set(names))
+
+
+def test_no_parameter_hides_a_method_of_the_set():
+    # the values are instance attributes: a parameter named "replace" would shadow replace()
+    assert not {p.name for p in PARAMETERS} & set(dir(ParameterSet))
+    assert P["M"] == P.M and P.replace(M=90.0).M == 90.0
 
 
 @pytest.mark.parametrize(

@@ -117,14 +117,11 @@ class PncwSlave(Fmi2Slave):
                              if isinstance(v, cls) and v.setter is not None}
                          for t, cls in _TYPES.items()}  # fmt: skip
         # the per-step fast path: lists of Real outputs read, of Real inputs written
-        real = [v for v in self.VARIABLES if v.type == "Real"]
-        self._real_outputs = {self._vr(v): v.name for v in real if v.causality == "output"}
-        self._real_inputs = {self._vr(v): v.name for v in real if v.causality == "input"}
+        real = {vr: self._spec[v.name] for vr, v in self.vars.items() if isinstance(v, Real)}
+        self._real_outputs = {vr: v.name for vr, v in real.items() if v.causality == "output"}
+        self._real_inputs = {vr: v.name for vr, v in real.items() if v.causality == "input"}
         self._output_reads: dict = {}
         self._input_writes: dict = {}
-
-    def _vr(self, var: Variable) -> int:
-        return next(vr for vr, v in self.vars.items() if v.name == var.name)
 
     # --- registration -------------------------------------------------------------------------
     def _register(self, var: Variable) -> None:

@@ -139,7 +139,6 @@ class _Slave:
         self.out_val = (ctypes.c_double * len(self.out_names)).from_buffer(
             block, offset * ctypes.sizeof(ctypes.c_double)
         )
-        self.out_view = np.frombuffer(self.out_val, dtype=np.float64)
         # memoryviews: iterating one is 7x cheaper than iterating the ctypes array
         self.out_mv = memoryview(self.out_val).cast("B").cast("d")
         self.pending = (ctypes.c_double * len(self.out_names))()
@@ -296,7 +295,7 @@ def _gauss_seidel_step(order: list[_Slave], k: int, n: int, h: float) -> None:
         slave.write_inputs(t)
         if slave.feedthrough:
             slave.read(t)
-            _check_finite(slave, t)
+            _check_finite(slave, slave.out_mv, t)
         steps = min(slave.decimation, n - k)
         status = slave.step(t, steps * h, 1)
         if status > 1:
@@ -321,12 +320,11 @@ def _read_after_step(slave: _Slave, k: int, steps: int, h: float) -> None:
     t = (k + steps) * h
     if steps == 1:
         slave.read(t)
-        _check_finite(slave, t)
+        _check_finite(slave, slave.out_mv, t)
         return
     slave.read(t, into=slave.pending)
     slave.due = k + steps
-    if not math.isfinite(sum(slave.pending_mv)):
-        raise RunError(slave.name, t, "non-finite output", [])
+    _check_finite(slave, slave.pending_mv, t)
 
 
 class _Recording:
@@ -345,14 +343,13 @@ class _Recording:
         return [self.log[:rows, slave.offset + index].copy() for slave, index in self.recorded]
 
 
-def _check_finite(slave: _Slave, t: float) -> None:
+def _check_finite(slave: _Slave, values: memoryview, t: float) -> None:
+    """Raise RunError naming the outputs just read into ``values`` that are not finite."""
     # the sum of finite outputs is finite (barring overflow); one Python call per instance
-    if math.isfinite(sum(slave.out_mv)):
+    if math.isfinite(sum(values)):
         return
-    if not np.isfinite(slave.out_view).all():
-        bad = [
-            n for n, x in zip(slave.out_names, slave.out_view, strict=True) if not math.isfinite(x)
-        ]
+    bad = [n for n, x in zip(slave.out_names, values, strict=True) if not math.isfinite(x)]
+    if bad:
         raise RunError(slave.name, t, f"non-finite output {', '.join(bad)}", [])
 
 
