@@ -310,10 +310,12 @@ def targets(results: dict) -> str:
   {null["ours_us_per_macro_step"]:.0f} us ({null_ratio:.2f}x); the other
   {inside_libcosim:.0f} us of libcosim's pass-through figure are spent inside pythonfmu's
   calls as libcosim makes them (from its worker threads, each call taking the GIL). So the
-  10x is not a master's own overhead: ours makes {bk["calls"] + 1:.1f} C calls per macro step
-  through ctypes ({bk["calls"]:.1f} FMI calls, one copy into the record), {per_c_call:.1f} us
-  each with its bookkeeping, and already the calls alone exceed a tenth of libcosim's
-  floor.
+  10x is out of reach for any master of these FMUs: a tenth of libcosim's pass-through
+  figure is {pt["libcosim_us_per_macro_step"] / 10:.0f} us, and the pass-through FMUs spend
+  {bk["fmi_calls_us"]:.0f} us inside the {bk["calls"]:.1f} calls our master makes per macro
+  step. Our master's own {null["ours_us_per_macro_step"]:.0f} us are {bk["calls"] + 1:.1f} C
+  calls through ctypes ({bk["calls"]:.1f} FMI calls, one copy into the record), {per_c_call:.1f}
+  us each with their bookkeeping.
 - Default step: 1 ms is the largest step that keeps max |dP_b| <= 1 kPa at every setting
   velocity (docs/cosim.md); 2 ms passes at 0.5 m/s only.
 """
