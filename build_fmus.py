@@ -8,7 +8,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from pncw_cosim.build import main
+from pncw_cosim.fmu.build import main
 
 if __name__ == "__main__":
     sys.exit(main(["--dest", str(Path(__file__).resolve().parent / "fmus"), *sys.argv[1:]]))

@@ -32,15 +32,15 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from null_fmus import build_null_fmus  # noqa: E402
 
-from pncw_cosim.build import ensure_built, source_revision  # noqa: E402
-from pncw_cosim.convergence import convergence  # noqa: E402
-from pncw_cosim.docgen import markdown_table  # noqa: E402
-from pncw_cosim.fmu import ADAPTERS  # noqa: E402
+from pncw_cosim.components import COMPONENTS  # noqa: E402
+from pncw_cosim.fmu.build import ensure_built, source_revision  # noqa: E402
 from pncw_cosim.master import load_scenario, run_scenario  # noqa: E402
-from pncw_cosim.osp import osp_from_scenario, run_libcosim  # noqa: E402
+from pncw_cosim.master.osp import osp_from_scenario, run_libcosim  # noqa: E402
 from pncw_cosim.params import default_parameters  # noqa: E402
-from pncw_cosim.reference import simulate  # noqa: E402
-from pncw_cosim.reference_results import COMPONENTS, read_csv  # noqa: E402
+from pncw_cosim.report.docgen import markdown_table  # noqa: E402
+from pncw_cosim.studies.convergence import convergence  # noqa: E402
+from pncw_cosim.studies.reference import simulate  # noqa: E402
+from pncw_cosim.studies.reference_results import CASES, read_csv  # noqa: E402
 
 SCENARIOS = ROOT / "scenarios"
 FMUS = ROOT / "fmus"
@@ -99,9 +99,9 @@ def per_fmu_cost(n: int = 2000) -> dict:
 
     out = {}
     for folder, label in ((FMUS, "real"), (PASSTHROUGH, "passthrough")):
-        for name in ADAPTERS:
+        for name in COMPONENTS:
             inst = load(folder / f"{name}.fmu", f"bench-{label}-{name}")
-            inst.initialise(**COMPONENTS[name][1])
+            inst.initialise(**CASES[name][1])
             inputs = read_csv(ROOT / "fmus" / name / "in.csv")
             keys = [k for k in inputs if k != "time"]
             vr_in = (ctypes.c_uint * len(keys))(*[inst.vr[k] for k in keys])
@@ -325,10 +325,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=5, help="repetitions per timing (5)")
     args = parser.parse_args()
-    ensure_built(FMUS, ADAPTERS)
-    subprocess.run([sys.executable, "-m", "pncw_cosim.build", "--passthrough", "--dest",
+    ensure_built(FMUS, COMPONENTS)
+    subprocess.run([sys.executable, "-m", "pncw_cosim.fmu.build", "--passthrough", "--dest",
                     str(PASSTHROUGH)], check=True, capture_output=True)  # fmt: skip
-    build_null_fmus(PASSTHROUGH, NULL, ADAPTERS)
+    build_null_fmus(PASSTHROUGH, NULL, COMPONENTS)
     results = {"machine": f"{platform.node()} ({platform.processor() or platform.machine()}, "
                f"Python {platform.python_version()})", "revision": source_revision()}  # fmt: skip
     print("speed ...", flush=True)

@@ -11,10 +11,10 @@ import json
 import sys
 from pathlib import Path
 
-from .calibration import PAPER_VELOCITIES
-from .docgen import markdown_table
 from .master.scenario import ScenarioError
 from .params import PARAMETERS_BY_NAME, ParameterError, ParameterSet, default_parameters
+from .report.docgen import markdown_table
+from .studies.calibration import PAPER_VELOCITIES
 
 PAPER_FIGURES_KPA = {"conventional": {"rise_down": 60.0, "drop_up": 40.0}}
 
@@ -53,7 +53,7 @@ def _write_run_csv(path: Path, result) -> None:
 
 def reference_sweep(p: ParameterSet, velocities, out: Path | None, tank: str, plots: bool):
     """Run the conventional reference at each velocity; print the table; write results."""
-    from .reference import simulate_conventional
+    from .studies.reference import simulate_conventional
 
     rows, runs = [], []
     for i, v in enumerate(velocities, 1):
@@ -76,7 +76,7 @@ def reference_sweep(p: ParameterSet, velocities, out: Path | None, tank: str, pl
     if out is not None:
         (out / "reference_sweep.json").write_text(json.dumps(rows, indent=2) + "\n")
         if plots:
-            from .plots import pressure_by_velocity
+            from .report.plots import pressure_by_velocity
 
             pressure_by_velocity(runs, p.P_d, out / "conventional_pressure.png",
                                  "Conventional method (monolithic reference)")  # fmt: skip
@@ -136,18 +136,18 @@ def cmd_run(args) -> None:
 
 
 def cmd_paper(args) -> None:
-    from .paper import run_paper
+    from .studies.paper import run_paper
 
     rows = run_paper(args.out, args.scenarios, fmu_dir=args.fmu_dir, progress=_stderr,
                      plots=not args.no_plots)  # fmt: skip
-    from .paper import report
+    from .studies.paper import report
 
     print(report(rows))
     _stderr(f"paper.json, report.md and figures written to {args.out}/")
 
 
 def cmd_build(args) -> None:
-    from .build import main as build_main
+    from .fmu.build import main as build_main
 
     build_main(["--dest", str(args.dest), *args.names])
 

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .geometry import annulus_area
+from .physics.geometry import annulus_area
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ its provenance:
 - ``paper``: stated in Tsai & Shih;
 - ``derived``: computed from other values (the derivation is named);
 - ``datasheet`` / ``standard``: taken from a cited data sheet or standard;
-- ``calibrated``: set by :mod:`pncw_cosim.calibration` against a named target; the values
+- ``calibrated``: set by :mod:`pncw_cosim.studies.calibration` against a named target; the values
   live in ``calibration.json`` beside this file, written by that script;
 - ``assumed``: a documented engineering choice the paper leaves open.
 
@@ -23,9 +23,9 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from .geometry import annulus_area
-from .orifice import FlowFunction
-from .valve import flow_gain_b
+from .physics.geometry import annulus_area
+from .physics.orifice import FlowFunction
+from .physics.valve import flow_gain_b
 
 INF = math.inf
 PROVENANCES = ("paper", "derived", "datasheet", "standard", "calibrated", "assumed")
@@ -332,7 +332,7 @@ def default_parameters() -> ParameterSet:
 
 def markdown_table() -> str:
     """The parameter set as a Markdown table (docs/parameters.md is generated from it)."""
-    from .docgen import markdown_table as table
+    from .report.docgen import markdown_table as table
 
     rows = [[f"`{p.name}`", f"{p.value:.6g}", p.unit, p.symbol, p.description, p.provenance,
              p.source] for p in PARAMETERS]  # fmt: skip

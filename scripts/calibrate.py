@@ -12,7 +12,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from pncw_cosim.calibration import (
+from pncw_cosim.params import CALIBRATION_FILE, PARAMETERS_BY_NAME, default_parameters
+from pncw_cosim.report.docgen import replace_section
+from pncw_cosim.studies.calibration import (
     CALIBRATED,
     TARGET_DROP_UP,
     TARGET_RISE_DOWN,
@@ -22,8 +24,6 @@ from pncw_cosim.calibration import (
     store_calibration,
     velocity_sweep,
 )
-from pncw_cosim.docgen import replace_section
-from pncw_cosim.params import CALIBRATION_FILE, PARAMETERS_BY_NAME, default_parameters
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "model.md"
 

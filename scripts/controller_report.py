@@ -7,12 +7,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pncw_cosim.calibration import BASELINE_GAINS, PAPER_VELOCITIES
-from pncw_cosim.docgen import markdown_table, replace_section
-from pncw_cosim.fuzzy import rule_table_markdown
 from pncw_cosim.params import PARAMETERS_BY_NAME, default_parameters
-from pncw_cosim.plots import pressure_by_velocity
-from pncw_cosim.studies import error_budget, largest_variation, law_comparison, limit_cycle
+from pncw_cosim.physics.fuzzy import rule_table_markdown
+from pncw_cosim.report.docgen import markdown_table, replace_section
+from pncw_cosim.report.plots import pressure_by_velocity
+from pncw_cosim.studies.calibration import BASELINE_GAINS, PAPER_VELOCITIES
+from pncw_cosim.studies.controller_studies import (
+    error_budget,
+    largest_variation,
+    law_comparison,
+    limit_cycle,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "controller.md"

@@ -7,18 +7,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pncw_cosim.build import ensure_built
-from pncw_cosim.calibration import PAPER_VELOCITIES
-from pncw_cosim.convergence import convergence, velocity_check
-from pncw_cosim.docgen import markdown_table, replace_section
-from pncw_cosim.fmu import ADAPTERS
+from pncw_cosim.components import COMPONENTS
+from pncw_cosim.fmu.build import ensure_built
+from pncw_cosim.report.docgen import markdown_table, replace_section
+from pncw_cosim.studies.calibration import PAPER_VELOCITIES
+from pncw_cosim.studies.convergence import convergence, velocity_check
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
     fmu_dir = ROOT / "fmus"
-    ensure_built(fmu_dir, ADAPTERS)
+    ensure_built(fmu_dir, COMPONENTS)
     rows = []
     for method, h, wall, dP, dz in convergence(ROOT / "scenarios", fmu_dir):
         shown = ["failed"] * 2 if dP is None else [f"{dP / 1e3:.3f}", f"{dz * 1e3:.3f}"]

@@ -13,10 +13,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from pncw_cosim.docgen import replace_section
-from pncw_cosim.fmu import ADAPTERS
-from pncw_cosim.interface_docs import interface_table
+from pncw_cosim.components import COMPONENTS
 from pncw_cosim.params import markdown_table
+from pncw_cosim.report.docgen import replace_section
+from pncw_cosim.report.interface_docs import interface_table
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADER = """# Parameters
@@ -47,7 +47,7 @@ def main() -> None:
                        check=True, capture_output=True)  # fmt: skip
         doc_path = ROOT / "docs" / "fmus.md"
         doc = doc_path.read_text()
-        for name in ADAPTERS:
+        for name in COMPONENTS:
             table = interface_table(Path(dest) / f"{name}.fmu")
             doc = replace_section(doc, f"interface-{name}", table)
             (ROOT / "fmus" / name / "README.md").write_text(fmu_readme(name, table))

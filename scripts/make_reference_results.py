@@ -7,13 +7,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pncw_cosim.reference_results import COMPONENTS, reference_result, write_csv
+from pncw_cosim.studies.reference_results import CASES, reference_result, write_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
-    for name in COMPONENTS:
+    for name in CASES:
         folder = ROOT / "fmus" / name
         folder.mkdir(parents=True, exist_ok=True)
         inputs, outputs = reference_result(name)

@@ -9,8 +9,8 @@ Writes the gains to pncw_cosim/calibration.json.
 
 from __future__ import annotations
 
-from pncw_cosim.calibration import BASELINE_GAINS, store_calibration, tune_baseline
 from pncw_cosim.params import default_parameters
+from pncw_cosim.studies.calibration import BASELINE_GAINS, store_calibration, tune_baseline
 
 
 def main() -> None:

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from pncw_cosim.calibration import PAPER_VELOCITIES
-from pncw_cosim.geometry import annulus_area
 from pncw_cosim.params import default_parameters
-from pncw_cosim.reference import simulate
-from pncw_cosim.valve import flow_gain_b
+from pncw_cosim.physics.geometry import annulus_area
+from pncw_cosim.physics.valve import flow_gain_b
+from pncw_cosim.studies.calibration import PAPER_VELOCITIES
+from pncw_cosim.studies.reference import simulate
 
 P = default_parameters()
 

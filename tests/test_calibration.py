@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from pncw_cosim.calibration import CALIBRATED, fit
 from pncw_cosim.params import PARAMETERS_BY_NAME, default_parameters
+from pncw_cosim.studies.calibration import CALIBRATED, fit
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,15 +42,15 @@ def test_parameters_doc_is_generated_from_the_parameter_set():
 
 
 def test_controller_doc_prints_the_rule_table_of_the_code():
-    from pncw_cosim.docgen import section
-    from pncw_cosim.fuzzy import rule_table_markdown
+    from pncw_cosim.physics.fuzzy import rule_table_markdown
+    from pncw_cosim.report.docgen import section
 
     doc = (ROOT / "docs" / "controller.md").read_text()
     assert section(doc, "rules") == rule_table_markdown()
 
 
 def test_controller_doc_carries_the_stored_baseline_gains():
-    from pncw_cosim.docgen import section
+    from pncw_cosim.report.docgen import section
 
     doc = (ROOT / "docs" / "controller.md").read_text()
     script = load_script("controller_report")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pncw_cosim.chamber import pressure_rate
-from pncw_cosim.geometry import annulus_area, chamber_volume
+from pncw_cosim.physics.chamber import pressure_rate
+from pncw_cosim.physics.geometry import annulus_area, chamber_volume
 
 K, R, T = 1.4, 287.0, 293.15
 A_B = annulus_area(0.08, 0.03)

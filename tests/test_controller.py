@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from pncw_cosim.chamber import pressure_rate
-from pncw_cosim.controller import PressureController, least_squares_slope_weights, quantise
-from pncw_cosim.geometry import annulus_area, chamber_volume
-from pncw_cosim.orifice import FlowFunction
 from pncw_cosim.params import default_parameters
-from pncw_cosim.valve import flow_gain_b, static_spool_position, valve_mass_flow
+from pncw_cosim.physics.chamber import pressure_rate
+from pncw_cosim.physics.controller import PressureController, least_squares_slope_weights, quantise
+from pncw_cosim.physics.geometry import annulus_area, chamber_volume
+from pncw_cosim.physics.orifice import FlowFunction
+from pncw_cosim.physics.valve import flow_gain_b, static_spool_position, valve_mass_flow
 
 P = default_parameters()
 A_B = annulus_area(P.D_bore, P.d_rod)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import cumulative_trapezoid
 
-from pncw_cosim.drive import ServoGains, TrapezoidalMove, paper_motion, servo_force
 from pncw_cosim.params import default_parameters
+from pncw_cosim.physics.drive import ServoGains, TrapezoidalMove, paper_motion, servo_force
 
 P = default_parameters()
 

@@ -13,7 +13,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from pncw_cosim.reference_results import COMPONENTS, read_csv, reference_result
+from pncw_cosim.studies.reference_results import CASES, read_csv, reference_result
 
 STATUS_DISCARD, STATUS_FATAL = 2, 4
 
@@ -63,8 +63,8 @@ def test_fmu_reproduces_the_library_reference_result(fmus, name):
     signal = np.zeros(len(inputs["time"]), dtype=[(k, float) for k in inputs])
     for key, values in inputs.items():
         signal[key] = values
-    stop = COMPONENTS[name][2]
-    options = dict(COMPONENTS[name][1])
+    stop = CASES[name][2]
+    options = dict(CASES[name][1])
     result = simulate_fmu(str(fmus[name]), stop_time=stop, output_interval=1e-3, input=signal,
                           start_values=options, output=list(expected)[1:])  # fmt: skip
     integrated = name == "CylinderTank"
@@ -80,7 +80,7 @@ def test_fmu_reproduces_the_library_reference_result(fmus, name):
 
 def library_plant_trace(steps, F=200.0):
     """What drive_plant must give: the library's CylinderTank model on the same inputs."""
-    from pncw_cosim.components import CylinderTankModel
+    from pncw_cosim.components.cylinder_tank import CylinderTankModel
     from pncw_cosim.params import default_parameters
 
     model = CylinderTankModel(default_parameters(), {"tank_model": 0, "h_max": 1e-3})
@@ -179,12 +179,12 @@ def test_two_builds_of_one_fmu_each_run_their_own_private_library(fmus, tmp_path
 
 
 def test_fmu_ignores_the_host_s_own_pncw_cosim(fmus, monkeypatch):
-    import pncw_cosim.chamber
-    import pncw_cosim.plant
+    import pncw_cosim.physics.chamber
+    import pncw_cosim.physics.plant
 
     expected = library_plant_trace(30, F=400.0)  # before the host's copy is tampered with
-    monkeypatch.setattr(pncw_cosim.chamber, "pressure_rate", lambda *a: 0.0)
-    monkeypatch.setattr(pncw_cosim.plant, "pressure_rate", lambda *a: 0.0)
+    monkeypatch.setattr(pncw_cosim.physics.chamber, "pressure_rate", lambda *a: 0.0)
+    monkeypatch.setattr(pncw_cosim.physics.plant, "pressure_rate", lambda *a: 0.0)
     assert library_plant_trace(3, F=400.0)[-1][2] == 320e3  # the host's copy is broken
     inst = load(fmus["CylinderTank"], "host-import")
     inst.initialise()
@@ -285,8 +285,8 @@ def test_a_step_that_cannot_be_completed_fails_without_garbage(fmus):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_interface_docs_are_generated_from_the_model_descriptions(fmus, name):
-    from pncw_cosim.docgen import section
-    from pncw_cosim.interface_docs import interface_table
+    from pncw_cosim.report.docgen import section
+    from pncw_cosim.report.interface_docs import interface_table
 
     table = interface_table(fmus[name])
     assert section((ROOT / "docs" / "fmus.md").read_text(), f"interface-{name}") == table

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pncw_cosim.friction import friction_force, sliding_friction
 from pncw_cosim.params import default_parameters
+from pncw_cosim.physics.friction import friction_force, sliding_friction
 
 P = default_parameters()
 ARGS = (P.F_fm1, P.F_fm2, P.F_f1, P.F_f2, P.v_c1, P.v_c2)

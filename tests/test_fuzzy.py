@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from pncw_cosim.fuzzy import (
+from pncw_cosim.physics.fuzzy import (
     CENTRES,
     LABELS,
     RULES,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from fmi_host import ROOT, build
 
-from pncw_cosim.osp import osp_from_scenario
+from pncw_cosim.master.osp import osp_from_scenario
 from pncw_cosim.params import default_parameters
 
 libcosim = pytest.importorskip("libcosimpy.CosimExecution")
@@ -57,7 +57,7 @@ def test_libcosim_runs_the_active_rig(tmp_path):
 
 def test_libcosim_and_our_jacobi_master_agree_within_half_a_kpa(tmp_path):
     from pncw_cosim.master import run_scenario
-    from pncw_cosim.osp import run_libcosim
+    from pncw_cosim.master.osp import run_libcosim
 
     active_rig_osp(tmp_path)
     _, theirs = run_libcosim(tmp_path, 2.42, "plant", "P_b")

@@ -15,7 +15,7 @@ from fmi_host import ROOT, build
 import pncw_cosim
 from pncw_cosim.master import RunError, ScenarioError, load_scenario, run_scenario
 from pncw_cosim.params import default_parameters
-from pncw_cosim.reference import simulate
+from pncw_cosim.studies.reference import simulate
 
 SCENARIOS = ROOT / "scenarios"
 

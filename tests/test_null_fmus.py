@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from fmi_host import ROOT, build
 
-from pncw_cosim.fmu import ADAPTERS
+from pncw_cosim.components import COMPONENTS
 from pncw_cosim.master import run_scenario
-from pncw_cosim.osp import osp_from_scenario, run_libcosim
+from pncw_cosim.master.osp import osp_from_scenario, run_libcosim
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from null_fmus import build_null_fmus
@@ -27,7 +27,7 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def null_dir(tmp_path_factory):
     donors = build(tmp_path_factory.mktemp("fmus"))["CylinderTank"].parent
     dest = tmp_path_factory.mktemp("null")
-    build_null_fmus(donors, dest, ADAPTERS)
+    build_null_fmus(donors, dest, COMPONENTS)
     return dest
 
 

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from pncw_cosim.orifice import FlowFunction, choked_flow_function, critical_pressure_ratio
+from pncw_cosim.physics.orifice import FlowFunction, choked_flow_function, critical_pressure_ratio
 
 K, R, T = 1.4, 287.0, 293.15
 FLOW = FlowFunction(K, R, 0.999)

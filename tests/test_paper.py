@@ -39,8 +39,8 @@ def test_paper_command_reproduces_the_paper_s_findings(tmp_path):
 
 
 def test_paper_scenario_lists_the_library_s_paper_velocities():
-    from pncw_cosim.calibration import PAPER_VELOCITIES
-    from pncw_cosim.paper import experiments
+    from pncw_cosim.studies.calibration import PAPER_VELOCITIES
+    from pncw_cosim.studies.paper import experiments
 
     methods, velocities = experiments(ROOT / "scenarios")
     assert tuple(velocities) == PAPER_VELOCITIES

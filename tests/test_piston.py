@@ -2,9 +2,9 @@
 
 import pytest
 
-from pncw_cosim.geometry import annulus_area
 from pncw_cosim.params import default_parameters
-from pncw_cosim.piston import acceleration, end_stop_force, pneumatic_force
+from pncw_cosim.physics.geometry import annulus_area
+from pncw_cosim.physics.piston import acceleration, end_stop_force, pneumatic_force
 
 P = default_parameters()
 A_B = annulus_area(P.D_bore, P.d_rod)

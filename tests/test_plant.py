@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pncw_cosim.integrators import (
+from pncw_cosim.params import default_parameters
+from pncw_cosim.physics.integrators import (
     GAMMA,
     NEWTON_TOL,
     SLOW_CONTRACTION,
@@ -18,10 +19,9 @@ from pncw_cosim.integrators import (
     _stages3,
     iteration_matrix_inverse,
 )
-from pncw_cosim.params import default_parameters
-from pncw_cosim.plant import CylinderTankPlant
-from pncw_cosim.reference_results import _balance
-from pncw_cosim.valve import spool_after, spool_integral, spool_rate, spool_zero_crossing
+from pncw_cosim.physics.plant import CylinderTankPlant
+from pncw_cosim.physics.valve import spool_after, spool_integral, spool_rate, spool_zero_crossing
+from pncw_cosim.studies.reference_results import _balance
 
 P = default_parameters()
 PLANT = CylinderTankPlant(P)

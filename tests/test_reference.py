@@ -5,10 +5,10 @@ import itertools
 import numpy as np
 import pytest
 
-from pncw_cosim.calibration import PAPER_VELOCITIES, velocity_sweep
-from pncw_cosim.drive import ServoGains, paper_motion
 from pncw_cosim.params import default_parameters
-from pncw_cosim.reference import simulate_conventional
+from pncw_cosim.physics.drive import ServoGains, paper_motion
+from pncw_cosim.studies.calibration import PAPER_VELOCITIES, velocity_sweep
+from pncw_cosim.studies.reference import simulate_conventional
 
 P = default_parameters()
 

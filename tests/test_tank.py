@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from pncw_cosim.orifice import FlowFunction
 from pncw_cosim.params import default_parameters
-from pncw_cosim.tank import (
+from pncw_cosim.physics.orifice import FlowFunction
+from pncw_cosim.physics.tank import (
     regulator_mass_flow,
     regulator_opening,
     tank_mass_flow,

@@ -6,14 +6,19 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pncw_cosim.orifice import FlowFunction
 from pncw_cosim.params import (
     ANR_PRESSURE,
     ANR_TEMPERATURE,
     MPYE_NOMINAL_FLOW,
     default_parameters,
 )
-from pncw_cosim.valve import saturate_command, spool_rate, static_spool_position, valve_mass_flow
+from pncw_cosim.physics.orifice import FlowFunction
+from pncw_cosim.physics.valve import (
+    saturate_command,
+    spool_rate,
+    static_spool_position,
+    valve_mass_flow,
+)
 
 P = default_parameters()
 FLOW = FlowFunction(P.k, P.R, P.r_lam)

@@ -1,11 +1,4 @@
-"""FMI 2.0 co-simulation adapters over the library (built into FMUs by build_fmus.py).
+"""FMI 2.0 co-simulation slaves over the components (pythonfmu), and their build.
 
-Importing this package needs pythonfmu; the physics library itself never imports it.
+Importing :mod:`.slave` needs pythonfmu; the physics library and the components never do.
 """
-
-ADAPTERS = {
-    "CylinderTank": "cylinder_tank",
-    "ServoValve": "servo_valve",
-    "FuzzySMC": "fuzzy_smc",
-    "LinearMotor": "linear_motor",
-}

@@ -6,8 +6,8 @@ way, but no physics: outputs hold their initial value (0), a step does nothing.
 
 from __future__ import annotations
 
-from ..components import StatelessModel
-from . import ADAPTERS
+from ..components import component
+from ..components.base import StatelessModel
 from .slave import PncwSlave
 
 
@@ -19,20 +19,15 @@ class PassThroughModel(StatelessModel):
         return self.values
 
 
-def _twin(name: str, module: str):
-    import importlib
-
-    real = getattr(importlib.import_module(f"{__package__}.{module}"), f"{name}Slave")
-    outputs = [v for v in real.VARIABLES if v.causality == "output"]
+def passthrough_class(name: str) -> type[PncwSlave]:
+    """The pass-through twin of the FMU called ``name``."""
+    variables = component(name).VARIABLES
+    outputs = [v for v in variables if v.causality == "output"]
 
     class Model(PassThroughModel):
         def __init__(self, p, options):
             self.values = {v.name: False if v.type == "Boolean" else 0.0 for v in outputs}
 
     text = f"Pass-through twin of {name}: benchmark floor, no physics."
-    attrs = {"VARIABLES": real.VARIABLES, "MODEL": Model, "FMU_DESCRIPTION": text}
+    attrs = {"VARIABLES": variables, "MODEL": Model, "FMU_DESCRIPTION": text}
     return type(f"{name}Slave", (PncwSlave,), attrs)
-
-
-for _name, _module in ADAPTERS.items():
-    globals()[f"{_name}Slave"] = _twin(_name, _module)

@@ -1,10 +1,11 @@
-"""The FMI 2.0 co-simulation slave shared by the four FMUs (pythonfmu), over the library.
+"""The FMI 2.0 co-simulation slave shared by the four FMUs (pythonfmu), over the components.
 
-An FMU is an adapter (one module of this package) declaring its :class:`Variable` list and a
-model object with ``outputs(time, inputs)``, ``step(time, h, inputs)``, ``get_state()`` and
-``set_state(state)``; :class:`PncwSlave` does the rest: registration, the calling sequence,
-input and parameter checks, the full FMU state, and the complete model description (units,
-descriptions, bounds, model structure) that pythonfmu alone does not write.
+An FMU is a component (:mod:`pncw_cosim.components`: its :class:`Variable` list and a model
+with ``outputs(time, inputs)``, ``step(time, h, inputs)``, ``get_state()`` and
+``set_state(state)``); :func:`slave_class` makes its slave, and :class:`PncwSlave` does the
+rest: registration, the calling sequence, input and parameter checks, the full FMU state, and
+the complete model description (units, descriptions, bounds, model structure) that
+pythonfmu alone does not write.
 
 Status mapping (pythonfmu turns a Python exception into fmi2Fatal and ``do_step`` returning
 False into fmi2Error; docs/fmus.md):
@@ -20,13 +21,14 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
+from ..components import component
+from ..components.base import Variable
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
 from ..units import UNITS
 
@@ -35,45 +37,6 @@ BUILD_INFO = Path(__file__).resolve().parents[1] / "build_info.json"
 
 class FmuUsageError(RuntimeError):
     """A call the FMU refuses: the message says what was called, with what, and what is allowed."""
-
-
-@dataclass(frozen=True)
-class Variable:
-    """One FMI variable of an FMU (SI units)."""
-
-    name: str
-    causality: str  # "parameter", "input" or "output"
-    unit: str = "1"
-    description: str = ""
-    start: float | int | bool | None = None
-    minimum: float | None = None
-    maximum: float | None = None
-    type: str = "Real"  # "Real", "Integer" or "Boolean"
-    depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
-    choices: tuple[str, ...] = ()  # Integer options: the meaning of 0, 1, ...
-
-    def range_text(self) -> str:
-        if self.choices:
-            return ", ".join(f"{i} = {c}" for i, c in enumerate(self.choices))
-        lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
-        hi = "inf" if self.maximum is None else f"{self.maximum:g}"
-        return f"[{lo}, {hi}] {self.unit}"
-
-
-def parameter(name: str) -> Variable:
-    """The FMI parameter for a parameter of the library's set: unit, range and provenance."""
-    p = PARAMETERS_BY_NAME[name]
-    lo = p.minimum if math.isfinite(p.minimum) else None
-    hi = p.maximum if math.isfinite(p.maximum) else None
-    text = f"{p.description} [{p.provenance}: {p.source}]"
-    return Variable(name, "parameter", p.unit, text, p.value, lo, hi)
-
-
-def option(name: str, description: str, choices: tuple[str, ...], start: int = 0) -> Variable:
-    """An Integer parameter choosing among named alternatives (0, 1, ...)."""
-    text = f"{description}: " + ", ".join(f"{i} = {c}" for i, c in enumerate(choices))
-    return Variable(name, "parameter", description=text, start=start, type="Integer",
-                    minimum=0, maximum=len(choices) - 1, choices=choices)  # fmt: skip
 
 
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
@@ -370,3 +333,11 @@ def _complete_model_description(root: Element, variables: tuple[Variable, ...]) 
         SubElement(outputs, "Unknown", index=str(index[var.name]), dependencies=deps)
         SubElement(initial, "Unknown", index=str(index[var.name]),
                    dependencies=" ".join(map(str, knowns)))  # fmt: skip
+
+
+def slave_class(name: str) -> type[PncwSlave]:
+    """The slave class of the FMU called ``name``, over its component module."""
+    module = component(name)
+    attrs = {"VARIABLES": module.VARIABLES, "MODEL": module.MODEL,
+             "FMU_DESCRIPTION": module.DESCRIPTION}  # fmt: skip
+    return type(f"{name}Slave", (PncwSlave,), attrs)

@@ -31,15 +31,15 @@ def run_scenario(path, *, out=None, fmu_dir=None, overrides=None, build=True, pr
     their sources. overrides: {"instance.parameter": value, "motion.v_max": value}.
     On failure a RunError carries the partial result, which is written to out first.
     """
-    from ..build import ensure_built
-    from ..fmu import ADAPTERS
+    from ..components import COMPONENTS
+    from ..fmu.build import ensure_built
     from .experiment import stop_time_of, summary_of
     from .results import write_results
 
     path = Path(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:
-        names = [n for n in _fmu_names(path) if n in ADAPTERS]
+        names = [n for n in _fmu_names(path) if n in COMPONENTS]
         ensure_built(fmu_dir, names, log=lambda m: progress and progress(m))
     scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
     try:

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from ..drive import paper_motion
 from ..metrics import run_summary
 from ..params import PARAMETERS_BY_NAME, default_parameters
+from ..physics.drive import paper_motion
 
 
 def physical_parameters(scenario):

@@ -23,6 +23,6 @@ def write_results(result, out: Path, plots: bool = True) -> None:
                "stop_time_s": float(result.t[-1]), "strokes": result.metrics}  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if plots and result.complete:
-        from ..plots import run_figures
+        from ..report.plots import run_figures
 
         run_figures(result, out)

@@ -2,9 +2,9 @@
 
 ``CylinderTankPlant`` is eqs. (1)-(5)/(9) as a model with state x = [z, z_dot, P_b]
 (+ [P_t] for a finite tank) and inputs u = (F_m, mdot_v) held constant over a step (zero-order
-hold, as a co-simulation delivers them). The monolithic :class:`~pncw_cosim.rig.Rig` uses
+hold, as a co-simulation delivers them). The monolithic :class:`~pncw_cosim.physics.rig.Rig` uses
 the same right-hand side; :meth:`CylinderTankPlant.step` integrates it with the fixed-step
-L-stable SDIRK2 of :mod:`pncw_cosim.integrators`.
+L-stable SDIRK2 of :mod:`pncw_cosim.physics.integrators`.
 """
 
 from __future__ import annotations

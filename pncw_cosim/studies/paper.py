@@ -11,7 +11,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from .master import ScenarioError, run_scenario
+from ..master import ScenarioError, run_scenario
 
 PAPER = {  # Tsai & Shih, Section 5
     "conventional": "60 kPa rise going down, 40 kPa drop going up (highest velocity)",
@@ -64,7 +64,7 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
     (out / "paper.json").write_text(json.dumps(rows, indent=2) + "\n")
     (out / "report.md").write_text(report(rows))
     if plots:
-        from .plots import pressure_by_velocity
+        from ..report.plots import pressure_by_velocity
 
         for method, (filename, title) in FIGURES.items():
             if traces.get(method):

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .master import RunError, run_scenario
-from .params import default_parameters
+from ..master import RunError, run_scenario
+from ..params import default_parameters
 from .reference import simulate
 
 BASE_STEPS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 5e-3, 10e-3)  # s

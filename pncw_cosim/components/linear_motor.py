@@ -1,4 +1,4 @@
-"""LinearMotor FMU: motion-profile generator and position servo of the linear-motor drive.
+"""LinearMotor: motion-profile generator and position servo of the linear-motor drive.
 
 F_m at a communication point depends on the current inputs z and z_dot (direct
 feedthrough): the servo acts on the measured state of the same instant.
@@ -6,9 +6,12 @@ feedthrough): the servo acts on the measured state of the same instant.
 
 from __future__ import annotations
 
-from ..components import LinearMotorModel
 from ..params import default_parameters
-from .slave import PncwSlave, Variable, parameter
+from ..physics.drive import ServoGains, paper_motion, servo_force
+from .base import StatelessModel, Variable, parameter
+
+DESCRIPTION = ("Linear-motor drive: trapezoidal motion profile and 20 Hz position servo "
+               "with feed-forward and force limit.")  # fmt: skip
 
 _P = default_parameters()
 PARAMETERS = ("M", "g", "beta", "P_d", "P_e", "D_bore", "d_rod", "f_drive", "zeta_drive",
@@ -26,8 +29,15 @@ VARIABLES = (
 )  # fmt: skip
 
 
-class LinearMotorSlave(PncwSlave):
-    VARIABLES = VARIABLES
-    MODEL = LinearMotorModel
-    FMU_DESCRIPTION = ("Linear-motor drive: trapezoidal motion profile and 20 Hz position servo "
-                   "with feed-forward and force limit.")  # fmt: skip
+class LinearMotorModel(StatelessModel):
+    def __init__(self, p, options):
+        self.motion = paper_motion(p)
+        self.gains = ServoGains.from_params(p)
+
+    def outputs(self, time, inputs) -> dict:
+        z_ref, v_ref, a_ref = self.motion.reference(time)
+        F_m = servo_force(z_ref, v_ref, a_ref, inputs["z"], inputs["z_dot"], self.gains)
+        return {"F_m": F_m, "z_ref": z_ref, "v_ref": v_ref, "a_ref": a_ref}
+
+
+MODEL = LinearMotorModel

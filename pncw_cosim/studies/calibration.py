@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 from scipy.optimize import least_squares
 
-from .params import CALIBRATION_FILE, PARAMETERS_BY_NAME, ParameterSet, default_parameters
+from ..params import CALIBRATION_FILE, PARAMETERS_BY_NAME, ParameterSet, default_parameters
 from .reference import simulate, simulate_conventional
 
 TARGET_VELOCITY = 0.5  # m/s, the highest setting velocity of the paper's set

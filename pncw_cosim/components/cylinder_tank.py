@@ -1,11 +1,15 @@
-"""CylinderTank FMU: chamber B, tank branch, piston-load dynamics with friction."""
+"""CylinderTank: chamber B, tank branch, piston-load dynamics with friction."""
 
 from __future__ import annotations
 
-from ..components import CylinderTankModel
-from ..geometry import annulus_area
 from ..params import default_parameters
-from .slave import PncwSlave, Variable, option, parameter
+from ..physics.geometry import annulus_area
+from ..physics.plant import CylinderTankPlant
+from .base import Variable, option, parameter
+
+DESCRIPTION = ("Pneumatic counterweight cylinder (chamber B, rod side) with its tank "
+               "branch and the 95 kg load: Tsai & Shih eqs. (1)-(5), (9).")  # fmt: skip
+TANK_OPTIONS = ("ideal", "finite")
 
 _P = default_parameters()
 _F_BALANCE = _P.M * _P.g - (_P.P_d - _P.P_e) * annulus_area(_P.D_bore, _P.d_rod)
@@ -35,8 +39,31 @@ VARIABLES = (
 )  # fmt: skip
 
 
-class CylinderTankSlave(PncwSlave):
-    VARIABLES = VARIABLES
-    MODEL = CylinderTankModel
-    FMU_DESCRIPTION = ("Pneumatic counterweight cylinder (chamber B, rod side) with its tank "
-                   "branch and the 95 kg load: Tsai & Shih eqs. (1)-(5), (9).")  # fmt: skip
+class CylinderTankModel:
+    def __init__(self, p, options):
+        self.plant = CylinderTankPlant(p, TANK_OPTIONS[options["tank_model"]],
+                                       options["h_max"])  # fmt: skip
+        self.z0 = p.z_top
+        self.x = self.plant.initial_state(self.z0)
+
+    def reset(self, inputs) -> None:
+        self.x = self.plant.initial_state(self.z0)
+        self.plant.stepper.set_state({"Minv": None, "h_used": 0.0, "age": 0, "slope": None})
+
+    def outputs(self, time, inputs) -> dict:
+        out = self.plant.outputs(self.x, inputs["F_m"])
+        out["P_tank"] = out.pop("P_t")
+        return out
+
+    def step(self, time, h, inputs) -> None:
+        self.x = self.plant.step(self.x, h, inputs["F_m"], inputs["mdot_v"])
+
+    def get_state(self) -> dict:
+        return {"x": [float(v) for v in self.x], "stepper": self.plant.stepper.get_state()}
+
+    def set_state(self, state) -> None:
+        self.x = [float(v) for v in state["x"]]
+        self.plant.stepper.set_state(state["stepper"])
+
+
+MODEL = CylinderTankModel

@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import SimpleNamespace
 
+from ..params import ParameterSet
 from .drive import MotionProfile, ServoGains, paper_motion, servo_force
-from .params import ParameterSet
 from .plant import TANK_MODELS, CylinderTankPlant
 from .valve import spool_rate, static_spool_position, valve_mass_flow
 

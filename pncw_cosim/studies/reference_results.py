@@ -15,9 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .components import CylinderTankModel, FuzzySMCModel, LinearMotorModel, ServoValveModel
-from .geometry import annulus_area
-from .params import default_parameters
+from ..components.cylinder_tank import CylinderTankModel
+from ..components.fuzzy_smc import FuzzySMCModel
+from ..components.linear_motor import LinearMotorModel
+from ..components.servo_valve import ServoValveModel
+from ..params import default_parameters
+from ..physics.geometry import annulus_area
 
 STEP = 1e-3  # s
 
@@ -42,7 +45,7 @@ def _signals(name: str, t: np.ndarray, p) -> dict[str, np.ndarray]:
     raise ValueError(f"unknown component {name!r}")
 
 
-COMPONENTS = {
+CASES = {
     "CylinderTank": (CylinderTankModel, {"tank_model": 0, "h_max": 1e-3}, 0.6),
     "ServoValve": (ServoValveModel, {"spool_dynamics": 1}, 0.5),
     "FuzzySMC": (FuzzySMCModel, {"law": 0}, 1.0),
@@ -52,7 +55,7 @@ COMPONENTS = {
 
 def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """(inputs, outputs) of one component on its reference signal, time included."""
-    model_class, options, stop = COMPONENTS[name]
+    model_class, options, stop = CASES[name]
     p = default_parameters()
     t = np.arange(round(stop / STEP) + 1) * STEP
     inputs = {"time": t, **_signals(name, t, p)}

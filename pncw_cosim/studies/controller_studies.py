@@ -6,11 +6,11 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from .drive import paper_motion
-from .geometry import annulus_area
-from .params import ParameterSet
+from ..params import ParameterSet
+from ..physics.drive import paper_motion
+from ..physics.geometry import annulus_area
+from ..physics.valve import flow_gain_b
 from .reference import ReferenceResult, simulate
-from .valve import flow_gain_b
 
 
 def largest_variation(run: ReferenceResult) -> float:

@@ -42,7 +42,7 @@ def osp_from_scenario(scenario_path: Path, fmu_dir: Path, folder: Path) -> Path:
     """OspSystemStructure.xml in folder for a scenario file, with its FMUs copied beside it."""
     import shutil
 
-    from .master.scenario import load_scenario
+    from .scenario import load_scenario
 
     scenario = load_scenario(scenario_path, fmu_dir=fmu_dir)
     folder = Path(folder)

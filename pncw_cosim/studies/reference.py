@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .controller import PressureController
-from .metrics import StrokeMetrics, stroke_metrics
-from .params import ParameterSet, default_parameters
-from .rig import Rig
+from ..metrics import StrokeMetrics, stroke_metrics
+from ..params import ParameterSet, default_parameters
+from ..physics.controller import PressureController
+from ..physics.rig import Rig
 
 SOLVERS = ("Radau", "BDF", "LSODA")
 #: absolute tolerances per state: z [m], z_dot [m/s], P_b [Pa], x_v [1], P_t [Pa]

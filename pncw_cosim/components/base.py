@@ -1,0 +1,71 @@
+"""What every component declares: its FMI variables and a plain model (no FMI import).
+
+A component module (one per FMU) holds ``DESCRIPTION``, its ``VARIABLES`` and its ``MODEL``
+class side by side. A model has ``reset(inputs)``, ``outputs(time, inputs) -> dict``,
+``step(time, h, inputs)`` with the inputs held over the step, and ``get_state()`` /
+``set_state(state)`` returning and taking plain JSON-compatible data. Inputs and outputs are
+dicts keyed by the FMU variable names (SI units). The FMI slave of :mod:`pncw_cosim.fmu`
+wraps them; the reference results in ``fmus/*/`` are produced by them directly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..params import PARAMETERS_BY_NAME
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI variable of an FMU (SI units)."""
+
+    name: str
+    causality: str  # "parameter", "input" or "output"
+    unit: str = "1"
+    description: str = ""
+    start: float | int | bool | None = None
+    minimum: float | None = None
+    maximum: float | None = None
+    type: str = "Real"  # "Real", "Integer" or "Boolean"
+    depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
+    choices: tuple[str, ...] = ()  # Integer options: the meaning of 0, 1, ...
+
+    def range_text(self) -> str:
+        if self.choices:
+            return ", ".join(f"{i} = {c}" for i, c in enumerate(self.choices))
+        lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
+        hi = "inf" if self.maximum is None else f"{self.maximum:g}"
+        return f"[{lo}, {hi}] {self.unit}"
+
+
+def parameter(name: str) -> Variable:
+    """The FMI parameter for a parameter of the library's set: unit, range and provenance."""
+    p = PARAMETERS_BY_NAME[name]
+    lo = p.minimum if math.isfinite(p.minimum) else None
+    hi = p.maximum if math.isfinite(p.maximum) else None
+    text = f"{p.description} [{p.provenance}: {p.source}]"
+    return Variable(name, "parameter", p.unit, text, p.value, lo, hi)
+
+
+def option(name: str, description: str, choices: tuple[str, ...], start: int = 0) -> Variable:
+    """An Integer parameter choosing among named alternatives (0, 1, ...)."""
+    text = f"{description}: " + ", ".join(f"{i} = {c}" for i, c in enumerate(choices))
+    return Variable(name, "parameter", description=text, start=start, type="Integer",
+                    minimum=0, maximum=len(choices) - 1, choices=choices)  # fmt: skip
+
+
+class StatelessModel:
+    """A component whose outputs depend on time and inputs only: nothing to step or save."""
+
+    def reset(self, inputs) -> None:
+        pass
+
+    def step(self, time, h, inputs) -> None:
+        pass
+
+    def get_state(self) -> dict:
+        return {}
+
+    def set_state(self, state) -> None:
+        pass

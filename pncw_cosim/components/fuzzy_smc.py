@@ -1,0 +1,80 @@
+"""FuzzySMC: the sampled chamber-pressure controller (Section 4), as run on the rig.
+
+Timing: the controller samples its inputs at its own instants k/f_s (an integer count, not an
+accumulated time) and its output at a communication point t is the command in force from t:
+the command computed from the samples at t_k appears at t_k+1 (the rig's one-sample delay).
+The output is a state, not a function of the current inputs, so neither Jacobi nor
+Gauss-Seidel coupling adds a delay as long as the master steps this FMU after the valve (or
+in parallel); it must be stepped with communication points on its sampling instants.
+"""
+
+from __future__ import annotations
+
+from ..params import default_parameters
+from ..physics.controller import ControllerState, PressureController
+from .base import Variable, option, parameter
+
+DESCRIPTION = ("Fuzzy sliding-mode chamber-pressure controller, sampled at f_s with a "
+               "one-sample delay: Tsai & Shih eqs. (10)-(18).")  # fmt: skip
+LAWS = ("fsmc", "smc", "pi")
+SAMPLE_TOLERANCE = 1e-9  # s: a sampling instant this close to a communication point is on it
+
+_P = default_parameters()
+PARAMETERS = ("P_d", "P_s", "P_e", "k", "R", "r_lam", "f_s", "G_e", "G_v", "G_u", "u_max",
+              "b_min", "b_max", "N_vel", "q_z", "q_p", "K_pi_p", "K_pi_i", "K_smc",
+              "Phi_smc")  # fmt: skip
+
+VARIABLES = (
+    *(parameter(n) for n in PARAMETERS),
+    option("law", "control law", ("fuzzy sliding-mode control (paper)",
+                                  "sliding-mode control with boundary layer", "PI")),
+    Variable("P_b", "input", "Pa", "chamber-B pressure as measured, absolute", _P.P_d),
+    Variable("z", "input", "m", "mass position as measured", _P.z_top),
+    Variable("u", "output", "V", "valve command about the centre, in force from this instant",
+             minimum=-_P.u_max, maximum=_P.u_max),
+    Variable("S", "output", "Pa", "sliding variable P_b - P_d at the last sample"),
+    Variable("S_dot", "output", "Pa/s", "dS/dt at the last sample"),
+    Variable("z_dot_est", "output", "m/s", "estimated velocity at the last sample"),
+    Variable("u_hat", "output", "V", "nominal (equivalent) control, eq. (15)"),
+    Variable("u_fuzzy", "output", "V", "fuzzy (or switching, or PI) part of the command"),
+)  # fmt: skip
+
+
+class FuzzySMCModel:
+    def __init__(self, p, options):
+        self.ctrl = PressureController(p, LAWS[options["law"]], delay_samples=1)
+        self.T_s = 1.0 / p.f_s
+        self.k = 0  # index of the next sampling instant
+        self.u = 0.0
+
+    def reset(self, inputs) -> None:
+        self.ctrl.reset(inputs["P_b"], inputs["z"])
+        self.k, self.u = 0, 0.0
+
+    def outputs(self, time, inputs) -> dict:
+        last = self.ctrl.state.last
+        keys = ("S", "S_dot", "z_dot_est", "u_hat", "u_fuzzy")
+        return {"u": self.u, **{key: last.get(key, 0.0) for key in keys}}
+
+    def step(self, time, h, inputs) -> None:
+        end = time + h
+        while self.k * self.T_s < end - SAMPLE_TOLERANCE:
+            self.u = self.ctrl.sample(inputs["P_b"], inputs["z"])
+            self.k += 1
+        if self.k * self.T_s <= end + SAMPLE_TOLERANCE:  # the next instant is now: its command
+            self.u = self.ctrl.state.pending_u[0]
+
+    def get_state(self) -> dict:
+        st = self.ctrl.state
+        return {"k": self.k, "u": self.u, "z_window": list(st.z_window),
+                "S_previous": st.S_previous, "pending_u": list(st.pending_u),
+                "integral": st.integral, "last": dict(st.last)}  # fmt: skip
+
+    def set_state(self, state) -> None:
+        self.k, self.u = state["k"], state["u"]
+        self.ctrl.set_state(ControllerState(state["z_window"], state["S_previous"],
+                                            state["pending_u"], state["integral"],
+                                            state["last"]))  # fmt: skip
+
+
+MODEL = FuzzySMCModel

@@ -1,0 +1,1 @@
+"""What people read: Markdown tables, generated document sections, interface tables, figures."""
