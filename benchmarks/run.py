@@ -37,7 +37,7 @@ from pncw_cosim.fmu.build import ensure_built, source_revision  # noqa: E402
 from pncw_cosim.master import load_scenario, run_scenario  # noqa: E402
 from pncw_cosim.master.osp import osp_from_scenario, run_libcosim  # noqa: E402
 from pncw_cosim.params import default_parameters  # noqa: E402
-from pncw_cosim.report.docgen import markdown_table  # noqa: E402
+from pncw_cosim.report.tables import markdown_table  # noqa: E402
 from pncw_cosim.studies.convergence import convergence  # noqa: E402
 from pncw_cosim.studies.reference import simulate  # noqa: E402
 from pncw_cosim.studies.reference_results import CASES, read_csv  # noqa: E402

@@ -5,9 +5,15 @@ paper's equation numbers in the docstrings); FMUs and the master are thin layers
 """
 
 from .params import ParameterError, ParameterSet, default_parameters
+from .version import __version__
 
-__all__ = ["ParameterError", "ParameterSet", "default_parameters", "run_scenario"]
-__version__ = "0.1.0"
+__all__ = [
+    "ParameterError",
+    "ParameterSet",
+    "__version__",
+    "default_parameters",
+    "run_scenario",
+]
 
 
 def __getattr__(name: str):

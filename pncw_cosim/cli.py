@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .master.scenario import ScenarioError
 from .params import PARAMETERS_BY_NAME, ParameterError, ParameterSet, default_parameters
-from .report.docgen import markdown_table
+from .report.tables import markdown_table
 from .studies.calibration import PAPER_VELOCITIES
 
 PAPER_FIGURES_KPA = {"conventional": {"rise_down": 60.0, "drop_up": 40.0}}

@@ -1,5 +1,9 @@
 """Metrics of a run, computed from recorded signals (the master and the reference share them).
 
+The experiment is the paper's motion (:func:`~pncw_cosim.physics.drive.paper_motion`): its
+strokes are the windows the metrics are taken over, its end is a run's default stop time.
+The master asks this module, never the physics, about both.
+
 "Pressure variation" (equations.md) is P_b - P_d while the mass moves, from the start of a
 stroke's motion until the next motion starts: its peak above P_d (rise) and below P_d (drop)
 per stroke. The force variation is the same deviation times A_b.
@@ -11,6 +15,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .params import ANR_PRESSURE, ANR_TEMPERATURE
+from .physics.drive import MotionProfile, paper_motion
 from .physics.geometry import annulus_area
 
 
@@ -49,19 +55,24 @@ def stroke_metrics(t, P_b, F_m, p, motion) -> dict[str, StrokeMetrics]:
     return result
 
 
-#: ISO 8778 standard reference atmosphere: 100 kPa, 20 degC -> air density [kg/m3]
-def normal_litres(mass: float, R: float = 287.0) -> float:
+def normal_litres(mass: float, R: float) -> float:
     """Air mass [kg] as normal litres (ISO 8778 ANR: 100 kPa, 20 degC)."""
-    return mass / (100e3 / (R * 293.15)) * 1e3
+    return mass / (ANR_PRESSURE / (R * ANR_TEMPERATURE)) * 1e3
 
 
-def run_summary(t, signals: dict, p, motion) -> dict:
+def experiment_stop_time(p) -> float:
+    """The end of the experiment's motion, its last dwell included [s]."""
+    return paper_motion(p).stop_time
+
+
+def run_summary(t, signals: dict, p, motion: MotionProfile | None = None) -> dict:
     """Per-stroke metrics of a run for summary.json (units in the key names).
 
     signals: "pressure" (chamber B, Pa) and "motor_force" (N) are required;
     "supply_mass" and "vented_mass" (cumulative kg) give the compressed-air use.
     """
     t = np.asarray(t)
+    motion = motion if motion is not None else paper_motion(p)
     strokes = stroke_metrics(t, signals["pressure"], signals["motor_force"], p, motion)
     summary = {}
     for (name, t_from, t_to), m in zip(motion.stroke_windows(), strokes.values(), strict=True):

@@ -328,13 +328,3 @@ class ParameterSet(Mapping[str, float]):
 def default_parameters() -> ParameterSet:
     """The documented default parameter set (paper values, data sheet, calibration)."""
     return ParameterSet({p.name: p.value for p in PARAMETERS})
-
-
-def markdown_table() -> str:
-    """The parameter set as a Markdown table (docs/parameters.md is generated from it)."""
-    from .report.docgen import markdown_table as table
-
-    rows = [[f"`{p.name}`", f"{p.value:.6g}", p.unit, p.symbol, p.description, p.provenance,
-             p.source] for p in PARAMETERS]  # fmt: skip
-    header = ["name", "value", "unit", "symbol", "meaning", "provenance", "source"]
-    return table(header, rows) + "\n"

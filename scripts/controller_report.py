@@ -9,8 +9,9 @@ from pathlib import Path
 
 from pncw_cosim.params import PARAMETERS_BY_NAME, default_parameters
 from pncw_cosim.physics.fuzzy import rule_table_markdown
-from pncw_cosim.report.docgen import markdown_table, replace_section
+from pncw_cosim.report.docgen import replace_section
 from pncw_cosim.report.plots import pressure_by_velocity
+from pncw_cosim.report.tables import markdown_table
 from pncw_cosim.studies.calibration import BASELINE_GAINS, PAPER_VELOCITIES
 from pncw_cosim.studies.controller_studies import (
     error_budget,

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from pncw_cosim.components import COMPONENTS
 from pncw_cosim.fmu.build import ensure_built
-from pncw_cosim.report.docgen import markdown_table, replace_section
+from pncw_cosim.report.docgen import replace_section
+from pncw_cosim.report.tables import markdown_table
 from pncw_cosim.studies.calibration import PAPER_VELOCITIES
 from pncw_cosim.studies.convergence import convergence, velocity_check
 

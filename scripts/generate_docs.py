@@ -14,9 +14,9 @@ import tempfile
 from pathlib import Path
 
 from pncw_cosim.components import COMPONENTS
-from pncw_cosim.params import markdown_table
 from pncw_cosim.report.docgen import replace_section
 from pncw_cosim.report.interface_docs import interface_table
+from pncw_cosim.report.tables import parameter_table
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADER = """# Parameters
@@ -30,7 +30,7 @@ documented engineering choice).
 
 
 def parameters_doc() -> str:
-    return HEADER + markdown_table()
+    return HEADER + parameter_table()
 
 
 def fmu_readme(name: str, table: str) -> str:

@@ -23,8 +23,8 @@ import uuid
 from datetime import UTC, datetime
 from pathlib import Path
 
-from .. import __version__
 from ..components import COMPONENTS
+from ..version import __version__
 
 LIBRARY = Path(__file__).resolve().parents[1]
 DEFAULT_DEST = Path("fmus")
@@ -154,11 +154,11 @@ def sources_mtime() -> float:
 
 
 def ensure_built(dest: Path, names, log=print) -> dict[str, Path]:
-    """Build the FMUs that are missing in dest or older than their sources; a lock file
-    serialises concurrent callers."""
+    """Build those of the FMUs ``names`` that are ours and missing in dest or older than
+    their sources (other names are left alone); a lock file serialises concurrent callers."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    paths = {name: dest / f"{name}.fmu" for name in names}
+    paths = {name: dest / f"{name}.fmu" for name in names if name in COMPONENTS}
     with open(dest / ".build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         newest = sources_mtime()

@@ -31,7 +31,6 @@ def run_scenario(path, *, out=None, fmu_dir=None, overrides=None, build=True, pr
     their sources. overrides: {"instance.parameter": value, "motion.v_max": value}.
     On failure a RunError carries the partial result, which is written to out first.
     """
-    from ..components import COMPONENTS
     from ..fmu.build import ensure_built
     from .experiment import stop_time_of, summary_of
     from .results import write_results
@@ -39,8 +38,7 @@ def run_scenario(path, *, out=None, fmu_dir=None, overrides=None, build=True, pr
     path = Path(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:
-        names = [n for n in _fmu_names(path) if n in COMPONENTS]
-        ensure_built(fmu_dir, names, log=lambda m: progress and progress(m))
+        ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))
     scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
     try:
         result = run_scenario_object(scenario, stop_time_of(scenario))

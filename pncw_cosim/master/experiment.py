@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from ..metrics import run_summary
+from ..metrics import experiment_stop_time, run_summary
 from ..params import PARAMETERS_BY_NAME, default_parameters
-from ..physics.drive import paper_motion
 
 
 def physical_parameters(scenario):
@@ -19,7 +18,7 @@ def stop_time_of(scenario) -> float:
     """The scenario's stop_time, or the end of the experiments' motion."""
     if scenario.stop_time is not None:
         return scenario.stop_time
-    return paper_motion(physical_parameters(scenario)).stop_time
+    return experiment_stop_time(physical_parameters(scenario))
 
 
 def summary_of(result) -> dict:
@@ -29,5 +28,4 @@ def summary_of(result) -> dict:
                if name in result.columns}  # fmt: skip
     if "pressure" not in signals or "motor_force" not in signals:
         return {}
-    p = physical_parameters(scenario)
-    return run_summary(result.t, signals, p, paper_motion(p))
+    return run_summary(result.t, signals, physical_parameters(scenario))

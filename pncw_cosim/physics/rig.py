@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import SimpleNamespace
 
-from ..params import ParameterSet
 from .drive import MotionProfile, ServoGains, paper_motion, servo_force
+from .parameters import Parameters
 from .plant import TANK_MODELS, CylinderTankPlant
 from .valve import spool_rate, static_spool_position, valve_mass_flow
 
@@ -47,7 +47,7 @@ class Rig:
 
     def __init__(
         self,
-        p: ParameterSet,
+        p: Parameters,
         method: str = "conventional",
         *,
         motion: MotionProfile | None = None,

@@ -21,10 +21,3 @@ def section(doc: str, name: str) -> str:
     """The text between the ``name`` markers of ``doc``."""
     begin, end = markers(name)
     return doc.partition(begin)[2].partition(end)[0].strip("\n")
-
-
-def markdown_table(header: list[str], rows: list[list[str]]) -> str:
-    """A Markdown table from a header and rows of already formatted cells."""
-    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fmpy import read_model_description
 
-from .docgen import markdown_table
+from .tables import markdown_table
 
 COLUMNS = ["variable", "causality", "type", "unit", "start", "min", "max", "description"]
 
