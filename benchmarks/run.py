@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from null_fmus import build_null_fmus  # noqa: E402
 
 from pncw_cosim.components import COMPONENTS  # noqa: E402
-from pncw_cosim.fmu.build import ensure_built, source_revision  # noqa: E402
+from pncw_cosim.fmu.build import ensure_built  # noqa: E402
 from pncw_cosim.master import load_scenario, run_scenario  # noqa: E402
 from pncw_cosim.master.osp import osp_from_scenario, run_libcosim  # noqa: E402
 from pncw_cosim.params import default_parameters  # noqa: E402
@@ -49,6 +49,13 @@ NULL = ROOT / "benchmarks" / ".null"  # null twins: the masters alone (null_fmus
 OUT_JSON = ROOT / "benchmarks" / "results.json"
 OUT_DOC = ROOT / "docs" / "performance.md"
 COMMAND = "python benchmarks/run.py"
+
+
+def source_revision() -> str:
+    """The git revision measured (with -dirty for uncommitted changes)."""
+    command = ["git", "-C", str(ROOT), "describe", "--always", "--dirty"]
+    proc = subprocess.run(command, capture_output=True, text=True)
+    return proc.stdout.strip() or "unknown"
 
 
 def stats(values):

@@ -17,11 +17,13 @@ NAMES = ("CylinderTank", "ServoValve", "FuzzySMC", "LinearMotor")
 LOGS = Logs()  # the master's logger callback, collecting every instance's messages
 
 
-def build(dest: Path) -> dict[str, Path]:
-    """Build the four FMUs into dest with build_fmus.py in a fresh process."""
-    subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "--dest", str(dest)],
-                   check=True, capture_output=True, text=True)  # fmt: skip
-    return {name: dest / f"{name}.fmu" for name in NAMES}
+def build(dest: Path, names=NAMES, passthrough: bool = False) -> dict[str, Path]:
+    """Build FMUs (default the four) into dest with build_fmus.py in a fresh process (one
+    that loaded FMUs would import their embedded pythonfmu)."""
+    flags = ["--passthrough"] if passthrough else []
+    command = [sys.executable, str(ROOT / "build_fmus.py"), "--dest", str(dest), *flags, *names]
+    subprocess.run(command, check=True, capture_output=True, text=True)
+    return {name: dest / f"{name}.fmu" for name in names}
 
 
 @dataclass

@@ -13,14 +13,10 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from pncw_cosim import __version__
 from pncw_cosim.studies.reference_results import CASES, read_csv, reference_result
 
 STATUS_DISCARD, STATUS_FATAL = 2, 4
-
-
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return build(tmp_path_factory.mktemp("fmus"))
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -34,7 +30,7 @@ def test_model_description_is_valid_and_complete(fmus, name):
             assert v.unit in units, v.name
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     assert float(md.defaultExperiment.stepSize) == pytest.approx(1e-3)
-    assert "Source revision" in md.description and md.version
+    assert f"Version {md.version}, build " in md.description and md.version == __version__
     outputs = [v for v in md.modelVariables if v.causality == "output"]
     assert len(md.outputs) == len(outputs) == len(md.initialUnknowns)
 
@@ -166,16 +162,17 @@ def test_all_four_fmus_and_two_instances_of_one_run_side_by_side(fmus):
 
 
 def test_two_builds_of_one_fmu_each_run_their_own_private_library(fmus, tmp_path):
-    other = build(tmp_path)["ServoValve"]
-    a, b = load(fmus["ServoValve"], "build-a"), load(other, "build-b")
-    ids = {read_model_description(str(p)).description.split("build ")[-1] for p in
-           (fmus["ServoValve"], other)}  # fmt: skip
+    twin = build(tmp_path, ["ServoValve"], passthrough=True)["ServoValve"]  # another build
+    a, b = load(fmus["ServoValve"], "build-a"), load(twin, "build-b")
+    ids = {read_model_description(str(p)).description.split("build ")[-1].rstrip(".") for p in
+           (fmus["ServoValve"], twin)}  # fmt: skip
     assert len(ids) == 2
     for inst in (a, b):
         inst.initialise()
-    assert drive_valve(a, 20) == drive_valve(b, 20)
+    assert drive_valve(b, 20) == [(0.0, 0.0, 0.0)] * 20  # the twin's library: no physics
+    assert all(x != 0.0 for x, _, _ in drive_valve(a, 20)[1:])  # beside it, the real one's
     for build_id in ids:
-        assert f"pncw_cosim_{build_id.rstrip('.')}" in sys.modules
+        assert f"pncw_cosim_{build_id}" in sys.modules
 
 
 def test_fmu_ignores_the_host_s_own_pncw_cosim(fmus, monkeypatch):

@@ -7,7 +7,7 @@ import sys
 import textwrap
 
 import pytest
-from fmi_host import NAMES, ROOT, build
+from fmi_host import NAMES, ROOT
 
 CHECK = textwrap.dedent("""
     import csv, sys
@@ -47,11 +47,6 @@ def venv(tmp_path_factory):
     if proc.returncode != 0:
         pytest.skip(f"cannot install fmpy into a fresh venv: {proc.stderr[-500:]}")
     return python
-
-
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return build(tmp_path_factory.mktemp("fmus"))
 
 
 def test_fresh_venv_runs_the_four_fmus_and_names_a_missing_scipy(venv, fmus):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmi_host import ROOT, build
+from fmi_host import ROOT
 
 from pncw_cosim.master.osp import osp_from_scenario
 from pncw_cosim.params import default_parameters
@@ -12,20 +12,18 @@ from pncw_cosim.params import default_parameters
 libcosim = pytest.importorskip("libcosimpy.CosimExecution")
 
 
-def active_rig_osp(folder):
-    fmus = build(folder / "built")
-    return osp_from_scenario(ROOT / "scenarios" / "active.toml", fmus["CylinderTank"].parent,
-                             folder)  # fmt: skip
+def active_rig_osp(folder, fmu_dir):
+    return osp_from_scenario(ROOT / "scenarios" / "active.toml", fmu_dir, folder)
 
 
-def test_libcosim_runs_the_active_rig(tmp_path):
+def test_libcosim_runs_the_active_rig(tmp_path, fmu_dir):
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.WARNING)
-    active_rig_osp(tmp_path)
+    active_rig_osp(tmp_path, fmu_dir)
     execution = CosimExecution.from_osp_config_file(str(tmp_path))
     observer = CosimObserver.create_time_series()
     execution.add_observer(observer)
@@ -55,15 +53,15 @@ def test_libcosim_runs_the_active_rig(tmp_path):
     assert np.abs(u).max() > 0.5  # the controller acted
 
 
-def test_libcosim_and_our_jacobi_master_agree_within_half_a_kpa(tmp_path):
+def test_libcosim_and_our_jacobi_master_agree_within_half_a_kpa(tmp_path, fmu_dir):
     from pncw_cosim.master import run_scenario
     from pncw_cosim.master.osp import run_libcosim
 
-    active_rig_osp(tmp_path)
+    active_rig_osp(tmp_path, fmu_dir)
     _, theirs = run_libcosim(tmp_path, 2.42, "plant", "P_b")
     text = (ROOT / "scenarios" / "active.toml").read_text()
     jacobi = tmp_path / "active_jacobi.toml"
     jacobi.write_text(text.replace('coupling = "gauss-seidel"', 'coupling = "jacobi"'))
-    ours = run_scenario(jacobi, fmu_dir=tmp_path / "built")["plant.P_b"]
+    ours = run_scenario(jacobi, fmu_dir=fmu_dir)["plant.P_b"]
     assert len(theirs) == len(ours) - 1
     assert np.max(np.abs(np.array(theirs) - ours[1:])) < 500.0  # Pa

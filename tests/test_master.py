@@ -10,7 +10,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
-from fmi_host import ROOT, build
+from fmi_host import ROOT
 
 import pncw_cosim
 from pncw_cosim.master import RunError, ScenarioError, load_scenario, run_scenario
@@ -18,11 +18,6 @@ from pncw_cosim.params import default_parameters
 from pncw_cosim.studies.reference import simulate
 
 SCENARIOS = ROOT / "scenarios"
-
-
-@pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    return build(tmp_path_factory.mktemp("fmus"))["CylinderTank"].parent
 
 
 @pytest.fixture(scope="module")

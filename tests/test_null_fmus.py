@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from fmi_host import ROOT, build
+from fmi_host import ROOT
 
 from pncw_cosim.components import COMPONENTS
 from pncw_cosim.master import run_scenario
@@ -24,8 +24,8 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 
 @pytest.fixture(scope="module")
-def null_dir(tmp_path_factory):
-    donors = build(tmp_path_factory.mktemp("fmus"))["CylinderTank"].parent
+def null_dir(tmp_path_factory, fmu_dir):
+    donors = fmu_dir
     dest = tmp_path_factory.mktemp("null")
     build_null_fmus(donors, dest, COMPONENTS)
     return dest

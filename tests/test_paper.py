@@ -5,14 +5,13 @@ import shutil
 import subprocess
 
 import pytest
-from fmi_host import ROOT, build
+from fmi_host import ROOT
 
 
-def test_paper_command_reproduces_the_paper_s_findings(tmp_path):
+def test_paper_command_reproduces_the_paper_s_findings(tmp_path, fmu_dir):
     exe = shutil.which("pncw-cosim")
     if exe is None:
         pytest.skip("console script not installed")
-    fmu_dir = build(tmp_path / "fmus")["CylinderTank"].parent
     out = tmp_path / "paper"
     proc = subprocess.run([exe, "paper", "--out", str(out), "--scenarios", str(ROOT / "scenarios"),
                            "--fmu-dir", str(fmu_dir)], capture_output=True, text=True,

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
@@ -31,8 +30,7 @@ from ..components import component
 from ..components.base import Variable
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
 from ..units import UNITS
-
-BUILD_INFO = Path(__file__).resolve().parents[1] / "build_info.json"
+from ..version import BUILD_INFO, __version__
 
 
 class FmuUsageError(RuntimeError):
@@ -288,11 +286,11 @@ class PncwSlave(Fmi2Slave):
                    **(model_options or {})}  # fmt: skip
         root = super().to_xml(options)
         info = json.loads(BUILD_INFO.read_text()) if BUILD_INFO.exists() else {}
-        root.set("version", info.get("version", "unbuilt"))
-        revision, build = info.get("revision", "unknown"), info.get("build_id", "none")
-        root.set(
-            "description", f"{self.FMU_DESCRIPTION} Source revision {revision}, build {build}."
-        )
+        root.set("version", __version__)
+        root.set("guid", info.get("guid", root.get("guid")))  # the content hash's, not random
+        root.attrib.pop("generationDateAndTime", None)  # optional; a date breaks reproducibility
+        build = info.get("build_id", "none")
+        root.set("description", f"{self.FMU_DESCRIPTION} Version {__version__}, build {build}.")
         _complete_model_description(root, self.VARIABLES)
         return root
 
