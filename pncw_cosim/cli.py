@@ -6,17 +6,17 @@ Exit codes: 0 success, 1 a run failed, 2 bad input (parameter, option or file).
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import sys
 from pathlib import Path
 
 from .master.scenario import ScenarioError
-from .params import PARAMETERS_BY_NAME, ParameterError, ParameterSet, default_parameters
-from .report.tables import markdown_table
-from .studies.calibration import PAPER_VELOCITIES
-
-PAPER_FIGURES_KPA = {"conventional": {"rise_down": 60.0, "drop_up": 40.0}}
+from .params import (
+    PARAMETERS_BY_NAME,
+    SETTING_VELOCITIES,
+    ParameterError,
+    default_parameters,
+)
+from .physics.choices import TANK_MODELS
 
 
 def _assignments(items: list[str]):
@@ -38,63 +38,6 @@ def _parse_overrides(items: list[str]) -> dict[str, float]:
             raise ParameterError(name, text, unit, "a real number: NAME=VALUE, e.g. A_t=1.4e-5")
         overrides[name] = value
     return overrides
-
-
-def _write_run_csv(path: Path, result) -> None:
-    names = ["z", "z_dot", "P_b", "F_m", "F_p", "F_f", "mdot_t", "P_t", "z_ref", "v_ref"]
-    units = ["m", "m/s", "Pa", "N", "N", "N", "kg/s", "Pa", "m", "m/s"]
-    with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["time", *names])
-        writer.writerow(["s", *units])
-        columns = [result.t] + [result[n] for n in names]
-        writer.writerows(zip(*columns, strict=True))
-
-
-def reference_sweep(p: ParameterSet, velocities, out: Path | None, tank: str, plots: bool):
-    """Run the conventional reference at each velocity; print the table; write results."""
-    from .studies.reference import simulate_conventional
-
-    rows, runs = [], []
-    for i, v in enumerate(velocities, 1):
-        print(f"[{i}/{len(velocities)}] conventional reference, v = {v:g} m/s ...",
-              file=sys.stderr, flush=True)  # fmt: skip
-        result = simulate_conventional(p.replace(v_max=v), tank=tank)
-        m = result.metrics
-        rows.append({
-            "method": "conventional",
-            "velocity_m_s": v,
-            "pressure_rise_kPa": m["down"].pressure_rise / 1e3,
-            "pressure_drop_kPa": m["up"].pressure_drop / 1e3,
-            "force_variation_N": max(s.force_variation for s in m.values()),
-            "strokes": {name: s.as_dict() for name, s in m.items()},
-        })  # fmt: skip
-        runs.append((v, result.t, result["P_b"], result["z"]))
-        if out is not None:
-            _write_run_csv(out / f"conventional_v{v:g}.csv", result)
-    print(format_table(rows))
-    if out is not None:
-        (out / "reference_sweep.json").write_text(json.dumps(rows, indent=2) + "\n")
-        if plots:
-            from .report.plots import pressure_by_velocity
-
-            pressure_by_velocity(runs, p.P_d, out / "conventional_pressure.png",
-                                 "Conventional method (monolithic reference)")  # fmt: skip
-        print(f"results written to {out}/", file=sys.stderr)
-    return rows
-
-
-def format_table(rows) -> str:
-    """The sweep as a Markdown table beside the paper's figures."""
-    paper = PAPER_FIGURES_KPA["conventional"]
-    header = ["method", "v [m/s]", "peak rise, down [kPa]", "peak drop, up [kPa]",
-              "force variation [N]"]  # fmt: skip
-    cells = [[r["method"], f"{r['velocity_m_s']:g}", f"{r['pressure_rise_kPa']:.1f}",
-              f"{r['pressure_drop_kPa']:.1f}", f"{r['force_variation_N']:.1f}"]
-             for r in rows]  # fmt: skip
-    cells.append(["paper, conventional", "highest", f"{paper['rise_down']:g}",
-                  f"{paper['drop_up']:g}", "-"])  # fmt: skip
-    return markdown_table(header, cells)
 
 
 def _velocities(text: str) -> list[float]:
@@ -215,16 +158,17 @@ def build_parser() -> argparse.ArgumentParser:
     ref.add_argument(
         "--velocities",
         type=_velocities,
-        default=list(PAPER_VELOCITIES),
-        help="setting velocities in m/s, comma-separated (default 0.1,...,0.5)",
+        default=list(SETTING_VELOCITIES),
+        help="setting velocities in m/s, comma-separated (default: "
+        + ",".join(f"{v:g}" for v in SETTING_VELOCITIES)
+        + ")",
     )
     ref.add_argument("--out", type=Path, help="folder for CSV, JSON and PNG results")
     ref.add_argument(
         "--tank",
-        choices=("ideal", "finite"),
+        choices=TANK_MODELS.keys,
         default="ideal",
-        help="ideal tank (pressure held at P_t, the paper's assumption) or "
-        "finite tank V_t with regulator",
+        help="; ".join(f"{key}: {text}" for key, text in TANK_MODELS.items),
     )
     ref.add_argument(
         "--set",
@@ -243,7 +187,12 @@ def cmd_reference(args) -> None:
     p = default_parameters().replace(**_parse_overrides(args.overrides))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-    reference_sweep(p, args.velocities, args.out, args.tank, not args.no_plots)
+    from .studies.reference_sweep import reference_sweep, sweep_table
+
+    rows = reference_sweep(p, args.velocities, args.out, args.tank, not args.no_plots, _stderr)
+    print(sweep_table(rows))
+    if args.out is not None:
+        _stderr(f"results written to {args.out}/")
 
 
 def main(argv: list[str] | None = None) -> int:

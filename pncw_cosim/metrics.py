@@ -91,3 +91,17 @@ def run_summary(t, signals: dict, p, motion: MotionProfile | None = None) -> dic
                 entry[key] = normal_litres(float(mass[window][-1] - mass[window][0]), p.R)
         summary[name] = entry
     return summary
+
+
+def experiment_row(strokes: dict, **labels) -> dict:
+    """One row of a table of experiments (paper.json, reference_sweep.json): the labels
+    (method, velocity, ...), the largest of each metric over the strokes, and the strokes.
+
+    A name means one thing everywhere: ``pressure_rise_kPa`` is one stroke's rise (in
+    summary.json and under ``strokes``); ``max_pressure_rise_kPa`` is the largest over all.
+    """
+    largest = {
+        f"max_{key}": max(s[key] for s in strokes.values())
+        for key in ("pressure_rise_kPa", "pressure_drop_kPa", "force_variation_N")
+    }
+    return {**labels, **largest, "strokes": strokes}

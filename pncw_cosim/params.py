@@ -122,7 +122,14 @@ _TUNED = (
     "calibrated (scripts/tune_baselines.py): smallest peak at 0.5 m/s on the full rig with "
     "a 6 dB gain margin; docs/controller.md"
 )
-_MOTION = "assumed: the motion of the paper's experiments as the project documents it"
+#: the setting velocities of the experiments [m/s]: this project's choice, the paper names
+#: no values (it reports the highest velocity only)
+SETTING_VELOCITIES = (0.1, 0.2, 0.3, 0.4, 0.5)
+_SETTING = ", ".join(f"{v:g}" for v in SETTING_VELOCITIES)
+_MOTION = (
+    "assumed, because the paper shows the motion in its figures without stating it: the "
+    "project's reading of Figs. 9 and 10"
+)
 
 PARAMETERS: tuple[Parameter, ...] = (
     # load and cylinder
@@ -237,7 +244,8 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("z_top", 0.19, "m", "-", "upper rest position", "assumed", _MOTION, 0, INF),
     Parameter("z_bottom", 0.01, "m", "-", "lower rest position", "assumed", _MOTION, 0, INF),
     Parameter("v_max", 0.5, "m/s", "-", "velocity limit of the profile", "assumed",
-              _MOTION + "; the paper's set is 0.1-0.5 m/s", 0, INF, True),
+              "assumed, because the paper names no setting velocities: this project's "
+              f"experiments use {_SETTING} m/s, the default is the highest", 0, INF, True),
     Parameter("a_max", 5.0, "m/s2", "-", "acceleration of the profile", "assumed", _MOTION,
               0, INF, True),
     Parameter("t_dwell", 0.5, "s", "-", "dwell before, between and after the strokes",

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pncw_cosim.params import PARAMETERS_BY_NAME, default_parameters
+from pncw_cosim.params import PARAMETERS_BY_NAME, SETTING_VELOCITIES, default_parameters
 from pncw_cosim.physics.fuzzy import rule_table_markdown
 from pncw_cosim.report.docgen import replace_section
 from pncw_cosim.report.plots import pressure_by_velocity
 from pncw_cosim.report.tables import markdown_table
-from pncw_cosim.studies.calibration import BASELINE_GAINS, PAPER_VELOCITIES
+from pncw_cosim.studies.calibration import BASELINE_GAINS
 from pncw_cosim.studies.controller_studies import (
     error_budget,
     largest_variation,
@@ -64,7 +64,7 @@ def main() -> None:
     header = ["fuzzy SMC at 0.1 m/s, upward stroke", "P_b peak-to-peak [kPa]", "frequency [Hz]"]
     doc = replace_section(doc, "limitcycle", markdown_table(header, rows))
     print("law comparison ...")
-    runs = law_comparison(p, PAPER_VELOCITIES)
+    runs = law_comparison(p, SETTING_VELOCITIES)
     doc = replace_section(doc, "comparison", comparison_section(p, runs))
     FIGURE.parent.mkdir(exist_ok=True)
     fsmc = [(v, r.t, r["P_b"], r["z"]) for law, v, r in runs if law == "fsmc"]

@@ -9,9 +9,9 @@ from pathlib import Path
 
 from pncw_cosim.components import COMPONENTS
 from pncw_cosim.fmu.build import ensure_built
+from pncw_cosim.params import SETTING_VELOCITIES
 from pncw_cosim.report.docgen import replace_section
 from pncw_cosim.report.tables import markdown_table
-from pncw_cosim.studies.calibration import PAPER_VELOCITIES
 from pncw_cosim.studies.convergence import convergence, velocity_check
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,7 +31,7 @@ def main() -> None:
     text = replace_section(doc.read_text(), "convergence", table)
     rows = [[m, f"{h * 1e3:g}", f"{v:g}", f"{e / 1e3:.3f}"]
             for m, h, v, e in velocity_check(ROOT / "scenarios", fmu_dir, (1e-3, 2e-3),
-                                             PAPER_VELOCITIES)]  # fmt: skip
+                                             SETTING_VELOCITIES)]  # fmt: skip
     header = ["method", "base step [ms]", "v [m/s]", "max abs(dP_b) [kPa]"]
     doc.write_text(replace_section(text, "velocities", markdown_table(header, rows)))
 

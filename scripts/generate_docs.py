@@ -3,7 +3,8 @@
 Usage: python scripts/generate_docs.py
 
 - docs/parameters.md from pncw_cosim/params.py;
-- the interface tables of docs/fmus.md and fmus/<Name>/README.md from freshly built FMUs.
+- the interface tables of docs/fmus.md and fmus/<Name>/README.md from freshly built FMUs,
+  and the integrator's settings in docs/fmus.md from the code.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 from pncw_cosim.components import COMPONENTS
 from pncw_cosim.report.docgen import replace_section
-from pncw_cosim.report.interface_docs import interface_table
+from pncw_cosim.report.interface_docs import integrator_text, interface_table
 from pncw_cosim.report.tables import parameter_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,7 +52,7 @@ def main() -> None:
             table = interface_table(Path(dest) / f"{name}.fmu")
             doc = replace_section(doc, f"interface-{name}", table)
             (ROOT / "fmus" / name / "README.md").write_text(fmu_readme(name, table))
-        doc_path.write_text(doc)
+        doc_path.write_text(replace_section(doc, "integrator", integrator_text()))
     print("wrote docs/parameters.md, docs/fmus.md and fmus/*/README.md")
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pncw_cosim.studies.reference_results import CASES, reference_result, write_csv
+from pncw_cosim.studies.reference_results import CASES, reference_result, write_reference_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -17,8 +17,8 @@ def main() -> None:
         folder = ROOT / "fmus" / name
         folder.mkdir(parents=True, exist_ok=True)
         inputs, outputs = reference_result(name)
-        write_csv(folder / "in.csv", inputs)
-        write_csv(folder / "out.csv", outputs)
+        write_reference_csv(folder / "in.csv", inputs)
+        write_reference_csv(folder / "out.csv", outputs)
         print(f"wrote {folder}/in.csv and out.csv ({len(inputs['time'])} rows)")
 
 

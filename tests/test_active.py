@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 
-from pncw_cosim.params import default_parameters
+from pncw_cosim.params import SETTING_VELOCITIES, default_parameters
 from pncw_cosim.physics.geometry import annulus_area
 from pncw_cosim.physics.valve import flow_gain_b
-from pncw_cosim.studies.calibration import PAPER_VELOCITIES
 from pncw_cosim.studies.reference import simulate
 
 P = default_parameters()
@@ -18,10 +17,10 @@ def largest_variation(run):
 
 @pytest.fixture(scope="module")
 def fsmc_runs():
-    return {v: simulate(P.replace(v_max=v), "active") for v in PAPER_VELOCITIES}
+    return {v: simulate(P.replace(v_max=v), "active") for v in SETTING_VELOCITIES}
 
 
-@pytest.mark.parametrize("v", PAPER_VELOCITIES)
+@pytest.mark.parametrize("v", SETTING_VELOCITIES)
 def test_fuzzy_smc_holds_15_kpa_at_every_velocity(fsmc_runs, v):
     run = fsmc_runs[v]
     assert largest_variation(run) <= 15e3

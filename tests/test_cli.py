@@ -21,9 +21,16 @@ def test_reference_sweep_writes_table_results_and_figure(tmp_path):
     assert "[2/2]" in proc.stderr  # progress indication
     rows = json.loads((tmp_path / "reference_sweep.json").read_text())
     assert [r["velocity_m_s"] for r in rows] == [0.3, 0.5]
-    assert rows[1]["pressure_rise_kPa"] > rows[0]["pressure_rise_kPa"]
-    header, units = (tmp_path / "conventional_v0.5.csv").read_text().splitlines()[:2]
-    assert header.startswith("time,z,z_dot,P_b") and units.startswith("s,m,m/s,Pa")
+    down = [r["strokes"]["down"]["pressure_rise_kPa"] for r in rows]
+    assert down[1] > down[0] and rows[1]["max_pressure_rise_kPa"] >= down[1]
+    run_folder = tmp_path / "runs" / "conventional_v0.5"
+    header = (run_folder / "results.csv").read_text().splitlines()[0]
+    units = json.loads((run_folder / "units.json").read_text())
+    assert header.startswith("time,z,z_dot,P_b")
+    assert units["time"] == "s" and units["P_b"] == "Pa" and units["z_dot"] == "m/s"
+    assert set(units) == set(header.split(","))
+    summary = json.loads((run_folder / "summary.json").read_text())
+    assert summary["strokes"] == rows[1]["strokes"]  # the run's metrics, the row's strokes
     assert (tmp_path / "conventional_pressure.png").stat().st_size > 10_000
 
 

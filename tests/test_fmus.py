@@ -288,3 +288,10 @@ def test_interface_docs_are_generated_from_the_model_descriptions(fmus, name):
     table = interface_table(fmus[name])
     assert section((ROOT / "docs" / "fmus.md").read_text(), f"interface-{name}") == table
     assert table in (ROOT / "fmus" / name / "README.md").read_text()
+
+
+def test_integrator_settings_in_the_docs_are_the_code_s():
+    from pncw_cosim.report.docgen import section
+    from pncw_cosim.report.interface_docs import integrator_text
+
+    assert section((ROOT / "docs" / "fmus.md").read_text(), "integrator") == integrator_text()

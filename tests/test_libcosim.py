@@ -7,7 +7,10 @@ import pytest
 from fmi_host import ROOT
 
 from pncw_cosim.master.osp import osp_from_scenario
+from pncw_cosim.metrics import experiment_stop_time
 from pncw_cosim.params import default_parameters
+
+STOP = experiment_stop_time(default_parameters())  # s: the 0.5 m/s paper motion
 
 libcosim = pytest.importorskip("libcosimpy.CosimExecution")
 
@@ -33,7 +36,7 @@ def test_libcosim_runs_the_active_rig(tmp_path, fmu_dir):
         refs = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
         observer.start_time_series(index, refs[variable], CosimVariableType.REAL)
         series[(instance, variable)] = (index, refs[variable])
-    stop = 2.42  # s: the 0.5 m/s motion of the paper's experiments
+    stop = STOP
     stop_ns = round(stop * 1e9)  # libcosim counts time in integer nanoseconds
     assert execution.simulate_until(stop_ns)
     assert execution.status().current_time == stop_ns
@@ -41,7 +44,7 @@ def test_libcosim_runs_the_active_rig(tmp_path, fmu_dir):
     for key, (index, ref) in series.items():
         _, _, samples = observer.time_series_real_samples(index, ref, 1, 5000)
         values[key] = np.array(samples)
-        expected = 242 if key[0] == "ctrl" else 2420  # the controller steps at 10 ms
+        expected = round(stop / (1e-2 if key[0] == "ctrl" else 1e-3))  # the controller: 10 ms
         assert len(samples) == expected and np.all(np.isfinite(samples))
     p = default_parameters()
     P_b, z, u = values[("plant", "P_b")], values[("plant", "z")], values[("ctrl", "u")]
@@ -58,7 +61,7 @@ def test_libcosim_and_our_jacobi_master_agree_within_half_a_kpa(tmp_path, fmu_di
     from pncw_cosim.master.osp import run_libcosim
 
     active_rig_osp(tmp_path, fmu_dir)
-    _, theirs = run_libcosim(tmp_path, 2.42, "plant", "P_b")
+    _, theirs = run_libcosim(tmp_path, STOP, "plant", "P_b")
     text = (ROOT / "scenarios" / "active.toml").read_text()
     jacobi = tmp_path / "active_jacobi.toml"
     jacobi.write_text(text.replace('coupling = "gauss-seidel"', 'coupling = "jacobi"'))

@@ -25,11 +25,11 @@ def test_paper_command_reproduces_the_paper_s_findings(tmp_path, fmu_dir):
     fastest = conv[-1]["strokes"]
     assert fastest["down"]["pressure_rise_kPa"] == pytest.approx(60.0, rel=0.10)
     assert fastest["up"]["pressure_drop_kPa"] == pytest.approx(40.0, rel=0.10)
-    rises = [r["pressure_rise_kPa"] for r in conv]
+    rises = [r["max_pressure_rise_kPa"] for r in conv]
     assert rises == sorted(rises) and len(set(rises)) == len(rises)
     for r in active:
-        assert max(r["pressure_rise_kPa"], r["pressure_drop_kPa"]) <= 15.0
-        assert r["force_variation_N"] <= 64.8
+        assert max(r["max_pressure_rise_kPa"], r["max_pressure_drop_kPa"]) <= 15.0
+        assert r["max_force_variation_N"] <= 64.8
     report = (out / "report.md").read_text()
     assert "| conventional | 0.5 | 60.0 | 40.0 |" in report
     for name in ("fig9_conventional.png", "fig10_active.png"):
@@ -37,10 +37,12 @@ def test_paper_command_reproduces_the_paper_s_findings(tmp_path, fmu_dir):
     assert (out / "runs" / "active_v0.3" / "results.csv").exists()
 
 
-def test_paper_scenario_lists_the_library_s_paper_velocities():
-    from pncw_cosim.studies.calibration import PAPER_VELOCITIES
+def test_paper_experiments_default_to_the_setting_velocities(tmp_path):
+    from pncw_cosim.params import SETTING_VELOCITIES
     from pncw_cosim.studies.paper import experiments
 
     methods, velocities = experiments(ROOT / "scenarios")
-    assert tuple(velocities) == PAPER_VELOCITIES
     assert methods == ["conventional", "active"]
+    assert tuple(velocities) == SETTING_VELOCITIES
+    (tmp_path / "paper.toml").write_text('methods = ["active"]\nvelocities = [0.25]\n')
+    assert experiments(tmp_path) == (["active"], [0.25])

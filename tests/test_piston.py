@@ -3,6 +3,7 @@
 import pytest
 
 from pncw_cosim.params import default_parameters
+from pncw_cosim.physics.drive import balance_force
 from pncw_cosim.physics.geometry import annulus_area
 from pncw_cosim.physics.piston import acceleration, end_stop_force, pneumatic_force
 
@@ -15,6 +16,7 @@ def test_balanced_mass_at_rest_does_not_accelerate():
     F_m = P.M * P.g - F_p
     z_ddot, F_f = acceleration(0.1, 0.0, F_m, F_p, P)
     assert z_ddot == 0.0 and F_f == 0.0
+    assert balance_force(P) == pytest.approx(F_m, rel=1e-15)  # the drive's and FMU's balance
 
 
 def test_free_sliding_follows_newton():

@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pncw_cosim.params import default_parameters
+from pncw_cosim.physics.drive import balance_force
 from pncw_cosim.physics.integrators import (
     GAMMA,
     NEWTON_TOL,
@@ -21,7 +22,6 @@ from pncw_cosim.physics.integrators import (
 )
 from pncw_cosim.physics.plant import CylinderTankPlant
 from pncw_cosim.physics.valve import spool_after, spool_integral, spool_rate, spool_zero_crossing
-from pncw_cosim.studies.reference_results import _balance
 
 P = default_parameters()
 PLANT = CylinderTankPlant(P)
@@ -40,7 +40,7 @@ def test_plant_steps_match_scipy_with_motion_friction_and_an_end_stop(h):
     worst, top = 0.0, 0.0
     for k in range(round(0.6 / h)):
         t = k * h
-        F_m = _balance(P) + 300.0 * math.sin(2 * math.pi * 2.0 * t)
+        F_m = balance_force(P) + 300.0 * math.sin(2 * math.pi * 2.0 * t)
         mdot_v = 2e-3 * math.sin(2 * math.pi * 3.0 * t)
         x, ref = PLANT.step(x, h, F_m, mdot_v), scipy_step(ref, h, F_m, mdot_v)
         worst = max(worst, abs(x[2] - ref[2]))
@@ -51,7 +51,7 @@ def test_plant_steps_match_scipy_with_motion_friction_and_an_end_stop(h):
 
 @pytest.mark.parametrize("h", [1e-3, 10e-3])
 def test_stiff_relaxation_to_the_tank_pressure(h):
-    F_hold = _balance(P) + 2e3 * PLANT.A_b
+    F_hold = balance_force(P) + 2e3 * PLANT.A_b
     x = ref = np.array([0.05, 0.0, P.P_t + 2e3])
     for _ in range(30):
         x, ref = PLANT.step(x, h, F_hold, 0.0), scipy_step(ref, h, F_hold, 0.0)
@@ -90,14 +90,14 @@ def test_reusing_the_iteration_matrix_converges_to_the_same_steps():
     # on, but they stay far below the integrator's own error against scipy (tens of Pa)
     bound = (1e-9, 1e-7, 0.01)  # m, m/s, Pa
     for k in range(300):
-        F_m = _balance(P) + 300.0 * math.sin(2 * math.pi * 2.0 * k * 1e-3)
+        F_m = balance_force(P) + 300.0 * math.sin(2 * math.pi * 2.0 * k * 1e-3)
         x, y = fresh.step(x, 1e-3, F_m, 1e-3), reusing.step(y, 1e-3, F_m, 1e-3)
         assert all(abs(a - b) <= lim for a, b, lim in zip(x, y, bound, strict=True)), k
     assert reusing.stepper.age > 1  # the matrix was reused
 
 
 def test_three_state_stage_solver_is_the_general_one_written_out():
-    f = lambda y: PLANT.derivatives(y, _balance(P) + 250.0, 1e-3)  # noqa: E731
+    f = lambda y: PLANT.derivatives(y, balance_force(P) + 250.0, 1e-3)  # noqa: E731
     x, h = [0.1, 0.05, P.P_d + 3e3], 1e-3
     fx, gh = f(x), GAMMA * h
     Minv = iteration_matrix_inverse(f, x, fx, h, PLANT.scale)

@@ -5,9 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
-from pncw_cosim.params import default_parameters
+from pncw_cosim.params import SETTING_VELOCITIES, default_parameters
 from pncw_cosim.physics.drive import ServoGains, paper_motion
-from pncw_cosim.studies.calibration import PAPER_VELOCITIES, velocity_sweep
+from pncw_cosim.studies.calibration import velocity_sweep
 from pncw_cosim.studies.reference import simulate_conventional
 
 P = default_parameters()
@@ -15,7 +15,7 @@ P = default_parameters()
 
 @pytest.fixture(scope="module")
 def sweep():
-    return velocity_sweep(P, PAPER_VELOCITIES)
+    return velocity_sweep(P, SETTING_VELOCITIES)
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +79,8 @@ def test_laminar_region_error_is_negligible(fast_run):
 
 def test_finite_tank_stays_close_to_the_ideal_tank(fast_run):
     finite = simulate_conventional(P.replace(v_max=0.5), tank="finite")
-    assert np.max(np.abs(finite["P_t"] - P.P_t)) < 5e3
-    assert np.max(np.abs(finite["P_t"] - P.P_t)) > 10.0  # the tank pressure does move
+    assert np.max(np.abs(finite["P_tank"] - P.P_t)) < 5e3
+    assert np.max(np.abs(finite["P_tank"] - P.P_t)) > 10.0  # the tank pressure does move
     assert finite.metrics["down"].pressure_rise == pytest.approx(
         fast_run.metrics["down"].pressure_rise, rel=0.05
     )

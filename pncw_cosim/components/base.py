@@ -13,7 +13,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..params import PARAMETERS_BY_NAME
+from ..params import PARAMETERS_BY_NAME, default_parameters
+from ..physics.choices import Choices
+from ..physics.drive import paper_motion
+
+#: the communication step every FMU proposes [s]: the largest that keeps the co-simulation
+#: within 1 kPa of the monolithic reference at every setting velocity (docs/cosim.md)
+DEFAULT_STEP = 1e-3
+#: the stop time every FMU proposes [s]: the end of the default motion, last dwell included
+DEFAULT_STOP_TIME = paper_motion(default_parameters()).stop_time
 
 
 @dataclass(frozen=True)
@@ -48,11 +56,12 @@ def parameter(name: str) -> Variable:
     return Variable(name, "parameter", p.unit, text, p.value, lo, hi)
 
 
-def option(name: str, description: str, choices: tuple[str, ...], start: int = 0) -> Variable:
-    """An Integer parameter choosing among named alternatives (0, 1, ...)."""
-    text = f"{description}: " + ", ".join(f"{i} = {c}" for i, c in enumerate(choices))
-    return Variable(name, "parameter", description=text, start=start, type="Integer",
-                    minimum=0, maximum=len(choices) - 1, choices=choices)  # fmt: skip
+def option(name: str, choices: Choices, start: str) -> Variable:
+    """An Integer parameter choosing among an enumeration's keys (0, 1, ... in its order)."""
+    text = f"{choices.what}: {choices.describe()}"
+    return Variable(name, "parameter", description=text, start=choices.index(start),
+                    type="Integer", minimum=0, maximum=len(choices.items) - 1,
+                    choices=choices.keys)  # fmt: skip
 
 
 class StatelessModel:

@@ -3,26 +3,26 @@
 from __future__ import annotations
 
 from ..params import default_parameters
-from ..physics.geometry import annulus_area
-from ..physics.plant import CylinderTankPlant
+from ..physics.choices import TANK_MODELS
+from ..physics.drive import balance_force
+from ..physics.plant import H_MAX, CylinderTankPlant
 from .base import Variable, option, parameter
 
 DESCRIPTION = ("Pneumatic counterweight cylinder (chamber B, rod side) with its tank "
                "branch and the 95 kg load: Tsai & Shih eqs. (1)-(5), (9).")  # fmt: skip
-TANK_OPTIONS = ("ideal", "finite")
 
 _P = default_parameters()
-_F_BALANCE = _P.M * _P.g - (_P.P_d - _P.P_e) * annulus_area(_P.D_bore, _P.d_rod)
 PARAMETERS = ("M", "g", "D_bore", "d_rod", "L", "V_b0", "beta", "k_stop", "c_stop", "F_fm1",
               "F_fm2", "F_f1", "F_f2", "v_c1", "v_c2", "v_s", "k", "R", "T", "P_e", "r_lam",
               "P_s", "P_d", "V_t", "P_t", "C_1", "A_t", "A_reg", "dP_reg", "z_top")  # fmt: skip
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
-    option("tank_model", "tank", ("ideal: pressure held at P_t", "finite V_t with regulator")),
+    option("tank_model", TANK_MODELS, "ideal"),
     Variable("h_max", "parameter", "s", "largest substep of the internal L-stable SDIRK2 "
-             "integrator", 1e-3, 1e-6, 1e-2),
-    Variable("F_m", "input", "N", "linear-motor force on the mass, up positive", _F_BALANCE),
+             "integrator", H_MAX, 1e-6, 1e-2),
+    Variable("F_m", "input", "N", "linear-motor force on the mass, up positive",
+             balance_force(_P)),
     Variable("mdot_v", "input", "kg/s", "valve mass flow into chamber B", 0.0),
     Variable("z", "output", "m", "mass/piston position, up positive, 0 at the bottom"),
     Variable("z_dot", "output", "m/s", "mass/piston velocity, up positive"),
@@ -41,7 +41,7 @@ VARIABLES = (
 
 class CylinderTankModel:
     def __init__(self, p, options):
-        self.plant = CylinderTankPlant(p, TANK_OPTIONS[options["tank_model"]],
+        self.plant = CylinderTankPlant(p, TANK_MODELS.key(options["tank_model"]),
                                        options["h_max"])  # fmt: skip
         self.z0 = p.z_top
         self.x = self.plant.initial_state(self.z0)

@@ -11,12 +11,12 @@ in parallel); it must be stepped with communication points on its sampling insta
 from __future__ import annotations
 
 from ..params import default_parameters
+from ..physics.choices import CONTROL_LAWS
 from ..physics.controller import ControllerState, PressureController
 from .base import Variable, option, parameter
 
 DESCRIPTION = ("Fuzzy sliding-mode chamber-pressure controller, sampled at f_s with a "
                "one-sample delay: Tsai & Shih eqs. (10)-(18).")  # fmt: skip
-LAWS = ("fsmc", "smc", "pi")
 SAMPLE_TOLERANCE = 1e-9  # s: a sampling instant this close to a communication point is on it
 
 _P = default_parameters()
@@ -26,8 +26,7 @@ PARAMETERS = ("P_d", "P_s", "P_e", "k", "R", "r_lam", "f_s", "G_e", "G_v", "G_u"
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
-    option("law", "control law", ("fuzzy sliding-mode control (paper)",
-                                  "sliding-mode control with boundary layer", "PI")),
+    option("law", CONTROL_LAWS, "fsmc"),
     Variable("P_b", "input", "Pa", "chamber-B pressure as measured, absolute", _P.P_d),
     Variable("z", "input", "m", "mass position as measured", _P.z_top),
     Variable("u", "output", "V", "valve command about the centre, in force from this instant",
@@ -42,7 +41,7 @@ VARIABLES = (
 
 class FuzzySMCModel:
     def __init__(self, p, options):
-        self.ctrl = PressureController(p, LAWS[options["law"]], delay_samples=1)
+        self.ctrl = PressureController(p, CONTROL_LAWS.key(options["law"]), delay_samples=1)
         self.T_s = 1.0 / p.f_s
         self.k = 0  # index of the next sampling instant
         self.u = 0.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..params import default_parameters
+from ..physics.choices import SPOOL_MODELS
 from ..physics.orifice import FlowFunction
 from ..physics.valve import (
     port_flow_per_opening,
@@ -23,7 +24,7 @@ PARAMETERS = ("P_s", "P_e", "k", "R", "T", "r_lam", "C_2", "k_v", "f_v", "u_max"
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
-    option("spool_dynamics", "spool model", ("static (eq. 7)", "first order, f_v (eq. 6)"), 1),
+    option("spool_dynamics", SPOOL_MODELS, "dynamic"),
     Variable("u", "input", "V", "valve command about the centre (MPYE set-point minus 5 V); "
              "> 0 fills chamber B, < 0 vents it", 0.0),
     Variable("P_b", "input", "Pa", "chamber-B pressure, absolute", _P.P_d),
@@ -42,7 +43,7 @@ VARIABLES = (
 class ServoValveModel:
     def __init__(self, p, options):
         self.p = p
-        self.dynamic = options["spool_dynamics"] == 1
+        self.dynamic = SPOOL_MODELS.key(options["spool_dynamics"]) == "dynamic"
         self.flow = FlowFunction(p.k, p.R, p.r_lam)
         self.CA_max = p.C_2 * p.k_v * p.u_max
         self.x_v, self.m_supply, self.m_vented = 0.0, 0.0, 0.0

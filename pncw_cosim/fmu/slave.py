@@ -27,7 +27,7 @@ from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
 from ..components import component
-from ..components.base import Variable
+from ..components.base import DEFAULT_STEP, DEFAULT_STOP_TIME, Variable
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
 from ..units import UNITS
 from ..version import BUILD_INFO, __version__
@@ -56,7 +56,7 @@ class PncwSlave(Fmi2Slave):
     FMU_DESCRIPTION = ""
     author = "pncw-cosim developers"
     license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.42, step_size=1e-3)
+    default_experiment = DefaultExperiment(0.0, DEFAULT_STOP_TIME, DEFAULT_STEP)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
+
+from ..report.tables import write_signals
 
 
 def write_results(result, out: Path, plots: bool = True) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    names = list(result.columns)
-    with (out / "results.csv").open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["time", *names])
-        columns = [result.t] + [result.columns[n] for n in names]
-        for row in zip(*columns, strict=True):
-            writer.writerow([f"{x:.12g}" for x in row])
-    units = {"time": "s", **result.units}
-    (out / "units.json").write_text(json.dumps(units, indent=2) + "\n")
+    write_signals(out, result.t, result.columns, result.units)
     (out / "parameters.json").write_text(json.dumps(result.parameters, indent=2) + "\n")
     summary = {"scenario": str(result.scenario.path), "complete": result.complete,
                "stop_time_s": float(result.t[-1]), "strokes": result.metrics}  # fmt: skip

@@ -30,12 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .choices import CONTROL_LAWS, VELOCITY_SOURCES
 from .fuzzy import FuzzyInference
 from .orifice import FlowFunction
 from .valve import saturate_command
-
-LAWS = ("fsmc", "smc", "pi")
-VELOCITY_SOURCES = ("estimated", "true")
 
 
 def quantise(x: float, q: float) -> float:
@@ -73,11 +71,8 @@ class PressureController:
         delay_samples: int = 1,
         velocity: str = "estimated",
     ):
-        if law not in LAWS:
-            raise ValueError(f"controller law {law!r} is invalid: expected one of {LAWS}")
-        if velocity not in VELOCITY_SOURCES:
-            raise ValueError(f"velocity source {velocity!r} is invalid: expected one of "
-                             f"{VELOCITY_SOURCES}")  # fmt: skip
+        CONTROL_LAWS.check(law)
+        VELOCITY_SOURCES.check(velocity)
         if delay_samples not in (0, 1):
             raise ValueError(f"delay_samples = {delay_samples} is invalid: expected 0 or 1")
         self.p, self.law, self.delay, self.velocity = p, law, delay_samples, velocity

@@ -134,6 +134,12 @@ def paper_motion(p) -> MotionProfile:
     return MotionProfile((down, up), up.t_end + p.t_dwell)
 
 
+def balance_force(p) -> float:
+    """F_bal [N]: the motor force that holds the mass at rest with P_b = P_d, M*g less the
+    nominal pneumatic force (P_d - P_e)*A_b (eq. 1 at rest, friction aside)."""
+    return p.M * p.g - (p.P_d - p.P_e) * annulus_area(p.D_bore, p.d_rod)
+
+
 @dataclass(frozen=True)
 class ServoGains:
     """Gains of the drive's position servo, derived from the parameter set."""
@@ -148,13 +154,12 @@ class ServoGains:
     @classmethod
     def from_params(cls, p) -> ServoGains:
         omega = 2.0 * math.pi * p.f_drive
-        F_bal = p.M * p.g - (p.P_d - p.P_e) * annulus_area(p.D_bore, p.d_rod)
         return cls(
             M=p.M,
             beta=p.beta,
             K_p=p.M * omega**2,
             K_d=2.0 * p.zeta_drive * p.M * omega,
-            F_bal=F_bal,
+            F_bal=balance_force(p),
             F_max=p.F_m_max,
         )
 

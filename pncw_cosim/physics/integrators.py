@@ -26,6 +26,7 @@ NEWTON_MAX_ITER = 12
 SLOW_CONTRACTION = 0.9  # a Newton iteration contracting more slowly than this has failed
 FIRST_ITERATION_ACCEPT = 0.1  # a first correction this small (in tolerances) is converged
 MAX_HALVINGS = 6
+MATRIX_REUSE = 10  # substeps of one size that share an iteration matrix
 Vector = list[float]
 
 
@@ -209,7 +210,9 @@ class ReusingStepper:
     first stage from the last stage of the one before. Its memory (matrix, size, age and
     slope) is part of the integrator's state: :meth:`get_state` / :meth:`set_state`."""
 
-    def __init__(self, scale, h_max: float, valid: Callable | None = None, reuse: int = 10):
+    def __init__(
+        self, scale, h_max: float, valid: Callable | None = None, reuse: int = MATRIX_REUSE
+    ):
         self.scale, self.h_max, self.valid, self.reuse = scale, h_max, valid, reuse
         self.Minv, self.h_used, self.age, self.slope = None, 0.0, 0, None
 

@@ -12,13 +12,13 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 from .chamber import pressure_rate
+from .choices import TANK_MODELS
 from .geometry import annulus_area, chamber_volume, end_stop_penetration
 from .integrators import ReusingStepper
 from .orifice import FlowFunction
 from .piston import acceleration, pneumatic_force
 from .tank import regulator_mass_flow, tank_mass_flow, tank_pressure_rate
 
-TANK_MODELS = ("ideal", "finite")
 #: substep of the internal integrator [s]: accurate to well below 1 kPa (docs/fmus.md)
 H_MAX = 1e-3
 
@@ -27,8 +27,7 @@ class CylinderTankPlant:
     """Piston-load dynamics with friction, chamber B and the tank branch."""
 
     def __init__(self, p, tank: str = "ideal", h_max: float = H_MAX):
-        if tank not in TANK_MODELS:
-            raise ValueError(f"tank model {tank!r} is invalid: expected one of {TANK_MODELS}")
+        TANK_MODELS.check(tank)
         self.p = SimpleNamespace(**p)
         self.tank = tank
         self.h_max = h_max

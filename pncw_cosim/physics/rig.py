@@ -13,13 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import SimpleNamespace
 
+from .choices import METHODS, SPOOL_MODELS, TANK_MODELS
 from .drive import MotionProfile, ServoGains, paper_motion, servo_force
 from .parameters import Parameters
-from .plant import TANK_MODELS, CylinderTankPlant
+from .plant import CylinderTankPlant
 from .valve import spool_rate, static_spool_position, valve_mass_flow
-
-METHODS = ("conventional", "active")
-VALVE_MODELS = ("dynamic", "static")
 
 
 @dataclass(frozen=True)
@@ -37,11 +35,6 @@ class RigOutputs:
     P_t: float
 
 
-def _check_choice(what: str, value: str, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ValueError(f"{what} {value!r} is invalid: expected one of {allowed}")
-
-
 class Rig:
     """Drive, cylinder, tank and, for the active method, the servo valve (eqs. 1-9)."""
 
@@ -54,9 +47,9 @@ class Rig:
         tank: str = "ideal",
         valve: str = "dynamic",
     ):
-        _check_choice("method", method, METHODS)
-        _check_choice("tank model", tank, TANK_MODELS)
-        _check_choice("valve model", valve, VALVE_MODELS)
+        METHODS.check(method)
+        TANK_MODELS.check(tank)
+        SPOOL_MODELS.check(valve)
         self.p, self.method, self.tank, self.valve = p, method, tank, valve
         self._c = SimpleNamespace(**p)  # plain attributes: the right-hand side reads many
         self.motion = motion if motion is not None else paper_motion(p)

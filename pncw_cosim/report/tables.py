@@ -1,6 +1,15 @@
-"""Markdown tables: one helper for every table the project writes, and the parameter table."""
+"""Tables: Markdown for documents, CSV for signals (one writer, one units convention).
+
+Units convention: every CSV of signals has a header row of names, ``time`` first, and SI
+values; the unit of every column is in ``units.json`` beside it. JSON metrics carry their
+unit in the key name (``pressure_rise_kPa``, ``force_variation_N``, ``air_supplied_NL``).
+"""
 
 from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
 
 from ..params import PARAMETERS
 
@@ -20,3 +29,20 @@ def parameter_table() -> str:
         for p in PARAMETERS
     ]
     return markdown_table(header, rows) + "\n"
+
+
+def write_csv(path: Path, columns: dict, digits: int = 12) -> None:
+    """A CSV with a header row of the column names; the columns are equal-length sequences."""
+    names = list(columns)
+    with Path(path).open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(names)
+        for row in zip(*(columns[n] for n in names), strict=True):
+            writer.writerow([f"{float(x):.{digits}g}" for x in row])
+
+
+def write_signals(folder: Path, t, signals: dict, units: dict[str, str]) -> None:
+    """results.csv (time and the signals, SI) and units.json (every column's unit)."""
+    write_csv(folder / "results.csv", {"time": t, **signals})
+    all_units = {"time": "s", **{name: units[name] for name in signals}}
+    (folder / "units.json").write_text(json.dumps(all_units, indent=2) + "\n")

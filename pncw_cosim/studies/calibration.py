@@ -21,14 +21,19 @@ from collections.abc import Callable, Iterable
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..params import CALIBRATION_FILE, PARAMETERS_BY_NAME, ParameterSet, default_parameters
+from ..params import (
+    CALIBRATION_FILE,
+    PARAMETERS_BY_NAME,
+    SETTING_VELOCITIES,
+    ParameterSet,
+    default_parameters,
+)
 from .reference import simulate, simulate_conventional
 
-TARGET_VELOCITY = 0.5  # m/s, the highest setting velocity of the paper's set
+TARGET_VELOCITY = max(SETTING_VELOCITIES)  # m/s: the highest, where the paper gives figures
 TARGET_RISE_DOWN = 60e3  # Pa
 TARGET_DROP_UP = 40e3  # Pa
 CALIBRATED = ("A_t", "V_b0")
-PAPER_VELOCITIES = (0.1, 0.2, 0.3, 0.4, 0.5)  # m/s
 SENSITIVITY_NAMES = ("A_t", "V_b0", "F_fm1", "F_fm2", "F_f1", "F_f2", "beta", "T", "f_drive")
 
 
@@ -69,7 +74,7 @@ def sensitivity(
 
 
 def velocity_sweep(
-    p: ParameterSet, velocities: Iterable[float] = PAPER_VELOCITIES
+    p: ParameterSet, velocities: Iterable[float] = SETTING_VELOCITIES
 ) -> list[tuple[float, float, float]]:
     """(v [m/s], rise down [Pa], drop up [Pa]) of the conventional run per setting velocity."""
     return [(v, *conventional_figures(p, v)) for v in velocities]

@@ -7,6 +7,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from ..params import ParameterSet
+from ..physics.choices import CONTROL_LAWS
 from ..physics.drive import paper_motion
 from ..physics.geometry import annulus_area
 from ..physics.valve import flow_gain_b
@@ -43,7 +44,7 @@ def error_budget(p: ParameterSet, v: float = 0.5) -> list[tuple[str, float]]:
 
 
 def law_comparison(
-    p: ParameterSet, velocities: Iterable[float], laws: Iterable[str] = ("fsmc", "smc", "pi")
+    p: ParameterSet, velocities: Iterable[float], laws: Iterable[str] = CONTROL_LAWS.keys
 ) -> list[tuple[str, float, ReferenceResult]]:
     """(law, velocity, run) on the full rig for each law and velocity."""
     return [

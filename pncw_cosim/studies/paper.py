@@ -12,6 +12,9 @@ import tomllib
 from pathlib import Path
 
 from ..master import ScenarioError, run_scenario
+from ..metrics import experiment_row
+from ..params import SETTING_VELOCITIES, default_parameters
+from ..report.tables import markdown_table
 
 PAPER = {  # Tsai & Shih, Section 5
     "conventional": "60 kPa rise going down, 40 kPa drop going up (highest velocity)",
@@ -19,26 +22,14 @@ PAPER = {  # Tsai & Shih, Section 5
 }
 
 
-def row(method: str, v: float, result) -> dict:
-    """One line of paper.json: the largest rise and drop over both strokes."""
-    strokes = result.metrics
-    return {
-        "method": method,
-        "velocity_m_s": v,
-        "pressure_rise_kPa": max(s["pressure_rise_kPa"] for s in strokes.values()),
-        "pressure_drop_kPa": max(s["pressure_drop_kPa"] for s in strokes.values()),
-        "force_variation_N": max(s["force_variation_N"] for s in strokes.values()),
-        "strokes": strokes,
-    }
-
-
 def experiments(scenarios: Path) -> tuple[list[str], list[float]]:
-    """The methods and velocities of scenarios/paper.toml."""
+    """The methods of scenarios/paper.toml and its velocities (default: the project's)."""
     path = scenarios / "paper.toml"
     if not path.exists():
         raise ScenarioError(path, "(file)", str(path), "scenarios/paper.toml (use --scenarios)")
     data = tomllib.loads(path.read_text())
-    methods, velocities = data.get("methods"), data.get("velocities")
+    methods = data.get("methods")
+    velocities = data.get("velocities", list(SETTING_VELOCITIES))
     if not methods or any(m not in PAPER for m in methods):
         raise ScenarioError(path, "methods", methods, f"a list of {sorted(PAPER)}")
     if not velocities or any(not isinstance(v, (int, float)) or v <= 0 for v in velocities):
@@ -58,7 +49,7 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
         result = run_scenario(scenarios / f"{method}.toml", out=out / "runs" / f"{method}_v{v:g}",
                               fmu_dir=fmu_dir, overrides={"motion.v_max": v},
                               progress=progress, plots=False)  # fmt: skip
-        rows.append(row(method, v, result))
+        rows.append(experiment_row(result.metrics, method=method, velocity_m_s=v))
         traces[method].append((v, result.t, result["plant.P_b"], result["plant.z"]))
         progress(f"      done in {time.perf_counter() - start:.1f} s")
     (out / "paper.json").write_text(json.dumps(rows, indent=2) + "\n")
@@ -66,13 +57,13 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
     if plots:
         from ..report.plots import pressure_by_velocity
 
+        set_point = default_parameters().P_d
         for method, (filename, title) in FIGURES.items():
             if traces.get(method):
-                pressure_by_velocity(traces[method], P_SET, out / filename, title)
+                pressure_by_velocity(traces[method], set_point, out / filename, title)
     return rows
 
 
-P_SET = 320e3  # Pa, the set-point line of the figures (the paper's)
 FIGURES = {
     "conventional": ("fig9_conventional.png", "Conventional method (cf. the paper's Fig. 9)"),
     "active": ("fig10_active.png", "Active method, fuzzy SMC (cf. the paper's Fig. 10)"),
@@ -81,18 +72,23 @@ FIGURES = {
 
 def report(rows: list[dict]) -> str:
     """report.md: the runs beside the paper's figures."""
+    set_point = default_parameters().P_d
+    velocities = ", ".join(f"{v:g}" for v in sorted({r["velocity_m_s"] for r in rows}))
+    header = ["method", "v [m/s]", "rise [kPa]", "drop [kPa]", "force variation [N]", "paper"]
+    cells = [
+        [r["method"], f"{r['velocity_m_s']:g}", f"{r['max_pressure_rise_kPa']:.1f}",
+         f"{r['max_pressure_drop_kPa']:.1f}", f"{r['max_force_variation_N']:.1f}",
+         PAPER[r["method"]]]
+        for r in rows
+    ]  # fmt: skip
     lines = [
         "# Paper vs this model",
         "",
-        "Co-simulation of the four FMUs (`scenarios/conventional.toml`, `scenarios/active.toml`),",
-        "largest pressure rise and drop of P_b about the 320 kPa set-point while the mass moves,",
-        "over both strokes; force variation = largest |P_b - P_d| * A_b.",
+        "Co-simulation of the FMUs of `scenarios/conventional.toml` and `scenarios/active.toml`,",
+        f"largest pressure rise and drop of P_b about the {set_point / 1e3:g} kPa set-point while",
+        "the mass moves, over both strokes; force variation = largest |P_b - P_d| * A_b.",
+        f"Setting velocities {velocities} m/s: this project's choice, the paper names no values.",
         "",
-        "| method | v [m/s] | rise [kPa] | drop [kPa] | force variation [N] | paper |",
-        "| --- | --- | --- | --- | --- | --- |",
+        markdown_table(header, cells),
     ]
-    for r in rows:
-        lines.append(f"| {r['method']} | {r['velocity_m_s']:g} | {r['pressure_rise_kPa']:.1f} | "
-                     f"{r['pressure_drop_kPa']:.1f} | {r['force_variation_N']:.1f} | "
-                     f"{PAPER[r['method']]} |")  # fmt: skip
     return "\n".join(lines) + "\n"

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..components import COMPONENTS, component
 from ..metrics import StrokeMetrics, stroke_metrics
 from ..params import ParameterSet, default_parameters
 from ..physics.controller import PressureController
@@ -25,6 +26,16 @@ SOLVERS = ("Radau", "BDF", "LSODA")
 #: absolute tolerances per state: z [m], z_dot [m/s], P_b [Pa], x_v [1], P_t [Pa]
 ATOL = {"z": 1e-9, "z_dot": 1e-8, "P_b": 1e-3, "x_v": 1e-9, "P_t": 1e-3}
 OUTPUT_NAMES = ("z_ref", "v_ref", "F_m", "F_p", "F_f", "mdot_t", "mdot_v", "x_v", "P_t")
+
+
+def signal_units() -> dict[str, str]:
+    """The unit of every reference signal: they are named as the FMUs' outputs."""
+    return {
+        v.name: v.unit
+        for name in COMPONENTS
+        for v in component(name).VARIABLES
+        if v.causality == "output"
+    }
 
 
 @dataclass
@@ -136,6 +147,7 @@ def simulate(
         outs.append(rig.outputs(ti, X[:, i]))
     for name in OUTPUT_NAMES:
         signals.setdefault(name, np.array([getattr(o, name) for o in outs]))
+    signals["P_tank"] = signals.pop("P_t")  # named as the CylinderTank FMU names it
     signals["u"] = U
     metrics = stroke_metrics(t, signals["P_b"], signals["F_m"], p, rig.motion)
     return ReferenceResult(t, signals, metrics)

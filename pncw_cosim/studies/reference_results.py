@@ -15,24 +15,20 @@ from pathlib import Path
 
 import numpy as np
 
+from ..components.base import DEFAULT_STEP as STEP
 from ..components.cylinder_tank import CylinderTankModel
 from ..components.fuzzy_smc import FuzzySMCModel
 from ..components.linear_motor import LinearMotorModel
 from ..components.servo_valve import ServoValveModel
 from ..params import default_parameters
-from ..physics.geometry import annulus_area
-
-STEP = 1e-3  # s
-
-
-def _balance(p) -> float:
-    return p.M * p.g - (p.P_d - p.P_e) * annulus_area(p.D_bore, p.d_rod)
+from ..physics.drive import balance_force
+from ..report.tables import write_csv
 
 
 def _signals(name: str, t: np.ndarray, p) -> dict[str, np.ndarray]:
     """Input signals that exercise each component (SI units)."""
     if name == "CylinderTank":
-        return {"F_m": _balance(p) + 300.0 * np.sin(2 * math.pi * 2.0 * t),
+        return {"F_m": balance_force(p) + 300.0 * np.sin(2 * math.pi * 2.0 * t),
                 "mdot_v": 2e-3 * np.sin(2 * math.pi * 3.0 * t)}  # fmt: skip
     if name == "ServoValve":
         return {"u": 4.0 * np.sin(2 * math.pi * 5.0 * t),
@@ -70,13 +66,9 @@ def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.nda
     return inputs, outputs
 
 
-def write_csv(path: Path, table: dict[str, np.ndarray]) -> None:
-    names = list(table)
-    with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(names)
-        for i in range(len(table["time"])):
-            writer.writerow([f"{float(table[n][i]):.17g}" for n in names])
+def write_reference_csv(path: Path, table: dict[str, np.ndarray]) -> None:
+    """in.csv / out.csv as fmpy reads them: a header row, every value to the last digit."""
+    write_csv(path, table, digits=17)
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
