@@ -24,13 +24,29 @@ def build_null_fmus(donors: Path, dest: Path, names) -> dict[str, Path]:
     built = {}
     with tempfile.TemporaryDirectory() as tmp:
         library = Path(tmp) / "null.so"
-        subprocess.run(["gcc", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC",
-                        "-I", str(headers), "-o", str(library), str(SOURCE)],
-                       check=True)  # fmt: skip
+        subprocess.run(
+            [
+                "gcc",
+                "-O2",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-shared",
+                "-fPIC",
+                "-I",
+                str(headers),
+                "-o",
+                str(library),
+                str(SOURCE),
+            ],
+            check=True,
+        )
         for name in names:
             built[name] = dest / f"{name}.fmu"
-            with zipfile.ZipFile(donors / f"{name}.fmu") as donor, \
-                    zipfile.ZipFile(built[name], "w", zipfile.ZIP_DEFLATED) as null:  # fmt: skip
+            with (
+                zipfile.ZipFile(donors / f"{name}.fmu") as donor,
+                zipfile.ZipFile(built[name], "w", zipfile.ZIP_DEFLATED) as null,
+            ):
                 for item in donor.infolist():
                     if not item.filename.startswith(("binaries/", "resources/")):
                         null.writestr(item, donor.read(item))

@@ -59,8 +59,12 @@ def source_revision() -> str:
 
 
 def stats(values):
-    return {"median": statistics.median(values), "min": min(values), "max": max(values),
-            "n": len(values)}  # fmt: skip
+    return {
+        "median": statistics.median(values),
+        "min": min(values),
+        "max": max(values),
+        "n": len(values),
+    }
 
 
 def timed_runs(scenario: Path, fmu_dir: Path, reps: int, **kw):
@@ -85,9 +89,13 @@ def speed(reps: int) -> dict:
         sim = float(run.t[-1])
         steps = run.timing["macro_steps"]
         out[method] = {
-            "simulated_s": sim, "macro_steps": steps, "wall_s": wall, "loop_s": loop,
+            "simulated_s": sim,
+            "macro_steps": steps,
+            "wall_s": wall,
+            "loop_s": loop,
             "real_time_factor": sim / wall["median"],
-            "floor_wall_s": floor_wall, "floor_loop_s": floor_loop,
+            "floor_wall_s": floor_wall,
+            "floor_loop_s": floor_loop,
             "ratio_to_floor_wall": wall["median"] / floor_wall["median"],
             "ratio_to_floor_loop": loop["median"] / floor_loop["median"],
             "floor_us_per_macro_step": floor_loop["median"] / steps * 1e6,
@@ -95,7 +103,7 @@ def speed(reps: int) -> dict:
             "us_per_macro_step": loop["median"] / steps * 1e6,
             "reference_wall_s": stats(ref_times),
             "max_dP_b_vs_reference_Pa": float(np.max(np.abs(run["plant.P_b"] - ref["P_b"]))),
-        }  # fmt: skip
+        }
     return out
 
 
@@ -113,8 +121,11 @@ def per_fmu_cost(n: int = 2000) -> dict:
             keys = [k for k in inputs if k != "time"]
             vr_in = (ctypes.c_uint * len(keys))(*[inst.vr[k] for k in keys])
             val_in = (ctypes.c_double * len(keys))()
-            outs = [v for v, t in inst.types.items() if t == "Real" and v not in keys
-                    and v in read_csv(ROOT / "fmus" / name / "out.csv")]  # fmt: skip
+            outs = [
+                v
+                for v, t in inst.types.items()
+                if t == "Real" and v not in keys and v in read_csv(ROOT / "fmus" / name / "out.csv")
+            ]
             vr_out = (ctypes.c_uint * len(outs))(*[inst.vr[k] for k in outs])
             val_out = (ctypes.c_double * len(outs))()
             fmu, rows = inst.fmu, len(inputs["time"])
@@ -130,9 +141,11 @@ def per_fmu_cost(n: int = 2000) -> dict:
                 fmu.fmi2GetReal(fmu.component, vr_out, len(outs), val_out)
                 d = time.perf_counter()
                 t_set, t_step, t_get = t_set + b - a, t_step + c - b, t_get + d - c
-            out.setdefault(name, {})[label] = {"set_us": t_set / n * 1e6,
-                                               "doStep_us": t_step / n * 1e6,
-                                               "get_us": t_get / n * 1e6}  # fmt: skip
+            out.setdefault(name, {})[label] = {
+                "set_us": t_set / n * 1e6,
+                "doStep_us": t_step / n * 1e6,
+                "get_us": t_get / n * 1e6,
+            }
     return out
 
 
@@ -144,9 +157,13 @@ def bookkeeping(speed_rows: dict) -> dict:
         scenario = load_scenario(SCENARIOS / f"{method}.toml", fmu_dir=PASSTHROUGH)
         calls = sum(3 / inst.decimation for inst in scenario.instances.values())  # set, do, get
         inside = row["floor_us_per_macro_step"] - row["master_us_per_macro_step"]
-        out[method] = {"floor_us": row["floor_us_per_macro_step"], "fmi_calls_us": inside,
-                       "master_us": row["master_us_per_macro_step"], "calls": calls,
-                       "us_per_call": inside / calls}  # fmt: skip
+        out[method] = {
+            "floor_us": row["floor_us_per_macro_step"],
+            "fmi_calls_us": inside,
+            "master_us": row["master_us_per_macro_step"],
+            "calls": calls,
+            "us_per_call": inside / calls,
+        }
     return out
 
 
@@ -156,8 +173,11 @@ def libcosim(reps: int) -> dict:
     stop = float(run_scenario(SCENARIOS / "active.toml", fmu_dir=FMUS, build=False).t[-1])
     with tempfile.TemporaryDirectory() as tmp:
         jacobi = Path(tmp) / "active.toml"
-        jacobi.write_text((SCENARIOS / "active.toml").read_text()
-                          .replace('coupling = "gauss-seidel"', 'coupling = "jacobi"'))  # fmt: skip
+        jacobi.write_text(
+            (SCENARIOS / "active.toml")
+            .read_text()
+            .replace('coupling = "gauss-seidel"', 'coupling = "jacobi"')
+        )
         for label, fmu_dir in (("real", FMUS), ("passthrough", PASSTHROUGH), ("null", NULL)):
             walls, samples = [], None
             for i in range(reps):
@@ -167,10 +187,12 @@ def libcosim(reps: int) -> dict:
                 walls.append(wall)
             ours, wall, loop = timed_runs(jacobi, fmu_dir, reps)
             steps = ours.timing["macro_steps"]
-            entry = {"libcosim_wall_s": stats(walls),
-                     "libcosim_us_per_macro_step": statistics.median(walls) / steps * 1e6,
-                     "ours_jacobi_loop_s": loop,
-                     "ours_us_per_macro_step": loop["median"] / steps * 1e6}  # fmt: skip
+            entry = {
+                "libcosim_wall_s": stats(walls),
+                "libcosim_us_per_macro_step": statistics.median(walls) / steps * 1e6,
+                "ours_jacobi_loop_s": loop,
+                "ours_us_per_macro_step": loop["median"] / steps * 1e6,
+            }
             if label == "real":
                 diff = np.array(samples) - ours["plant.P_b"][1:]
                 entry["max_dP_b_vs_ours_Pa"] = float(np.max(np.abs(diff)))
@@ -180,16 +202,32 @@ def libcosim(reps: int) -> dict:
 
 def accuracy_against_cost() -> list:
     rows = convergence(SCENARIOS, FMUS)
-    return [{"method": m, "base_step_ms": h * 1e3, "wall_s": w,
-             "max_dP_b_Pa": dP, "max_dz_m": dz} for m, h, w, dP, dz in rows]  # fmt: skip
+    return [
+        {"method": m, "base_step_ms": h * 1e3, "wall_s": w, "max_dP_b_Pa": dP, "max_dz_m": dz}
+        for m, h, w, dP, dz in rows
+    ]
 
 
 def memory() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "pncw_cosim.cli", "paper", "--out", tmp,
-                        "--scenarios", str(SCENARIOS), "--fmu-dir", str(FMUS), "--no-plots"],
-                       check=True, capture_output=True)  # fmt: skip
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pncw_cosim.cli",
+                "paper",
+                "--out",
+                tmp,
+                "--scenarios",
+                str(SCENARIOS),
+                "--fmu-dir",
+                str(FMUS),
+                "--no-plots",
+            ],
+            check=True,
+            capture_output=True,
+        )
         wall = time.perf_counter() - start
     peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     return {"paper_peak_rss_MiB": peak_kib / 1024, "paper_wall_s": wall}
@@ -227,61 +265,171 @@ def render(results: dict) -> str:
     for method, r in sp.items():
         w, f = r["wall_s"], r["floor_wall_s"]
         spread = f"{w['median']:.3f} ({w['min']:.3f}-{w['max']:.3f})"
-        rows.append([method, f"{r['simulated_s']:g}", spread,
-                     f"{r['real_time_factor']:.2f}", f"{f['median']:.3f}",
-                     f"{r['ratio_to_floor_wall']:.2f}", f"{r['us_per_macro_step']:.0f}",
-                     f"{r['floor_us_per_macro_step']:.0f}", f"{r['ratio_to_floor_loop']:.2f}",
-                     f"{r['reference_wall_s']['median']:.3f}",
-                     f"{r['max_dP_b_vs_reference_Pa']:.0f}"])  # fmt: skip
-    lines.append(markdown_table(
-        ["scenario", "simulated [s]", "wall [s]", "real-time factor", "floor wall [s]",
-         "ratio to floor", "loop [us/step]", "floor loop [us/step]", "loop ratio",
-         "reference wall [s]", "max abs(dP_b) vs reference [Pa]"], rows))  # fmt: skip
-    lines += ["", "Wall time is the whole `run_scenario` call (loading, instantiation, "
-              "initialisation, stepping, metrics); the loop columns are the stepping loop "
-              "alone. The floor is the same master, wiring and step grid with pass-through "
-              "twins of the FMUs (same variables, built the same way, no physics).", "",
-              "## Per FMU (alone, 1 ms steps, reference inputs)", ""]  # fmt: skip
-    rows = [[name, f"{c['real']['doStep_us']:.1f}", f"{c['real']['set_us']:.1f}",
-             f"{c['real']['get_us']:.1f}", f"{c['passthrough']['doStep_us']:.1f}",
-             f"{c['passthrough']['set_us']:.1f}", f"{c['passthrough']['get_us']:.1f}"]
-            for name, c in results["per_fmu"].items()]  # fmt: skip
-    lines.append(markdown_table(["FMU", "doStep [us]", "setReal [us]", "getReal [us]",
-                                 "pass-through doStep [us]", "setReal [us]", "getReal [us]"],
-                                rows))  # fmt: skip
-    lines += ["", "Per macro step: the floor; the master alone, stepping null FMUs (the "
-              "pass-through twins' model descriptions over a C binary, `benchmarks/"
-              "null_fmu.c`, that returns at once); the difference, spent inside the "
-              "pass-through FMUs' calls (pythonfmu's C++ wrapper, the GIL, the slave's Python "
-              "method), also per call:", ""]  # fmt: skip
-    lines.append(markdown_table(["scenario", "floor [us]", "master alone [us]",
-                                 "inside the FMI calls [us]", "calls", "per call [us]"],
-                                [[m, f"{b['floor_us']:.0f}", f"{b['master_us']:.0f}",
-                                  f"{b['fmi_calls_us']:.0f}", f"{b['calls']:.1f}",
-                                  f"{b['us_per_call']:.1f}"] for m, b in bk.items()]))  # fmt: skip
+        rows.append(
+            [
+                method,
+                f"{r['simulated_s']:g}",
+                spread,
+                f"{r['real_time_factor']:.2f}",
+                f"{f['median']:.3f}",
+                f"{r['ratio_to_floor_wall']:.2f}",
+                f"{r['us_per_macro_step']:.0f}",
+                f"{r['floor_us_per_macro_step']:.0f}",
+                f"{r['ratio_to_floor_loop']:.2f}",
+                f"{r['reference_wall_s']['median']:.3f}",
+                f"{r['max_dP_b_vs_reference_Pa']:.0f}",
+            ]
+        )
+    lines.append(
+        markdown_table(
+            [
+                "scenario",
+                "simulated [s]",
+                "wall [s]",
+                "real-time factor",
+                "floor wall [s]",
+                "ratio to floor",
+                "loop [us/step]",
+                "floor loop [us/step]",
+                "loop ratio",
+                "reference wall [s]",
+                "max abs(dP_b) vs reference [Pa]",
+            ],
+            rows,
+        )
+    )
+    lines += [
+        "",
+        "Wall time is the whole `run_scenario` call (loading, instantiation, "
+        "initialisation, stepping, metrics); the loop columns are the stepping loop "
+        "alone. The floor is the same master, wiring and step grid with pass-through "
+        "twins of the FMUs (same variables, built the same way, no physics).",
+        "",
+        "## Per FMU (alone, 1 ms steps, reference inputs)",
+        "",
+    ]
+    rows = [
+        [
+            name,
+            f"{c['real']['doStep_us']:.1f}",
+            f"{c['real']['set_us']:.1f}",
+            f"{c['real']['get_us']:.1f}",
+            f"{c['passthrough']['doStep_us']:.1f}",
+            f"{c['passthrough']['set_us']:.1f}",
+            f"{c['passthrough']['get_us']:.1f}",
+        ]
+        for name, c in results["per_fmu"].items()
+    ]
+    lines.append(
+        markdown_table(
+            [
+                "FMU",
+                "doStep [us]",
+                "setReal [us]",
+                "getReal [us]",
+                "pass-through doStep [us]",
+                "setReal [us]",
+                "getReal [us]",
+            ],
+            rows,
+        )
+    )
+    lines += [
+        "",
+        "Per macro step: the floor; the master alone, stepping null FMUs (the "
+        "pass-through twins' model descriptions over a C binary, `benchmarks/"
+        "null_fmu.c`, that returns at once); the difference, spent inside the "
+        "pass-through FMUs' calls (pythonfmu's C++ wrapper, the GIL, the slave's Python "
+        "method), also per call:",
+        "",
+    ]
+    lines.append(
+        markdown_table(
+            [
+                "scenario",
+                "floor [us]",
+                "master alone [us]",
+                "inside the FMI calls [us]",
+                "calls",
+                "per call [us]",
+            ],
+            [
+                [
+                    m,
+                    f"{b['floor_us']:.0f}",
+                    f"{b['master_us']:.0f}",
+                    f"{b['fmi_calls_us']:.0f}",
+                    f"{b['calls']:.1f}",
+                    f"{b['us_per_call']:.1f}",
+                ]
+                for m, b in bk.items()
+            ],
+        )
+    )
     lines += ["", "## libcosim (libcosimpy), active rig, Jacobi coupling, same steps", ""]
-    rows = [[label, f"{e['libcosim_wall_s']['median']:.3f}",
-             f"{e['libcosim_us_per_macro_step']:.0f}", f"{e['ours_us_per_macro_step']:.0f}",
-             f"{e['libcosim_us_per_macro_step'] / e['ours_us_per_macro_step']:.2f}",
-             f"{e['max_dP_b_vs_ours_Pa']:.0f}" if "max_dP_b_vs_ours_Pa" in e else "-"]
-            for label, e in lc.items()]  # fmt: skip
-    lines.append(markdown_table(["FMUs", "libcosim wall [s]", "libcosim [us/step]",
-                                 "our master, loop [us/step]", "libcosim / ours",
-                                 "max abs(dP_b) libcosim vs ours [Pa]"], rows))  # fmt: skip
+    rows = [
+        [
+            label,
+            f"{e['libcosim_wall_s']['median']:.3f}",
+            f"{e['libcosim_us_per_macro_step']:.0f}",
+            f"{e['ours_us_per_macro_step']:.0f}",
+            f"{e['libcosim_us_per_macro_step'] / e['ours_us_per_macro_step']:.2f}",
+            f"{e['max_dP_b_vs_ours_Pa']:.0f}" if "max_dP_b_vs_ours_Pa" in e else "-",
+        ]
+        for label, e in lc.items()
+    ]
+    lines.append(
+        markdown_table(
+            [
+                "FMUs",
+                "libcosim wall [s]",
+                "libcosim [us/step]",
+                "our master, loop [us/step]",
+                "libcosim / ours",
+                "max abs(dP_b) libcosim vs ours [Pa]",
+            ],
+            rows,
+        )
+    )
     lines += ["", "## Accuracy against cost", ""]
-    rows = [[r["method"], f"{r['base_step_ms']:g}", f"{r['wall_s']:.2f}",
-             "failed" if r["max_dP_b_Pa"] is None else f"{r['max_dP_b_Pa'] / 1e3:.3f}"]
-            for r in results["accuracy"]]  # fmt: skip
-    lines.append(markdown_table(["scenario", "base step [ms]", "wall [s]",
-                                 "max abs(dP_b) vs reference [kPa]"], rows))  # fmt: skip
+    rows = [
+        [
+            r["method"],
+            f"{r['base_step_ms']:g}",
+            f"{r['wall_s']:.2f}",
+            "failed" if r["max_dP_b_Pa"] is None else f"{r['max_dP_b_Pa'] / 1e3:.3f}",
+        ]
+        for r in results["accuracy"]
+    ]
+    lines.append(
+        markdown_table(
+            ["scenario", "base step [ms]", "wall [s]", "max abs(dP_b) vs reference [kPa]"], rows
+        )
+    )
     mem = results["memory"]
-    lines += ["", "## Memory", "",
-              f"Peak resident memory of `pncw-cosim paper` (ten runs, no figures): "
-              f"{mem['paper_peak_rss_MiB']:.0f} MiB; wall time {mem['paper_wall_s']:.1f} s.", "",
-              "## Profile of an active run (top entries by own time)", "", "Now:", "", "```",
-              *results["profile"], "```", "", "Before:", "", "```",
-              *(ROOT / "benchmarks" / "profile_before.txt").read_text().splitlines(), "```",
-              "", targets(results)]  # fmt: skip
+    lines += [
+        "",
+        "## Memory",
+        "",
+        f"Peak resident memory of `pncw-cosim paper` (ten runs, no figures): "
+        f"{mem['paper_peak_rss_MiB']:.0f} MiB; wall time {mem['paper_wall_s']:.1f} s.",
+        "",
+        "## Profile of an active run (top entries by own time)",
+        "",
+        "Now:",
+        "",
+        "```",
+        *results["profile"],
+        "```",
+        "",
+        "Before:",
+        "",
+        "```",
+        *(ROOT / "benchmarks" / "profile_before.txt").read_text().splitlines(),
+        "```",
+        "",
+        targets(results),
+    ]
     return "\n".join(lines)
 
 
@@ -333,11 +481,17 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=5, help="repetitions per timing (5)")
     args = parser.parse_args()
     ensure_built(FMUS, COMPONENTS)
-    subprocess.run([sys.executable, "-m", "pncw_cosim.fmu.build", "--passthrough", "--dest",
-                    str(PASSTHROUGH)], check=True, capture_output=True)  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-m", "pncw_cosim.fmu.build", "--passthrough", "--dest", str(PASSTHROUGH)],
+        check=True,
+        capture_output=True,
+    )
     build_null_fmus(PASSTHROUGH, NULL, COMPONENTS)
-    results = {"machine": f"{platform.node()} ({platform.processor() or platform.machine()}, "
-               f"Python {platform.python_version()})", "revision": source_revision()}  # fmt: skip
+    results = {
+        "machine": f"{platform.node()} ({platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()})",
+        "revision": source_revision(),
+    }
     print("speed ...", flush=True)
     results["speed"] = speed(args.reps)
     print("per-FMU cost ...", flush=True)

@@ -55,8 +55,12 @@ def _scenario_overrides(items: list[str]) -> dict[str, float]:
     overrides = {}
     for key, text, value in _assignments(items):
         if value is None:
-            raise ScenarioError("--set", key, text, "instance.parameter=NUMBER, e.g. "
-                                "plant.A_t=1.4e-5 or motion.v_max=0.3")  # fmt: skip
+            raise ScenarioError(
+                "--set",
+                key,
+                text,
+                "instance.parameter=NUMBER, e.g. plant.A_t=1.4e-5 or motion.v_max=0.3",
+            )
         overrides[key] = value
     return overrides
 
@@ -68,21 +72,29 @@ def _stderr(message: str) -> None:
 def cmd_run(args) -> None:
     from .master import run_scenario
 
-    result = run_scenario(args.scenario, out=args.out, fmu_dir=args.fmu_dir,
-                          overrides=_scenario_overrides(args.overrides),
-                          progress=_stderr, plots=not args.no_plots)  # fmt: skip
+    result = run_scenario(
+        args.scenario,
+        out=args.out,
+        fmu_dir=args.fmu_dir,
+        overrides=_scenario_overrides(args.overrides),
+        progress=_stderr,
+        plots=not args.no_plots,
+    )
     for stroke, m in result.metrics.items():
-        print(f"{stroke:>4}: rise {m['pressure_rise_kPa']:.2f} kPa, "
-              f"drop {m['pressure_drop_kPa']:.2f} kPa, "
-              f"force variation {m['force_variation_N']:.1f} N")  # fmt: skip
+        print(
+            f"{stroke:>4}: rise {m['pressure_rise_kPa']:.2f} kPa, "
+            f"drop {m['pressure_drop_kPa']:.2f} kPa, "
+            f"force variation {m['force_variation_N']:.1f} N"
+        )
     _stderr(f"results written to {args.out}/")
 
 
 def cmd_paper(args) -> None:
     from .studies.paper import run_paper
 
-    rows = run_paper(args.out, args.scenarios, fmu_dir=args.fmu_dir, progress=_stderr,
-                     plots=not args.no_plots)  # fmt: skip
+    rows = run_paper(
+        args.out, args.scenarios, fmu_dir=args.fmu_dir, progress=_stderr, plots=not args.no_plots
+    )
     from .studies.paper import report
 
     print(report(rows))
@@ -96,8 +108,9 @@ def cmd_build(args) -> None:
 
 
 def _add_fmu_and_plot_options(parser) -> None:
-    parser.add_argument("--fmu-dir", type=Path,
-                        help="FMU folder (default: fmus/ beside scenarios/)")  # fmt: skip
+    parser.add_argument(
+        "--fmu-dir", type=Path, help="FMU folder (default: fmus/ beside scenarios/)"
+    )
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
 
 
@@ -180,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ref.add_argument("--no-plots", action="store_true", help="write no PNG figure")
     ref.set_defaults(handler=cmd_reference)
-    return parser  # fmt: skip
+    return parser
 
 
 def cmd_reference(args) -> None:

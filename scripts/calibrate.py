@@ -61,8 +61,9 @@ def render(values, sweep, sens) -> str:
     p0 = default_parameters().replace(**values)
     for name, d_rise, d_drop in sens:
         unit = PARAMETERS_BY_NAME[name].unit
-        lines.append(f"| `{name}` | {p0[name]:.4g} {unit} | {d_rise / 1e3:+.2f} | "
-                     f"{d_drop / 1e3:+.2f} |")  # fmt: skip
+        lines.append(
+            f"| `{name}` | {p0[name]:.4g} {unit} | {d_rise / 1e3:+.2f} | {d_drop / 1e3:+.2f} |"
+        )
     return "\n".join(lines)
 
 

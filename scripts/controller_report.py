@@ -27,9 +27,16 @@ LAW_NAMES = {"fsmc": "fuzzy SMC (paper)", "smc": "boundary-layer SMC", "pi": "PI
 
 
 def gains_section(p) -> str:
-    rows = [[f"`{name}`", f"{p[name]:g}", PARAMETERS_BY_NAME[name].unit,
-             PARAMETERS_BY_NAME[name].description]
-            for names in BASELINE_GAINS.values() for name in names]  # fmt: skip
+    rows = [
+        [
+            f"`{name}`",
+            f"{p[name]:g}",
+            PARAMETERS_BY_NAME[name].unit,
+            PARAMETERS_BY_NAME[name].description,
+        ]
+        for names in BASELINE_GAINS.values()
+        for name in names
+    ]
     return markdown_table(["parameter", "value", "unit", "meaning"], rows)
 
 
@@ -45,10 +52,25 @@ def comparison_section(p, runs) -> str:
         verdict = "yes" if largest_variation(run) <= 15e3 else "no"
         down, up = run.metrics["down"], run.metrics["up"]
         figures = [down.pressure_rise, down.pressure_drop, up.pressure_rise, up.pressure_drop]
-        rows.append([LAW_NAMES[law], f"{v:g}", *(f"{x / 1e3:.2f}" for x in figures),
-                     f"{force:.1f}", verdict])  # fmt: skip
-    header = ["law", "v [m/s]", "down: rise [kPa]", "down: drop [kPa]", "up: rise [kPa]",
-              "up: drop [kPa]", "force variation [N]", "within 15 kPa"]  # fmt: skip
+        rows.append(
+            [
+                LAW_NAMES[law],
+                f"{v:g}",
+                *(f"{x / 1e3:.2f}" for x in figures),
+                f"{force:.1f}",
+                verdict,
+            ]
+        )
+    header = [
+        "law",
+        "v [m/s]",
+        "down: rise [kPa]",
+        "down: drop [kPa]",
+        "up: rise [kPa]",
+        "up: drop [kPa]",
+        "force variation [N]",
+        "within 15 kPa",
+    ]
     return markdown_table(header, rows)
 
 

@@ -29,9 +29,12 @@ def main() -> None:
     table = markdown_table(header, rows)
     doc = ROOT / "docs" / "cosim.md"
     text = replace_section(doc.read_text(), "convergence", table)
-    rows = [[m, f"{h * 1e3:g}", f"{v:g}", f"{e / 1e3:.3f}"]
-            for m, h, v, e in velocity_check(ROOT / "scenarios", fmu_dir, (1e-3, 2e-3),
-                                             SETTING_VELOCITIES)]  # fmt: skip
+    rows = [
+        [m, f"{h * 1e3:g}", f"{v:g}", f"{e / 1e3:.3f}"]
+        for m, h, v, e in velocity_check(
+            ROOT / "scenarios", fmu_dir, (1e-3, 2e-3), SETTING_VELOCITIES
+        )
+    ]
     header = ["method", "base step [ms]", "v [m/s]", "max abs(dP_b) [kPa]"]
     doc.write_text(replace_section(text, "velocities", markdown_table(header, rows)))
 

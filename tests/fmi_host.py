@@ -72,8 +72,12 @@ def load(path: Path, name: str | None = None, folder: str | None = None) -> Inst
     md = read_model_description(str(path))
     folder = folder or extract(str(path))
     name = name or md.modelName
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)  # fmt: skip
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=folder,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=name,
+    )
     fmu.instantiate(callbacks=LOGS.callbacks, loggingOn=True)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     types = {v.name: v.type for v in md.modelVariables}

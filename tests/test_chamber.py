@@ -21,8 +21,12 @@ def test_annulus_area_fixes_the_paper_force_criterion():
 
 def test_closed_chamber_at_rest_keeps_its_pressure_exactly():
     assert pressure_rate(320e3, 1e-3, A_B, 0.0, 0.0, K, R, T) == 0.0
-    sol = solve_ivp(lambda t, y: [pressure_rate(y[0], 1e-3, A_B, 0.0, 0.0, K, R, T)],
-                    (0, 5), [320e3], method="Radau")  # fmt: skip
+    sol = solve_ivp(
+        lambda t, y: [pressure_rate(y[0], 1e-3, A_B, 0.0, 0.0, K, R, T)],
+        (0, 5),
+        [320e3],
+        method="Radau",
+    )
     assert np.all(sol.y[0] == 320e3)
 
 

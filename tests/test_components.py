@@ -45,8 +45,17 @@ def test_the_input_start_values_are_the_rig_s_equilibrium(name):
     model, inputs = _model(module)
     model.step(0.0, 1e-2, inputs)
     out = model.outputs(1e-2, inputs)
-    expected = {"z": P.z_top, "z_dot": 0.0, "P_b": P.P_d, "mdot_v": 0.0, "x_v": 0.0, "u": 0.0,
-                "z_ref": P.z_top, "v_ref": 0.0, "F_m": balance_force(P)}  # fmt: skip
+    expected = {
+        "z": P.z_top,
+        "z_dot": 0.0,
+        "P_b": P.P_d,
+        "mdot_v": 0.0,
+        "x_v": 0.0,
+        "u": 0.0,
+        "z_ref": P.z_top,
+        "v_ref": 0.0,
+        "F_m": balance_force(P),
+    }
     for key, value in expected.items():
         if key in out:
             assert out[key] == pytest.approx(value, abs=1e-9 * max(1.0, abs(value))), key

@@ -61,8 +61,14 @@ def test_fmu_reproduces_the_library_reference_result(fmus, name):
         signal[key] = values
     stop = CASES[name][2]
     options = dict(CASES[name][1])
-    result = simulate_fmu(str(fmus[name]), stop_time=stop, output_interval=1e-3, input=signal,
-                          start_values=options, output=list(expected)[1:])  # fmt: skip
+    result = simulate_fmu(
+        str(fmus[name]),
+        stop_time=stop,
+        output_interval=1e-3,
+        input=signal,
+        start_values=options,
+        output=list(expected)[1:],
+    )
     integrated = name == "CylinderTank"
     for key in list(expected)[1:]:
         got, want = result[key].astype(float), expected[key]
@@ -124,8 +130,9 @@ def drive_controller(inst, steps):
 
 @pytest.mark.parametrize("name", ["CylinderTank", "FuzzySMC", "ServoValve"])
 def test_serialised_state_restores_into_a_fresh_instance(fmus, name):
-    drive = {"CylinderTank": drive_plant, "FuzzySMC": drive_controller,
-             "ServoValve": drive_valve}[name]  # fmt: skip
+    drive = {"CylinderTank": drive_plant, "FuzzySMC": drive_controller, "ServoValve": drive_valve}[
+        name
+    ]
     a = load(fmus[name], f"{name}-a")
     a.initialise()
     drive(a, 23)
@@ -164,8 +171,10 @@ def test_all_four_fmus_and_two_instances_of_one_run_side_by_side(fmus):
 def test_two_builds_of_one_fmu_each_run_their_own_private_library(fmus, tmp_path):
     twin = build(tmp_path, ["ServoValve"], passthrough=True)["ServoValve"]  # another build
     a, b = load(fmus["ServoValve"], "build-a"), load(twin, "build-b")
-    ids = {read_model_description(str(p)).description.split("build ")[-1].rstrip(".") for p in
-           (fmus["ServoValve"], twin)}  # fmt: skip
+    ids = {
+        read_model_description(str(p)).description.split("build ")[-1].rstrip(".")
+        for p in (fmus["ServoValve"], twin)
+    }
     assert len(ids) == 2
     for inst in (a, b):
         inst.initialise()

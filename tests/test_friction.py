@@ -45,8 +45,15 @@ def test_a_mass_inside_the_static_band_comes_to_rest_without_chatter():
     def rhs(t, y):
         return [(F_applied - friction(y[0], F_applied)) / P.M]
 
-    sol = solve_ivp(rhs, (0, 0.2), [0.02], method="Radau", rtol=1e-8, atol=1e-12,
-                    t_eval=np.linspace(0.1, 0.2, 50))  # fmt: skip
+    sol = solve_ivp(
+        rhs,
+        (0, 0.2),
+        [0.02],
+        method="Radau",
+        rtol=1e-8,
+        atol=1e-12,
+        t_eval=np.linspace(0.1, 0.2, 50),
+    )
     assert np.all(np.abs(sol.y[0]) < 1e-7)
     # no chatter: friction stays at the holding force instead of banging between the limits
     held = np.array([friction(v, F_applied) for v in sol.y[0]])

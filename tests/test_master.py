@@ -22,8 +22,10 @@ SCENARIOS = ROOT / "scenarios"
 
 @pytest.fixture(scope="module")
 def runs(fmu_dir):
-    return {m: run_scenario(SCENARIOS / f"{m}.toml", fmu_dir=fmu_dir)
-            for m in ("conventional", "active")}  # fmt: skip
+    return {
+        m: run_scenario(SCENARIOS / f"{m}.toml", fmu_dir=fmu_dir)
+        for m in ("conventional", "active")
+    }
 
 
 @pytest.mark.parametrize("method", ["conventional", "active"])
@@ -49,8 +51,12 @@ def test_run_scenario_is_exported_by_the_package():
 
 
 def test_results_written_to_the_output_folder(fmu_dir, tmp_path):
-    run_scenario(SCENARIOS / "conventional.toml", fmu_dir=fmu_dir, out=tmp_path,
-                 overrides={"motion.v_max": 0.3})  # fmt: skip
+    run_scenario(
+        SCENARIOS / "conventional.toml",
+        fmu_dir=fmu_dir,
+        out=tmp_path,
+        overrides={"motion.v_max": 0.3},
+    )
     header = (tmp_path / "results.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["time", "plant.z", "plant.z_dot", "plant.P_b"]
     units = json.loads((tmp_path / "units.json").read_text())
@@ -79,15 +85,23 @@ BAD = [
     ("connections[0]", '"plant.P_b -> valve.P_b"', '"valve.P_b -> plant.P_b"', "output"),
     ("instances.ctrl.step", "step = 0.01", "step = 0.0105", "multiple of base_step"),
     ("instances.ctrl.fmu", 'fmu = "FuzzySMC"', 'fmu = "FuzzySMX"', "pncw-cosim build"),
-    ("instances.valve.parameters.k_vv", '[instances.valve]\nfmu = "ServoValve"',
-     '[instances.valve]\nfmu = "ServoValve"\nparameters = { k_vv = 1.0 }', "a parameter of"),
-    ("instances.valve.colour", '[instances.valve]\nfmu = "ServoValve"',
-     '[instances.valve]\nfmu = "ServoValve"\ncolour = "red"', "one of the keys"),
+    (
+        "instances.valve.parameters.k_vv",
+        '[instances.valve]\nfmu = "ServoValve"',
+        '[instances.valve]\nfmu = "ServoValve"\nparameters = { k_vv = 1.0 }',
+        "a parameter of",
+    ),
+    (
+        "instances.valve.colour",
+        '[instances.valve]\nfmu = "ServoValve"',
+        '[instances.valve]\nfmu = "ServoValve"\ncolour = "red"',
+        "one of the keys",
+    ),
     ("couplings", 'coupling = "gauss-seidel"', 'couplings = "gauss-seidel"', "one of the keys"),
     ("coupling", 'coupling = "gauss-seidel"', 'coupling = "newton"', "jacobi"),
     ("order", '"valve", "ctrl", "drive", "plant"', '"valve", "drive", "plant"', "each instance"),
     ("motion.speed", "v_max = 0.5", "speed = 0.5", "v_max"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("key,old,new,needle", BAD)
@@ -101,8 +115,9 @@ def test_scenario_errors_name_the_file_key_and_value(fmu_dir, tmp_path, key, old
 
 def test_a_failing_fmu_mid_run_ends_with_partial_results(fmu_dir, tmp_path):
     with pytest.raises(RunError) as info:  # a valve 2000 times too large drives P_b below 0
-        run_scenario(SCENARIOS / "active.toml", fmu_dir=fmu_dir, out=tmp_path,
-                     overrides={"valve.k_v": 5e-3})  # fmt: skip
+        run_scenario(
+            SCENARIOS / "active.toml", fmu_dir=fmu_dir, out=tmp_path, overrides={"valve.k_v": 5e-3}
+        )
     err = info.value
     assert err.instance == "plant" and 0.5 < err.time < 1.0
     assert "could not be completed" in str(err) and f"t = {err.time:.6g} s" in str(err)
@@ -115,13 +130,28 @@ def test_console_script_runs_the_active_scenario_end_to_end(tmp_path):
     exe = shutil.which("pncw-cosim")
     if exe is None:
         pytest.skip("console script not installed")
-    proc = subprocess.run([exe, "run", str(SCENARIOS / "active.toml"), "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    proc = subprocess.run(
+        [exe, "run", str(SCENARIOS / "active.toml"), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "down: rise" in proc.stdout
     assert (tmp_path / "results.csv").exists() and (tmp_path / "pressure.png").exists()
-    bad = subprocess.run([exe, "run", str(SCENARIOS / "active.toml"), "--out", str(tmp_path),
-                          "--set", "valve.k_v=5e-3"], capture_output=True, text=True)  # fmt: skip
+    bad = subprocess.run(
+        [
+            exe,
+            "run",
+            str(SCENARIOS / "active.toml"),
+            "--out",
+            str(tmp_path),
+            "--set",
+            "valve.k_v=5e-3",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 1 and "instance 'plant'" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1  # a one-line reason
 

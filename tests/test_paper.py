@@ -13,9 +13,21 @@ def test_paper_command_reproduces_the_paper_s_findings(tmp_path, fmu_dir):
     if exe is None:
         pytest.skip("console script not installed")
     out = tmp_path / "paper"
-    proc = subprocess.run([exe, "paper", "--out", str(out), "--scenarios", str(ROOT / "scenarios"),
-                           "--fmu-dir", str(fmu_dir)], capture_output=True, text=True,
-                          timeout=900)  # fmt: skip
+    proc = subprocess.run(
+        [
+            exe,
+            "paper",
+            "--out",
+            str(out),
+            "--scenarios",
+            str(ROOT / "scenarios"),
+            "--fmu-dir",
+            str(fmu_dir),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "[10/10] active, v = 0.5 m/s" in proc.stderr  # progress indication
     rows = json.loads((out / "paper.json").read_text())

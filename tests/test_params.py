@@ -37,10 +37,21 @@ def test_no_parameter_hides_a_method_of_the_set():
 
 @pytest.mark.parametrize(
     "name,value",
-    [("M", 95.0), ("D_bore", 0.08), ("d_rod", 0.03), ("L", 0.2), ("V_t", 0.08),
-     ("P_s", 600e3), ("P_d", 320e3), ("f_s", 100.0), ("G_e", 4e-5), ("G_v", 1.5e-5),
-     ("G_u", 0.7), ("f_v", 90.0)],
-)  # fmt: skip
+    [
+        ("M", 95.0),
+        ("D_bore", 0.08),
+        ("d_rod", 0.03),
+        ("L", 0.2),
+        ("V_t", 0.08),
+        ("P_s", 600e3),
+        ("P_d", 320e3),
+        ("f_s", 100.0),
+        ("G_e", 4e-5),
+        ("G_v", 1.5e-5),
+        ("G_u", 0.7),
+        ("f_v", 90.0),
+    ],
+)
 def test_paper_values(name, value):
     assert P[name] == value
     assert next(p for p in PARAMETERS if p.name == name).provenance == "paper"

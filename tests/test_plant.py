@@ -29,8 +29,14 @@ ATOL = [1e-13, 1e-11, 1e-5]
 
 
 def scipy_step(x, h, F_m, mdot_v):
-    sol = solve_ivp(lambda t, y: PLANT.derivatives(y, F_m, mdot_v), (0.0, h), x,
-                    method="Radau", rtol=1e-11, atol=ATOL)  # fmt: skip
+    sol = solve_ivp(
+        lambda t, y: PLANT.derivatives(y, F_m, mdot_v),
+        (0.0, h),
+        x,
+        method="Radau",
+        rtol=1e-11,
+        atol=ATOL,
+    )
     return sol.y[:, -1]
 
 
@@ -69,8 +75,13 @@ def test_failed_newton_is_reported_not_returned():
 @pytest.mark.parametrize("u,x0", [(2.5, 0.0), (-4.0, 0.6), (9.0, -0.2)])
 def test_spool_closed_form_matches_scipy(u, x0):
     h = 7e-3
-    sol = solve_ivp(lambda t, y: [spool_rate(y[0], u, P.f_v, P.u_max), y[0]], (0, h),
-                    [x0, 0.0], rtol=1e-12, atol=1e-14)  # fmt: skip
+    sol = solve_ivp(
+        lambda t, y: [spool_rate(y[0], u, P.f_v, P.u_max), y[0]],
+        (0, h),
+        [x0, 0.0],
+        rtol=1e-12,
+        atol=1e-14,
+    )
     assert spool_after(x0, u, h, P.f_v, P.u_max) == pytest.approx(sol.y[0, -1], abs=1e-10)
     assert spool_integral(x0, u, h, P.f_v, P.u_max) == pytest.approx(sol.y[1, -1], abs=1e-12)
 

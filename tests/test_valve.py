@@ -37,8 +37,14 @@ def test_spool_step_response_is_first_order_at_90_hz():
     tau = 1.0 / (2 * math.pi * P.f_v)
     u = 2.5
     t = np.linspace(0, 5 * tau, 11)
-    sol = solve_ivp(lambda t, x: [spool_rate(x[0], u, P.f_v, P.u_max)], (0, t[-1]), [0.0],
-                    t_eval=t, rtol=1e-10, atol=1e-12)  # fmt: skip
+    sol = solve_ivp(
+        lambda t, x: [spool_rate(x[0], u, P.f_v, P.u_max)],
+        (0, t[-1]),
+        [0.0],
+        t_eval=t,
+        rtol=1e-10,
+        atol=1e-12,
+    )
     expected = u / P.u_max * (1 - np.exp(-t / tau))
     assert np.max(np.abs(sol.y[0] - expected)) < 1e-8
 

@@ -59,9 +59,16 @@ def parameter(name: str) -> Variable:
 def option(name: str, choices: Choices, start: str) -> Variable:
     """An Integer parameter choosing among an enumeration's keys (0, 1, ... in its order)."""
     text = f"{choices.what}: {choices.describe()}"
-    return Variable(name, "parameter", description=text, start=choices.index(start),
-                    type="Integer", minimum=0, maximum=len(choices.items) - 1,
-                    choices=choices.keys)  # fmt: skip
+    return Variable(
+        name,
+        "parameter",
+        description=text,
+        start=choices.index(start),
+        type="Integer",
+        minimum=0,
+        maximum=len(choices.items) - 1,
+        choices=choices.keys,
+    )
 
 
 class StatelessModel:

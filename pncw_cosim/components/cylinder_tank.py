@@ -8,13 +8,44 @@ from ..physics.drive import balance_force
 from ..physics.plant import H_MAX, CylinderTankPlant
 from .base import Variable, option, parameter
 
-DESCRIPTION = ("Pneumatic counterweight cylinder (chamber B, rod side) with its tank "
-               "branch and the 95 kg load: Tsai & Shih eqs. (1)-(5), (9).")  # fmt: skip
+DESCRIPTION = (
+    "Pneumatic counterweight cylinder (chamber B, rod side) with its tank "
+    "branch and the 95 kg load: Tsai & Shih eqs. (1)-(5), (9)."
+)
 
 _P = default_parameters()
-PARAMETERS = ("M", "g", "D_bore", "d_rod", "L", "V_b0", "beta", "k_stop", "c_stop", "F_fm1",
-              "F_fm2", "F_f1", "F_f2", "v_c1", "v_c2", "v_s", "k", "R", "T", "P_e", "r_lam",
-              "P_s", "P_d", "V_t", "P_t", "C_1", "A_t", "A_reg", "dP_reg", "z_top")  # fmt: skip
+PARAMETERS = (
+    "M",
+    "g",
+    "D_bore",
+    "d_rod",
+    "L",
+    "V_b0",
+    "beta",
+    "k_stop",
+    "c_stop",
+    "F_fm1",
+    "F_fm2",
+    "F_f1",
+    "F_f2",
+    "v_c1",
+    "v_c2",
+    "v_s",
+    "k",
+    "R",
+    "T",
+    "P_e",
+    "r_lam",
+    "P_s",
+    "P_d",
+    "V_t",
+    "P_t",
+    "C_1",
+    "A_t",
+    "A_reg",
+    "dP_reg",
+    "z_top",
+)
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
@@ -41,8 +72,7 @@ VARIABLES = (
 
 class CylinderTankModel:
     def __init__(self, p, options):
-        self.plant = CylinderTankPlant(p, TANK_MODELS.key(options["tank_model"]),
-                                       options["h_max"])  # fmt: skip
+        self.plant = CylinderTankPlant(p, TANK_MODELS.key(options["tank_model"]), options["h_max"])
         self.z0 = p.z_top
         self.x = self.plant.initial_state(self.z0)
 

@@ -15,14 +15,35 @@ from ..physics.choices import CONTROL_LAWS
 from ..physics.controller import ControllerState, PressureController
 from .base import Variable, option, parameter
 
-DESCRIPTION = ("Fuzzy sliding-mode chamber-pressure controller, sampled at f_s with a "
-               "one-sample delay: Tsai & Shih eqs. (10)-(18).")  # fmt: skip
+DESCRIPTION = (
+    "Fuzzy sliding-mode chamber-pressure controller, sampled at f_s with a "
+    "one-sample delay: Tsai & Shih eqs. (10)-(18)."
+)
 SAMPLE_TOLERANCE = 1e-9  # s: a sampling instant this close to a communication point is on it
 
 _P = default_parameters()
-PARAMETERS = ("P_d", "P_s", "P_e", "k", "R", "r_lam", "f_s", "G_e", "G_v", "G_u", "u_max",
-              "b_min", "b_max", "N_vel", "q_z", "q_p", "K_pi_p", "K_pi_i", "K_smc",
-              "Phi_smc")  # fmt: skip
+PARAMETERS = (
+    "P_d",
+    "P_s",
+    "P_e",
+    "k",
+    "R",
+    "r_lam",
+    "f_s",
+    "G_e",
+    "G_v",
+    "G_u",
+    "u_max",
+    "b_min",
+    "b_max",
+    "N_vel",
+    "q_z",
+    "q_p",
+    "K_pi_p",
+    "K_pi_i",
+    "K_smc",
+    "Phi_smc",
+)
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
@@ -65,15 +86,27 @@ class FuzzySMCModel:
 
     def get_state(self) -> dict:
         st = self.ctrl.state
-        return {"k": self.k, "u": self.u, "z_window": list(st.z_window),
-                "S_previous": st.S_previous, "pending_u": list(st.pending_u),
-                "integral": st.integral, "last": dict(st.last)}  # fmt: skip
+        return {
+            "k": self.k,
+            "u": self.u,
+            "z_window": list(st.z_window),
+            "S_previous": st.S_previous,
+            "pending_u": list(st.pending_u),
+            "integral": st.integral,
+            "last": dict(st.last),
+        }
 
     def set_state(self, state) -> None:
         self.k, self.u = state["k"], state["u"]
-        self.ctrl.set_state(ControllerState(state["z_window"], state["S_previous"],
-                                            state["pending_u"], state["integral"],
-                                            state["last"]))  # fmt: skip
+        self.ctrl.set_state(
+            ControllerState(
+                state["z_window"],
+                state["S_previous"],
+                state["pending_u"],
+                state["integral"],
+                state["last"],
+            )
+        )
 
 
 MODEL = FuzzySMCModel

@@ -10,12 +10,29 @@ from ..params import default_parameters
 from ..physics.drive import ServoGains, paper_motion, servo_force
 from .base import StatelessModel, Variable, parameter
 
-DESCRIPTION = ("Linear-motor drive: trapezoidal motion profile and 20 Hz position servo "
-               "with feed-forward and force limit.")  # fmt: skip
+DESCRIPTION = (
+    "Linear-motor drive: trapezoidal motion profile and 20 Hz position servo "
+    "with feed-forward and force limit."
+)
 
 _P = default_parameters()
-PARAMETERS = ("M", "g", "beta", "P_d", "P_e", "D_bore", "d_rod", "f_drive", "zeta_drive",
-              "F_m_max", "z_top", "z_bottom", "v_max", "a_max", "t_dwell")  # fmt: skip
+PARAMETERS = (
+    "M",
+    "g",
+    "beta",
+    "P_d",
+    "P_e",
+    "D_bore",
+    "d_rod",
+    "f_drive",
+    "zeta_drive",
+    "F_m_max",
+    "z_top",
+    "z_bottom",
+    "v_max",
+    "a_max",
+    "t_dwell",
+)
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),

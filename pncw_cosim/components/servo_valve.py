@@ -16,8 +16,10 @@ from ..physics.valve import (
 )
 from .base import Variable, option, parameter
 
-DESCRIPTION = ("FESTO MPYE-5-1/8-HF proportional valve connecting chamber B to supply or "
-               "exhaust: Tsai & Shih eqs. (6)-(8).")  # fmt: skip
+DESCRIPTION = (
+    "FESTO MPYE-5-1/8-HF proportional valve connecting chamber B to supply or "
+    "exhaust: Tsai & Shih eqs. (6)-(8)."
+)
 
 _P = default_parameters()
 PARAMETERS = ("P_s", "P_e", "k", "R", "T", "r_lam", "C_2", "k_v", "f_v", "u_max")
@@ -59,9 +61,14 @@ class ServoValveModel:
     def outputs(self, time, inputs) -> dict:
         p, x_v = self.p, self._spool(inputs["u"])
         mdot = valve_mass_flow(x_v, inputs["P_b"], p.P_s, p.P_e, self.CA_max, p.T, self.flow)
-        return {"mdot_v": mdot, "mdot_v_mean": self.mdot_mean, "x_v": x_v,
-                "m_supply": self.m_supply, "m_vented": self.m_vented,
-                "saturated": saturate_command(inputs["u"], p.u_max) != inputs["u"]}  # fmt: skip
+        return {
+            "mdot_v": mdot,
+            "mdot_v_mean": self.mdot_mean,
+            "x_v": x_v,
+            "m_supply": self.m_supply,
+            "m_vented": self.m_vented,
+            "saturated": saturate_command(inputs["u"], p.u_max) != inputs["u"],
+        }
 
     def step(self, time, h, inputs) -> None:
         p, u, P_b = self.p, inputs["u"], inputs["P_b"]
@@ -80,8 +87,9 @@ class ServoValveModel:
     def _account(self, opening_time: float, P_b: float) -> None:
         """Add the mass of one piece of the step in which x_v keeps its sign."""
         p = self.p
-        per_opening = port_flow_per_opening(opening_time, P_b, p.P_s, p.P_e, self.CA_max, p.T,
-                                            self.flow)  # fmt: skip
+        per_opening = port_flow_per_opening(
+            opening_time, P_b, p.P_s, p.P_e, self.CA_max, p.T, self.flow
+        )
         mass = per_opening * opening_time
         self.m_step += mass
         if opening_time > 0.0:
@@ -90,8 +98,12 @@ class ServoValveModel:
             self.m_vented += max(-mass, 0.0)
 
     def get_state(self) -> dict:
-        return {"x_v": self.x_v, "m_supply": self.m_supply, "m_vented": self.m_vented,
-                "mdot_mean": self.mdot_mean}  # fmt: skip
+        return {
+            "x_v": self.x_v,
+            "m_supply": self.m_supply,
+            "m_vented": self.m_vented,
+            "mdot_mean": self.mdot_mean,
+        }
 
     def set_state(self, state) -> None:
         self.x_v, self.m_supply, self.m_vented = state["x_v"], state["m_supply"], state["m_vented"]

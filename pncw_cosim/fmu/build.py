@@ -167,10 +167,17 @@ def build_one(name: str, passthrough: bool, dest: Path) -> Path:
         stage = Path(stage_dir)
         package = stage / private
         _stage_library(package)
-        info = {"fmu": name, "version": __version__, "source_hash": content_hash,
-                "guid": guid_of(content_hash), "build_id": build_id,
-                "private_package": private, "python": platform.python_version(),
-                "pythonfmu": _pythonfmu_version(), "platform": sys.platform}  # fmt: skip
+        info = {
+            "fmu": name,
+            "version": __version__,
+            "source_hash": content_hash,
+            "guid": guid_of(content_hash),
+            "build_id": build_id,
+            "private_package": private,
+            "python": platform.python_version(),
+            "pythonfmu": _pythonfmu_version(),
+            "platform": sys.platform,
+        }
         (package / "build_info.json").write_text(json.dumps(info, indent=2) + "\n")
         script = stage / f"{name.lower()}_{build_id}.py"
         adapter = "passthrough" if passthrough else "slave"
@@ -191,8 +198,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="build the pass-through twins (benchmark floor) instead",
     )
-    parser.add_argument("names", nargs="*", metavar="NAME",
-                        help=f"FMUs to build (default all: {', '.join(COMPONENTS)})")  # fmt: skip
+    parser.add_argument(
+        "names",
+        nargs="*",
+        metavar="NAME",
+        help=f"FMUs to build (default all: {', '.join(COMPONENTS)})",
+    )
     args = parser.parse_args(argv)
     unknown = [n for n in args.names if n not in COMPONENTS]
     if unknown:

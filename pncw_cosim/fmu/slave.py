@@ -37,8 +37,11 @@ class FmuUsageError(RuntimeError):
     """A call the FMU refuses: the message says what was called, with what, and what is allowed."""
 
 
-_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
-              "output": Fmi2Causality.output}  # fmt: skip
+_CAUSALITY = {
+    "parameter": Fmi2Causality.parameter,
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+}
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 
 
@@ -72,11 +75,18 @@ class PncwSlave(Fmi2Slave):
             self._register(var)
         self._ref_cache: dict = {}
         # per-type tables value reference -> getter/setter: the per-call fast path
-        self._getters = {t: {vr: v.getter for vr, v in self.vars.items() if isinstance(v, cls)}
-                         for t, cls in _TYPES.items()}  # fmt: skip
-        self._setters = {t: {vr: v.setter for vr, v in self.vars.items()
-                             if isinstance(v, cls) and v.setter is not None}
-                         for t, cls in _TYPES.items()}  # fmt: skip
+        self._getters = {
+            t: {vr: v.getter for vr, v in self.vars.items() if isinstance(v, cls)}
+            for t, cls in _TYPES.items()
+        }
+        self._setters = {
+            t: {
+                vr: v.setter
+                for vr, v in self.vars.items()
+                if isinstance(v, cls) and v.setter is not None
+            }
+            for t, cls in _TYPES.items()
+        }
         # the per-step fast path: lists of Real outputs read, of Real inputs written
         real = {vr: self._spec[v.name] for vr, v in self.vars.items() if isinstance(v, Real)}
         self._real_outputs = {vr: v.name for vr, v in real.items() if v.causality == "output"}
@@ -86,8 +96,11 @@ class PncwSlave(Fmi2Slave):
 
     # --- registration -------------------------------------------------------------------------
     def _register(self, var: Variable) -> None:
-        kwargs = {"causality": _CAUSALITY[var.causality], "variability": _variability(var),
-                  "description": var.description or var.name}  # fmt: skip
+        kwargs = {
+            "causality": _CAUSALITY[var.causality],
+            "variability": _variability(var),
+            "description": var.description or var.name,
+        }
         if var.causality == "output":
             kwargs["initial"] = Fmi2Initial.calculated
             kwargs["getter"] = lambda n=var.name: self._output(n)
@@ -142,8 +155,9 @@ class PncwSlave(Fmi2Slave):
     def set_real(self, vrs, values):
         names = self._names(self._input_writes, self._real_inputs, tuple(vrs))
         if not names or not all(map(math.isfinite, values)):  # the general, checking path
-            for setter, value in zip(self._refs(self._setters["Real"], vrs, "Real"), values,
-                                     strict=True):  # fmt: skip
+            for setter, value in zip(
+                self._refs(self._setters["Real"], vrs, "Real"), values, strict=True
+            ):
                 setter(value)
             return
         inputs = self._input_values
@@ -152,13 +166,15 @@ class PncwSlave(Fmi2Slave):
         self._cache = None
 
     def set_integer(self, vrs, values):
-        for setter, value in zip(self._refs(self._setters["Integer"], vrs, "Integer"), values,
-                                 strict=True):  # fmt: skip
+        for setter, value in zip(
+            self._refs(self._setters["Integer"], vrs, "Integer"), values, strict=True
+        ):
             setter(value)
 
     def set_boolean(self, vrs, values):
-        for setter, value in zip(self._refs(self._setters["Boolean"], vrs, "Boolean"), values,
-                                 strict=True):  # fmt: skip
+        for setter, value in zip(
+            self._refs(self._setters["Boolean"], vrs, "Boolean"), values, strict=True
+        ):
             setter(value)
 
     def _set(self, name: str, value) -> None:
@@ -167,8 +183,10 @@ class PncwSlave(Fmi2Slave):
             self._set_parameter(var, value)
             return
         if isinstance(value, float) and not math.isfinite(value):
-            self._refused = (f"input '{name}' = {value!r} {var.unit} was refused: expected a "
-                             f"finite value in {var.range_text()}")  # fmt: skip
+            self._refused = (
+                f"input '{name}' = {value!r} {var.unit} was refused: expected a "
+                f"finite value in {var.range_text()}"
+            )
             self.log(self._refused, Fmi2Status.error)
             return
         self._input_values[name] = value
@@ -176,11 +194,14 @@ class PncwSlave(Fmi2Slave):
 
     def _set_parameter(self, var: Variable, value) -> None:
         if self._mode in ("stepping", "terminated"):
-            raise FmuUsageError(f"parameter '{var.name}' is fixed: it cannot be set after "
-                                f"initialisation (attempted {value!r} {var.unit})")  # fmt: skip
+            raise FmuUsageError(
+                f"parameter '{var.name}' is fixed: it cannot be set after "
+                f"initialisation (attempted {value!r} {var.unit})"
+            )
         if var.choices and value not in range(len(var.choices)):
-            raise FmuUsageError(f"parameter '{var.name}' = {value!r} is invalid: expected "
-                                f"{var.range_text()}")  # fmt: skip
+            raise FmuUsageError(
+                f"parameter '{var.name}' = {value!r} is invalid: expected {var.range_text()}"
+            )
         if var.name in PARAMETERS_BY_NAME and not PARAMETERS_BY_NAME[var.name].admits(value):
             p = PARAMETERS_BY_NAME[var.name]
             expected = f"a finite value in {p.range_text()}"
@@ -232,8 +253,10 @@ class PncwSlave(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._mode != "stepping":
-            return self._fail(f"doStep at t = {current_time:g} s refused: the FMU is "
-                              f"{self._mode}, expected after exitInitializationMode")  # fmt: skip
+            return self._fail(
+                f"doStep at t = {current_time:g} s refused: the FMU is "
+                f"{self._mode}, expected after exitInitializationMode"
+            )
         if not (math.isfinite(step_size) and step_size > 0.0):
             return self._fail(f"doStep refused: step size {step_size!r} s, expected > 0")
         if self._refused is not None:
@@ -244,8 +267,10 @@ class PncwSlave(Fmi2Slave):
             self._model.step(current_time, step_size, self._inputs())
         except Exception as exc:  # the host gets fmi2Error, never a crash or garbage
             self._model.set_state(saved)
-            return self._fail(f"doStep from t = {current_time:g} s over {step_size:g} s could "
-                              f"not be completed: {exc}")  # fmt: skip
+            return self._fail(
+                f"doStep from t = {current_time:g} s over {step_size:g} s could "
+                f"not be completed: {exc}"
+            )
         self._time = current_time + step_size
         self._cache = None
         return True
@@ -256,9 +281,13 @@ class PncwSlave(Fmi2Slave):
 
     # --- FMU state: everything, not only the registered variables -----------------------------
     def _get_fmu_state(self) -> dict:
-        return {"time": self._time, "mode": self._mode, "parameters": dict(self._values),
-                "inputs": dict(self._input_values),
-                "model": None if self._model is None else self._model.get_state()}  # fmt: skip
+        return {
+            "time": self._time,
+            "mode": self._mode,
+            "parameters": dict(self._values),
+            "inputs": dict(self._input_values),
+            "model": None if self._model is None else self._model.get_state(),
+        }
 
     def _set_fmu_state(self, state: dict) -> None:
         self._values.clear()
@@ -282,8 +311,11 @@ class PncwSlave(Fmi2Slave):
 
     # --- model description --------------------------------------------------------------------
     def to_xml(self, model_options=None) -> Element:
-        options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True,
-                   **(model_options or {})}  # fmt: skip
+        options = {
+            "canGetAndSetFMUstate": True,
+            "canSerializeFMUstate": True,
+            **(model_options or {}),
+        }
         root = super().to_xml(options)
         info = json.loads(BUILD_INFO.read_text()) if BUILD_INFO.exists() else {}
         root.set("version", __version__)
@@ -329,13 +361,17 @@ def _complete_model_description(root: Element, variables: tuple[Variable, ...]) 
             continue
         deps = " ".join(str(index[n]) for n in var.depends_on)
         SubElement(outputs, "Unknown", index=str(index[var.name]), dependencies=deps)
-        SubElement(initial, "Unknown", index=str(index[var.name]),
-                   dependencies=" ".join(map(str, knowns)))  # fmt: skip
+        SubElement(
+            initial, "Unknown", index=str(index[var.name]), dependencies=" ".join(map(str, knowns))
+        )
 
 
 def slave_class(name: str) -> type[PncwSlave]:
     """The slave class of the FMU called ``name``, over its component module."""
     module = component(name)
-    attrs = {"VARIABLES": module.VARIABLES, "MODEL": module.MODEL,
-             "FMU_DESCRIPTION": module.DESCRIPTION}  # fmt: skip
+    attrs = {
+        "VARIABLES": module.VARIABLES,
+        "MODEL": module.MODEL,
+        "FMU_DESCRIPTION": module.DESCRIPTION,
+    }
     return type(f"{name}Slave", (PncwSlave,), attrs)

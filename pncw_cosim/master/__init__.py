@@ -21,8 +21,9 @@ def _fmu_names(path: Path) -> list[str]:
     return [n for n in names if isinstance(n, str) and not n.endswith(".fmu")]
 
 
-def run_scenario(path, *, out=None, fmu_dir=None, overrides=None, build=True, progress=None,
-                 plots=True) -> RunResult:  # fmt: skip
+def run_scenario(
+    path, *, out=None, fmu_dir=None, overrides=None, build=True, progress=None, plots=True
+) -> RunResult:
     """Run a scenario file; returns a RunResult (signals as arrays, units, metrics).
 
     out: a folder for results.csv, units, parameters.json, summary.json and PNG plots.

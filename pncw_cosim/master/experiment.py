@@ -24,8 +24,11 @@ def stop_time_of(scenario) -> float:
 def summary_of(result) -> dict:
     """Per-stroke metrics of a run from its recorded signals."""
     scenario = result.scenario
-    signals = {role: result.columns[name] for role, name in scenario.metrics.items()
-               if name in result.columns}  # fmt: skip
+    signals = {
+        role: result.columns[name]
+        for role, name in scenario.metrics.items()
+        if name in result.columns
+    }
     if "pressure" not in signals or "motor_force" not in signals:
         return {}
     return run_summary(result.t, signals, physical_parameters(scenario))

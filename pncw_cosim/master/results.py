@@ -12,8 +12,12 @@ def write_results(result, out: Path, plots: bool = True) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_signals(out, result.t, result.columns, result.units)
     (out / "parameters.json").write_text(json.dumps(result.parameters, indent=2) + "\n")
-    summary = {"scenario": str(result.scenario.path), "complete": result.complete,
-               "stop_time_s": float(result.t[-1]), "strokes": result.metrics}  # fmt: skip
+    summary = {
+        "scenario": str(result.scenario.path),
+        "complete": result.complete,
+        "stop_time_s": float(result.t[-1]),
+        "strokes": result.metrics,
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if plots and result.complete:
         from ..report.plots import run_figures

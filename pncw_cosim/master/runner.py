@@ -91,8 +91,12 @@ class Logs:
         self.by_instance.setdefault(instance.decode(errors="replace"), []).append(text)
 
 
-_REAL_IO = [fmi2Component, ctypes.POINTER(fmi2ValueReference), ctypes.c_size_t,
-            ctypes.POINTER(fmi2Real)]  # fmt: skip
+_REAL_IO = [
+    fmi2Component,
+    ctypes.POINTER(fmi2ValueReference),
+    ctypes.c_size_t,
+    ctypes.POINTER(fmi2Real),
+]
 
 
 def _prototype(dll, name: str, argtypes: list):
@@ -115,8 +119,12 @@ class _Slave:
     def __init__(self, scenario: Scenario, name: str, folder: str, logs: Logs):
         inst = scenario.instances[name]
         self.name, self.inst = name, inst
-        self.fmu = FMU2Slave(guid=inst.guid, unzipDirectory=folder,
-                             modelIdentifier=inst.model_identifier, instanceName=name)  # fmt: skip
+        self.fmu = FMU2Slave(
+            guid=inst.guid,
+            unzipDirectory=folder,
+            modelIdentifier=inst.model_identifier,
+            instanceName=name,
+        )
         self.fmu.instantiate(callbacks=logs.callbacks, loggingOn=True)
         self.decimation = inst.decimation
         self.feedthrough = False  # some output it feeds depends directly on its inputs
@@ -151,8 +159,9 @@ class _Slave:
             *[vr[n].value_reference for n, _, _ in self.inputs]
         )
         self.in_val = (ctypes.c_double * len(self.inputs))()
-        self.copies = [(i, source.out_val, index) for i, (_, source, index) in
-                       enumerate(self.inputs)]  # fmt: skip
+        self.copies = [
+            (i, source.out_val, index) for i, (_, source, index) in enumerate(self.inputs)
+        ]
         dll, c = self.fmu.dll, self.fmu.component
         get = _prototype(dll, "fmi2GetReal", _REAL_IO)
         put = _prototype(dll, "fmi2SetReal", _REAL_IO)

@@ -14,14 +14,28 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-TOP_KEYS = {"description", "base_step", "coupling", "order", "connections", "stop_time",
-            "motion", "instances", "record", "metrics"}  # fmt: skip
+TOP_KEYS = {
+    "description",
+    "base_step",
+    "coupling",
+    "order",
+    "connections",
+    "stop_time",
+    "motion",
+    "instances",
+    "record",
+    "metrics",
+}
 INSTANCE_KEYS = {"fmu", "step", "parameters"}
 COUPLINGS = ("gauss-seidel", "jacobi")
 MOTION_KEYS = ("z_top", "z_bottom", "v_max", "a_max", "t_dwell")
 METRIC_ROLES = ("pressure", "motor_force", "supply_mass", "vented_mass")
-DEFAULT_METRICS = {"pressure": "plant.P_b", "motor_force": "drive.F_m",
-                   "supply_mass": "valve.m_supply", "vented_mass": "valve.m_vented"}  # fmt: skip
+DEFAULT_METRICS = {
+    "pressure": "plant.P_b",
+    "motor_force": "drive.F_m",
+    "supply_mass": "valve.m_supply",
+    "vented_mass": "valve.m_vented",
+}
 DEFAULT_BASE_STEP = 1e-3  # s
 
 
@@ -105,9 +119,19 @@ def _split(path, key, text) -> tuple[str, str]:
 def _load_variables(fmu_path: Path):
     md = read_model_description(str(fmu_path))
     deps = {u.variable.name: tuple(d.name for d in (u.dependencies or ())) for u in md.outputs}
-    variables = {v.name: Variable(v.name, v.valueReference, v.type, v.causality,
-                                  v.variability, v.unit, v.start, deps.get(v.name, ()))
-                 for v in md.modelVariables}  # fmt: skip
+    variables = {
+        v.name: Variable(
+            v.name,
+            v.valueReference,
+            v.type,
+            v.causality,
+            v.variability,
+            v.unit,
+            v.start,
+            deps.get(v.name, ()),
+        )
+        for v in md.modelVariables
+    }
     return md, variables
 
 
@@ -116,8 +140,12 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
         raise ScenarioError(path, f"instances.{name}", table, 'a table with fmu = "..."')
     for key in table:
         if key not in INSTANCE_KEYS:
-            raise ScenarioError(path, f"instances.{name}.{key}", table[key],
-                                f"one of the keys {sorted(INSTANCE_KEYS)}")  # fmt: skip
+            raise ScenarioError(
+                path,
+                f"instances.{name}.{key}",
+                table[key],
+                f"one of the keys {sorted(INSTANCE_KEYS)}",
+            )
     fmu = table.get("fmu")
     if not isinstance(fmu, str) or not fmu:
         raise ScenarioError(path, f"instances.{name}.fmu", fmu, "an FMU name or .fmu path")
@@ -125,17 +153,22 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
     if not fmu_path.is_absolute() and fmu.endswith(".fmu"):
         fmu_path = path.parent / fmu_path
     if not fmu_path.exists():
-        raise ScenarioError(path, f"instances.{name}.fmu", fmu,
-                            f"an existing FMU file; {fmu_path} is missing: build it with "
-                            "'pncw-cosim build' (or python build_fmus.py)")  # fmt: skip
+        raise ScenarioError(
+            path,
+            f"instances.{name}.fmu",
+            fmu,
+            f"an existing FMU file; {fmu_path} is missing: build it with "
+            "'pncw-cosim build' (or python build_fmus.py)",
+        )
     step = table.get("step", base_step)
     ratio = step / base_step if _is_number(step) and step > 0 else -1.0
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
         expected = f"a positive integer multiple of base_step = {base_step:g} s"
         raise ScenarioError(path, f"instances.{name}.step", step, expected)
     md, variables = _load_variables(fmu_path)
-    shared = {k: v for k, v in motion.items()
-              if k in variables and variables[k].causality == "parameter"}  # fmt: skip
+    shared = {
+        k: v for k, v in motion.items() if k in variables and variables[k].causality == "parameter"
+    }
     parameters = {}
     for key, value in {**shared, **table.get("parameters", {})}.items():
         full = f"instances.{name}.parameters.{key}"
@@ -148,8 +181,17 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
         if var.type == "Integer" and value != int(value):
             raise ScenarioError(path, full, value, "an integer option value")
         parameters[key] = int(value) if var.type == "Integer" else float(value)
-    return Instance(name, md.modelName, fmu_path, float(step), round(ratio), parameters,
-                    variables, md.guid, md.coSimulation.modelIdentifier)  # fmt: skip
+    return Instance(
+        name,
+        md.modelName,
+        fmu_path,
+        float(step),
+        round(ratio),
+        parameters,
+        variables,
+        md.guid,
+        md.coSimulation.modelIdentifier,
+    )
 
 
 def _connection(path, index, text, instances) -> Connection:
@@ -160,19 +202,26 @@ def _connection(path, index, text, instances) -> Connection:
     (src, out), (dst, inp) = _split(path, key, left), _split(path, key, right)
     for inst, var, want in ((src, out, "output"), (dst, inp, "input")):
         if inst not in instances:
-            raise ScenarioError(path, key, text, f"a known instance, not '{inst}' "
-                                f"(instances: {sorted(instances)})")  # fmt: skip
+            raise ScenarioError(
+                path, key, text, f"a known instance, not '{inst}' (instances: {sorted(instances)})"
+            )
         v = instances[inst].variables.get(var)
         if v is None:
-            raise ScenarioError(path, key, text, f"a variable of {inst} "
-                                f"({instances[inst].fmu}), not '{var}'")  # fmt: skip
+            raise ScenarioError(
+                path, key, text, f"a variable of {inst} ({instances[inst].fmu}), not '{var}'"
+            )
         if v.causality != want:
-            raise ScenarioError(path, key, text, f"{inst}.{var} to be an {want}, "
-                                f"it is a {v.causality}")  # fmt: skip
+            raise ScenarioError(
+                path, key, text, f"{inst}.{var} to be an {want}, it is a {v.causality}"
+            )
     a, b = instances[src].variables[out], instances[dst].variables[inp]
     if (a.unit or "1") != (b.unit or "1") or a.type != b.type:
-        raise ScenarioError(path, key, text, f"matching types and units, not {a.type} "
-                            f"[{a.unit}] -> {b.type} [{b.unit}]")  # fmt: skip
+        raise ScenarioError(
+            path,
+            key,
+            text,
+            f"matching types and units, not {a.type} [{a.unit}] -> {b.type} [{b.unit}]",
+        )
     return Connection(src, out, dst, inp)
 
 
@@ -209,18 +258,19 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     motion = data.get("motion", {})
     for key, value in motion.items():
         if key not in MOTION_KEYS or not _is_number(value):
-            raise ScenarioError(path, f"motion.{key}", value,
-                                f"a number for one of {MOTION_KEYS}")  # fmt: skip
+            raise ScenarioError(path, f"motion.{key}", value, f"a number for one of {MOTION_KEYS}")
     tables = data.get("instances", {})
     if not tables:
         raise ScenarioError(path, "instances", tables, "at least one FMU instance")
-    instances = {name: _instance(path, name, table, base, fmu_dir, motion)
-                 for name, table in tables.items()}  # fmt: skip
+    instances = {
+        name: _instance(path, name, table, base, fmu_dir, motion) for name, table in tables.items()
+    }
     order = data.get("order", list(instances))
     if sorted(order) != sorted(instances):
         raise ScenarioError(path, "order", order, f"each instance once: {sorted(instances)}")
-    connections = [_connection(path, i, text, instances)
-                   for i, text in enumerate(data.get("connections", []))]  # fmt: skip
+    connections = [
+        _connection(path, i, text, instances) for i, text in enumerate(data.get("connections", []))
+    ]
     targets = [(c.target, c.input) for c in connections]
     for c in connections:
         if targets.count((c.target, c.input)) > 1:
@@ -233,30 +283,52 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     for role, name in metrics.items():
         if role not in METRIC_ROLES:
             raise ScenarioError(path, f"metrics.{role}", name, f"one of {METRIC_ROLES}")
-    metrics = {role: name for role, name in metrics.items()
-               if _split(path, f"metrics.{role}", name)[0] in instances}  # fmt: skip
-    return Scenario(path, data.get("description", ""), float(base), coupling, list(order),
-                    instances, connections, stop, motion, record, metrics)  # fmt: skip
+    metrics = {
+        role: name
+        for role, name in metrics.items()
+        if _split(path, f"metrics.{role}", name)[0] in instances
+    }
+    return Scenario(
+        path,
+        data.get("description", ""),
+        float(base),
+        coupling,
+        list(order),
+        instances,
+        connections,
+        stop,
+        motion,
+        record,
+        metrics,
+    )
 
 
 def _record(path, table, instances) -> list[tuple[str, str]]:
     names = table.get("variables") if isinstance(table, dict) else None
     if names is None:
-        return [(i, v) for i, inst in instances.items() for v, var in inst.variables.items()
-                if var.causality == "output"]  # fmt: skip
+        return [
+            (i, v)
+            for i, inst in instances.items()
+            for v, var in inst.variables.items()
+            if var.causality == "output"
+        ]
     pairs = []
     for index, text in enumerate(names):
         inst, var = _split(path, f"record.variables[{index}]", text)
         if inst not in instances or var not in instances[inst].variables:
-            raise ScenarioError(path, f"record.variables[{index}]", text,
-                                "a variable of one of the instances")  # fmt: skip
+            raise ScenarioError(
+                path, f"record.variables[{index}]", text, "a variable of one of the instances"
+            )
         pairs.append((inst, var))
     return pairs
 
 
 def _apply_overrides(path, data, overrides) -> dict:
-    data = {**data, "instances": {k: dict(v) for k, v in data.get("instances", {}).items()},
-            "motion": dict(data.get("motion", {}))}  # fmt: skip
+    data = {
+        **data,
+        "instances": {k: dict(v) for k, v in data.get("instances", {}).items()},
+        "motion": dict(data.get("motion", {})),
+    }
     for key, value in overrides.items():
         head, _, name = key.partition(".")
         if head == "motion":
@@ -265,6 +337,11 @@ def _apply_overrides(path, data, overrides) -> dict:
             inst = data["instances"][head]
             inst["parameters"] = {**inst.get("parameters", {}), name: value}
         else:
-            raise ScenarioError(path, key, value, "'instance.parameter' or 'motion.name' "
-                                f"with instance in {sorted(data['instances'])}")  # fmt: skip
+            raise ScenarioError(
+                path,
+                key,
+                value,
+                "'instance.parameter' or 'motion.name' "
+                f"with instance in {sorted(data['instances'])}",
+            )
     return data

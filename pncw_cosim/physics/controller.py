@@ -142,8 +142,14 @@ class PressureController:
             else:
                 u_fuzzy = -p.K_smc * min(max(S / p.Phi_smc, -1.0), 1.0)
             u = saturate_command(u_hat + u_fuzzy, p.u_max)
-        st.last = {"S": S, "S_dot": S_dot, "z_dot_est": z_dot, "u_hat": u_hat,
-                   "u_fuzzy": u_fuzzy, "u_computed": u}  # fmt: skip
+        st.last = {
+            "S": S,
+            "S_dot": S_dot,
+            "z_dot_est": z_dot,
+            "u_hat": u_hat,
+            "u_fuzzy": u_fuzzy,
+            "u_computed": u,
+        }
         if not self.delay:
             return u
         applied, st.pending_u = st.pending_u[0], [*st.pending_u[1:], u]

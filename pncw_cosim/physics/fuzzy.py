@@ -72,8 +72,9 @@ def breakpoints(w: list[float]) -> list[float]:
         slack = (1.0 - wk) * HALF_WIDTH
         points.update((c - HALF_WIDTH, c - slack, c, c + slack, c + HALF_WIDTH))
         if k + 1 < len(w) and w[k + 1] > 0.0:
-            points.update((c + HALF_WIDTH / 2.0, c + (1.0 - w[k + 1]) * HALF_WIDTH,
-                           c + HALF_WIDTH - slack))  # fmt: skip
+            points.update(
+                (c + HALF_WIDTH / 2.0, c + (1.0 - w[k + 1]) * HALF_WIDTH, c + HALF_WIDTH - slack)
+            )
     return sorted(y for y in points if -1.0 <= y <= 1.0)
 
 

@@ -80,8 +80,9 @@ def _verdict(size: float, previous: float) -> bool:
         return size <= FIRST_ITERATION_ACCEPT
     theta = size / previous
     if theta >= SLOW_CONTRACTION:
-        raise IntegrationError(f"Newton iteration of an implicit stage contracts too slowly "
-                               f"(rate {theta:.2f})")  # fmt: skip
+        raise IntegrationError(
+            f"Newton iteration of an implicit stage contracts too slowly (rate {theta:.2f})"
+        )
     return theta / (1.0 - theta) * size <= 1.0
 
 
@@ -129,8 +130,7 @@ def iteration_matrix_inverse(f, x, fx, h: float, scale) -> list[Vector]:
     n = len(x)
     J = jacobian(f, x, fx, scale)
     gh = GAMMA * h
-    return inverse([[(1.0 if i == j else 0.0) - gh * J[i][j] for j in range(n)]
-                    for i in range(n)])  # fmt: skip
+    return inverse([[(1.0 if i == j else 0.0) - gh * J[i][j] for j in range(n)] for i in range(n)])
 
 
 def sdirk2_step(

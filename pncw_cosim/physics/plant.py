@@ -58,8 +58,9 @@ class CylinderTankPlant:
             pressure_rate(P_b, V_b, self.A_b, z_dot, mdot_v - mdot_t, p.k, p.R, p.T),
         ]
         if self.n_states == 4:
-            mdot_reg = regulator_mass_flow(P_t, p.P_t, p.P_s, p.P_e, p.A_reg, p.dP_reg, p.T,
-                                           self.flow)  # fmt: skip
+            mdot_reg = regulator_mass_flow(
+                P_t, p.P_t, p.P_s, p.P_e, p.A_reg, p.dP_reg, p.T, self.flow
+            )
             dx.append(tank_pressure_rate(mdot_t + mdot_reg, p.V_t, p.k, p.R, p.T))
         return dx
 
@@ -71,11 +72,16 @@ class CylinderTankPlant:
         F_p = pneumatic_force(P_b, p.P_e, self.A_b)
         _, F_f = acceleration(z, z_dot, F_m, F_p, p)
         return {
-            "z": z, "z_dot": z_dot, "P_b": P_b, "F_p": F_p,
+            "z": z,
+            "z_dot": z_dot,
+            "P_b": P_b,
+            "F_p": F_p,
             "V_b": chamber_volume(z, p.V_b0, self.A_b),
             "mdot_t": tank_mass_flow(P_b, P_t, self.CA_t, p.T, self.flow),
-            "F_f": F_f, "contact": end_stop_penetration(z, p.L) != 0.0, "P_t": P_t,
-        }  # fmt: skip
+            "F_f": F_f,
+            "contact": end_stop_penetration(z, p.L) != 0.0,
+            "P_t": P_t,
+        }
 
     def step(self, x, h: float, F_m: float, mdot_v: float) -> list[float]:
         """The state after h [s] with F_m and mdot_v held (raises IntegrationError)."""

@@ -101,5 +101,6 @@ class Rig:
         """The algebraic signals at time t [s] for state x."""
         (z_ref, v_ref), F_m, x_v, mdot_v, plant_x = self._inputs(t, x)
         out = self.plant.outputs(plant_x, F_m)
-        return RigOutputs(z_ref, v_ref, F_m, out["F_p"], out["F_f"], out["mdot_t"], mdot_v, x_v,
-                          out["P_t"])  # fmt: skip
+        return RigOutputs(
+            z_ref, v_ref, F_m, out["F_p"], out["F_f"], out["mdot_t"], mdot_v, x_v, out["P_t"]
+        )

@@ -24,8 +24,18 @@ def interface_table(fmu_path) -> str:
     rows = []
     order = {"parameter": 0, "input": 1, "output": 2}
     for v in sorted(md.modelVariables, key=lambda v: order.get(v.causality, 3)):
-        rows.append([f"`{v.name}`", v.causality, v.type, _cell(v.unit), _cell(v.start),
-                     _cell(v.min), _cell(v.max), _cell(v.description)])  # fmt: skip
+        rows.append(
+            [
+                f"`{v.name}`",
+                v.causality,
+                v.type,
+                _cell(v.unit),
+                _cell(v.start),
+                _cell(v.min),
+                _cell(v.max),
+                _cell(v.description),
+            ]
+        )
     return markdown_table(COLUMNS, rows)
 
 

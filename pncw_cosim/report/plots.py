@@ -63,8 +63,9 @@ def run_figures(result, out: Path) -> list[Path]:
         found = [x for x in found if x[3] is not None]
         if not found:
             continue
-        fig, axes = plt.subplots(len(found), 1, figsize=(8, 3 + 2 * len(found)), sharex=True,
-                                 squeeze=False)  # fmt: skip
+        fig, axes = plt.subplots(
+            len(found), 1, figsize=(8, 3 + 2 * len(found)), sharex=True, squeeze=False
+        )
         for ax, (_, factor, label, name, values) in zip(axes[:, 0], found, strict=True):
             ax.plot(t, values * factor, label=name)
             ax.set_ylabel(label)

@@ -50,8 +50,10 @@ def fit(p: ParameterSet | None = None, log: Callable[[str], None] = print) -> di
     def residual(logs):
         trial = p.replace(**dict(zip(CALIBRATED, np.exp(logs), strict=True)))
         rise, drop = conventional_figures(trial)
-        log(f"  A_t = {trial.A_t:.5e} m2, V_b0 = {trial.V_b0:.5e} m3 -> "
-            f"rise {rise / 1e3:.3f} kPa, drop {drop / 1e3:.3f} kPa")  # fmt: skip
+        log(
+            f"  A_t = {trial.A_t:.5e} m2, V_b0 = {trial.V_b0:.5e} m3 -> "
+            f"rise {rise / 1e3:.3f} kPa, drop {drop / 1e3:.3f} kPa"
+        )
         return [rise / TARGET_RISE_DOWN - 1.0, drop / TARGET_DROP_UP - 1.0]
 
     start = np.log([p[name] for name in CALIBRATED])
@@ -119,8 +121,10 @@ def tune_baseline(p: ParameterSet, law: str, log: Callable[[str], None] = print)
         doubled = {names[0]: 2 * gains[names[0]]}
         doubled[names[1]] = 2 * gains[names[1]] if law == "pi" else gains[names[1]]
         margin_peak, margin_residual = active_peak(p.replace(**doubled), law)
-        log(f"  {law} {gains}: peak {peak / 1e3:.2f} kPa; doubled: peak "
-            f"{margin_peak / 1e3:.2f} kPa, residual {margin_residual / 1e3:.2f} kPa")  # fmt: skip
+        log(
+            f"  {law} {gains}: peak {peak / 1e3:.2f} kPa; doubled: peak "
+            f"{margin_peak / 1e3:.2f} kPa, residual {margin_residual / 1e3:.2f} kPa"
+        )
         if margin_residual <= STABLE_RESIDUAL and margin_peak < 2 * peak:
             best = (peak, gains)
     if best is None:

@@ -33,13 +33,16 @@ def error_budget(p: ParameterSet, v: float = 0.5) -> list[tuple[str, float]]:
         ("ideal loop, sampled at 1 kHz", exact.replace(f_s=1000.0), ideal),
         ("ideal loop, sampled at 100 Hz (the rig's rate)", exact, ideal),
         ("+ valve spool dynamics (90 Hz)", exact, {**ideal, "valve": "dynamic"}),
-        ("+ one-sample computation delay", exact, {**ideal, "valve": "dynamic",
-                                                    "delay_samples": 1}),
+        (
+            "+ one-sample computation delay",
+            exact,
+            {**ideal, "valve": "dynamic", "delay_samples": 1},
+        ),
         ("+ velocity estimated from sampled position (LS fit)", exact, {}),
         ("+ position quantisation", exact.replace(q_z=p.q_z), {}),
         ("+ pressure-sensor resolution", exact.replace(q_z=p.q_z, q_p=p.q_p), {}),
         ("+ flow-gain mismatch b_hat != b (full rig)", p.replace(v_max=v), {}),
-    ]  # fmt: skip
+    ]
     return [(name, largest_variation(simulate(q, "active", **kw))) for name, q, kw in steps]
 
 

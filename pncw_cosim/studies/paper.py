@@ -46,9 +46,14 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
     for i, (method, v) in enumerate(jobs, 1):
         start = time.perf_counter()
         progress(f"[{i}/{len(jobs)}] {method}, v = {v:g} m/s ...")
-        result = run_scenario(scenarios / f"{method}.toml", out=out / "runs" / f"{method}_v{v:g}",
-                              fmu_dir=fmu_dir, overrides={"motion.v_max": v},
-                              progress=progress, plots=False)  # fmt: skip
+        result = run_scenario(
+            scenarios / f"{method}.toml",
+            out=out / "runs" / f"{method}_v{v:g}",
+            fmu_dir=fmu_dir,
+            overrides={"motion.v_max": v},
+            progress=progress,
+            plots=False,
+        )
         rows.append(experiment_row(result.metrics, method=method, velocity_m_s=v))
         traces[method].append((v, result.t, result["plant.P_b"], result["plant.z"]))
         progress(f"      done in {time.perf_counter() - start:.1f} s")
@@ -76,11 +81,16 @@ def report(rows: list[dict]) -> str:
     velocities = ", ".join(f"{v:g}" for v in sorted({r["velocity_m_s"] for r in rows}))
     header = ["method", "v [m/s]", "rise [kPa]", "drop [kPa]", "force variation [N]", "paper"]
     cells = [
-        [r["method"], f"{r['velocity_m_s']:g}", f"{r['max_pressure_rise_kPa']:.1f}",
-         f"{r['max_pressure_drop_kPa']:.1f}", f"{r['max_force_variation_N']:.1f}",
-         PAPER[r["method"]]]
+        [
+            r["method"],
+            f"{r['velocity_m_s']:g}",
+            f"{r['max_pressure_rise_kPa']:.1f}",
+            f"{r['max_pressure_drop_kPa']:.1f}",
+            f"{r['max_force_variation_N']:.1f}",
+            PAPER[r["method"]],
+        ]
         for r in rows
-    ]  # fmt: skip
+    ]
     lines = [
         "# Paper vs this model",
         "",

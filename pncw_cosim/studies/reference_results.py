@@ -28,14 +28,20 @@ from ..report.tables import write_csv
 def _signals(name: str, t: np.ndarray, p) -> dict[str, np.ndarray]:
     """Input signals that exercise each component (SI units)."""
     if name == "CylinderTank":
-        return {"F_m": balance_force(p) + 300.0 * np.sin(2 * math.pi * 2.0 * t),
-                "mdot_v": 2e-3 * np.sin(2 * math.pi * 3.0 * t)}  # fmt: skip
+        return {
+            "F_m": balance_force(p) + 300.0 * np.sin(2 * math.pi * 2.0 * t),
+            "mdot_v": 2e-3 * np.sin(2 * math.pi * 3.0 * t),
+        }
     if name == "ServoValve":
-        return {"u": 4.0 * np.sin(2 * math.pi * 5.0 * t),
-                "P_b": p.P_d + 20e3 * np.sin(2 * math.pi * 2.0 * t)}  # fmt: skip
+        return {
+            "u": 4.0 * np.sin(2 * math.pi * 5.0 * t),
+            "P_b": p.P_d + 20e3 * np.sin(2 * math.pi * 2.0 * t),
+        }
     if name == "FuzzySMC":
-        return {"P_b": p.P_d + 10e3 * np.sin(2 * math.pi * 1.5 * t),
-                "z": p.z_top - 0.05 * (1.0 - np.cos(2 * math.pi * t))}  # fmt: skip
+        return {
+            "P_b": p.P_d + 10e3 * np.sin(2 * math.pi * 1.5 * t),
+            "z": p.z_top - 0.05 * (1.0 - np.cos(2 * math.pi * t)),
+        }
     if name == "LinearMotor":
         return {"z": p.z_top - 0.02 * t, "z_dot": np.full_like(t, -0.02)}
     raise ValueError(f"unknown component {name!r}")

@@ -58,13 +58,30 @@ def reference_sweep(
 
 def sweep_table(rows: list[dict]) -> str:
     """The sweep as a Markdown table beside the paper's figures (the calibration targets)."""
-    header = ["method", "v [m/s]", "peak rise, down [kPa]", "peak drop, up [kPa]",
-              "force variation [N]"]  # fmt: skip
+    header = [
+        "method",
+        "v [m/s]",
+        "peak rise, down [kPa]",
+        "peak drop, up [kPa]",
+        "force variation [N]",
+    ]
     cells = [
-        [r["method"], f"{r['velocity_m_s']:g}", f"{r['strokes']['down']['pressure_rise_kPa']:.1f}",
-         f"{r['strokes']['up']['pressure_drop_kPa']:.1f}", f"{r['max_force_variation_N']:.1f}"]
+        [
+            r["method"],
+            f"{r['velocity_m_s']:g}",
+            f"{r['strokes']['down']['pressure_rise_kPa']:.1f}",
+            f"{r['strokes']['up']['pressure_drop_kPa']:.1f}",
+            f"{r['max_force_variation_N']:.1f}",
+        ]
         for r in rows
-    ]  # fmt: skip
-    cells.append(["paper, conventional (calibration target)", f"{TARGET_VELOCITY:g}",
-                  f"{TARGET_RISE_DOWN / 1e3:g}", f"{TARGET_DROP_UP / 1e3:g}", "-"])  # fmt: skip
+    ]
+    cells.append(
+        [
+            "paper, conventional (calibration target)",
+            f"{TARGET_VELOCITY:g}",
+            f"{TARGET_RISE_DOWN / 1e3:g}",
+            f"{TARGET_DROP_UP / 1e3:g}",
+            "-",
+        ]
+    )
     return markdown_table(header, cells)
