@@ -4,7 +4,7 @@ The experiment is the paper's motion (:func:`~pncw_cosim.physics.drive.paper_mot
 strokes are the windows the metrics are taken over, its end is a run's default stop time.
 The master asks this module, never the physics, about both.
 
-"Pressure variation" (equations.md) is P_b - P_d while the mass moves, from the start of a
+"Pressure variation" (docs/model.md) is P_b - P_d while the mass moves, from the start of a
 stroke's motion until the next motion starts: its peak above P_d (rise) and below P_d (drop)
 per stroke. The force variation is the same deviation times A_b.
 """

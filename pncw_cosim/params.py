@@ -94,14 +94,25 @@ MPYE_NOMINAL_FLOW = 700e-3 / 60  # m3/s ANR: FESTO MPYE-5-1/8-HF data sheet, 700
 MPYE_U_MAX = 5.0  # V: MPYE set-point 0-10 V with the centre at 5 V
 
 
+# the values the derived parameters below are computed from, each written once here
+_AIR = {"k": 1.4, "R": 287.0, "T": 293.15, "P_e": 101325.0, "r_lam": 0.999}
+_CYLINDER = {"D_bore": 0.08, "d_rod": 0.03}
+_C_2 = 1.0
+_P_SET = 320e3  # Pa: the paper's set-point, to which the regulator presets the tank too
+
+
 def _mpye_k_v() -> float:
-    area = valve_area_from_nominal_flow(MPYE_NOMINAL_FLOW, 101325.0, 1.4, 287.0, 293.15, 0.999)
+    a = _AIR
+    area = valve_area_from_nominal_flow(
+        MPYE_NOMINAL_FLOW, a["P_e"], a["k"], a["R"], a["T"], a["r_lam"]
+    )
     return area / MPYE_U_MAX
 
 
 def _b_datasheet() -> float:
     """b of eq. (13) for the data-sheet valve and the paper's cylinder, at 20 degC."""
-    return flow_gain_b(1.0, 1.4, _mpye_k_v(), 287.0, 293.15, annulus_area(0.08, 0.03))
+    A_b = annulus_area(_CYLINDER["D_bore"], _CYLINDER["d_rod"])
+    return flow_gain_b(_C_2, _AIR["k"], _mpye_k_v(), _AIR["R"], _AIR["T"], A_b)
 
 
 def _load_calibration() -> dict[str, float]:
@@ -111,24 +122,28 @@ def _load_calibration() -> dict[str, float]:
 
 _CAL = _load_calibration()
 _CAL_TARGET = (
-    "calibrated (scripts/calibrate.py): conventional reference run, v = 0.5 m/s, peak rise "
-    "60 kPa on the downward and peak drop 40 kPa on the upward stroke"
+    "scripts/calibrate.py: conventional reference run at the highest setting velocity, peak "
+    "rise 60 kPa on the downward and peak drop 40 kPa on the upward stroke (the paper's)"
 )
 _FESTO_FRICTION = (
-    "assumed: FESTO technical information puts cylinder friction at about 10 % of the "
-    "theoretical force (944 N here); Coulomb level taken as 2/3 of the static level"
+    "because the paper gives no friction values: FESTO technical information puts cylinder "
+    "friction at about 10 % of the theoretical force (944 N here); Coulomb level 2/3 of the "
+    "static level"
 )
 _TUNED = (
-    "calibrated (scripts/tune_baselines.py): smallest peak at 0.5 m/s on the full rig with "
-    "a 6 dB gain margin; docs/controller.md"
+    "scripts/tune_baselines.py: smallest peak at the highest setting velocity on the full rig "
+    "with a 6 dB gain margin; docs/controller.md"
 )
+_NO_END_STOP = "because the paper models no end stop: "
+_NO_DRIVE = "because the paper describes no drive controller: "
+_NO_REGULATOR = "because the paper gives no regulator data: "
 #: the setting velocities of the experiments [m/s]: this project's choice, the paper names
 #: no values (it reports the highest velocity only)
 SETTING_VELOCITIES = (0.1, 0.2, 0.3, 0.4, 0.5)
 _SETTING = ", ".join(f"{v:g}" for v in SETTING_VELOCITIES)
 _MOTION = (
-    "assumed, because the paper shows the motion in its figures without stating it: the "
-    "project's reading of Figs. 9 and 10"
+    "because the paper shows the motion in its figures without stating it: the project's "
+    "reading of Figs. 9 and 10"
 )
 
 PARAMETERS: tuple[Parameter, ...] = (
@@ -137,19 +152,21 @@ PARAMETERS: tuple[Parameter, ...] = (
               0, INF, True),
     Parameter("g", 9.80665, "m/s2", "g", "gravitational acceleration", "standard",
               "standard gravity, CGPM 1901 / ISO 80000-3", 0, INF, True),
-    Parameter("D_bore", 0.08, "m", "D", "cylinder bore", "paper", "Section 5", 0, INF, True),
-    Parameter("d_rod", 0.03, "m", "d", "piston-rod diameter", "paper", "Section 5", 0, INF, True),
+    Parameter("D_bore", _CYLINDER["D_bore"], "m", "D", "cylinder bore", "paper", "Section 5",
+              0, INF, True),
+    Parameter("d_rod", _CYLINDER["d_rod"], "m", "d", "piston-rod diameter", "paper",
+              "Section 5", 0, INF, True),
     Parameter("L", 0.2, "m", "L", "stroke", "paper", "Section 5", 0, INF, True),
     Parameter("V_b0", _CAL["V_b0"], "m3", "V_b0",
               "dead volume of chamber B at z = 0 (end cap, ports, piping)", "calibrated",
               _CAL_TARGET, 0, INF, True),
     Parameter("beta", 50.0, "N.s/m", "beta", "viscous friction coefficient (eq. 1)", "assumed",
-              "assumed: seal viscous friction of an 80 mm cylinder; carries the a_1, a_2 "
-              "terms of eq. (2) as well", 0, INF),
+              "because the paper gives no viscous coefficient: seal viscous friction of an "
+              "80 mm cylinder, carrying the a_1, a_2 terms of eq. (2) as well", 0, INF),
     Parameter("k_stop", 1e7, "N/m", "-", "end-stop contact stiffness", "assumed",
-              "assumed: stiff enough that a 1 kN push penetrates 0.1 mm", 0, INF, True),
+              _NO_END_STOP + "stiff enough that a 1 kN push penetrates 0.1 mm", 0, INF, True),
     Parameter("c_stop", 6e4, "N.s/m", "-", "end-stop contact damping", "assumed",
-              "assumed: about critical, 2*sqrt(k_stop*M) = 6.2e4 N.s/m", 0, INF),
+              _NO_END_STOP + "about critical, 2*sqrt(k_stop*M) = 6.2e4 N.s/m", 0, INF),
     # friction, eq. (2)
     Parameter("F_fm1", 90.0, "N", "F_fm1", "static friction limit, upward", "assumed",
               _FESTO_FRICTION, 0, INF, True),
@@ -160,43 +177,50 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("F_f2", -60.0, "N", "F_f2", "Coulomb friction, downward motion", "assumed",
               _FESTO_FRICTION, -INF, 0, exclusive_maximum=True),
     Parameter("v_c1", 0.01, "m/s", "v_c1", "Stribeck velocity, upward", "assumed",
-              "assumed: typical Stribeck velocity of pneumatic seals, 5-20 mm/s", 0, INF, True),
+              "because the paper gives no Stribeck velocity: typical of pneumatic seals, 5-20 mm/s",
+              0, INF, True),
     Parameter("v_c2", -0.01, "m/s", "v_c2", "Stribeck velocity, downward", "assumed",
-              "assumed: mirror of v_c1", -INF, 0, exclusive_maximum=True),
+              "because eq. (2) is read as symmetric: the mirror of v_c1", -INF, 0,
+              exclusive_maximum=True),
     Parameter("v_s", 1e-4, "m/s", "-", "stiction band: below it friction holds the net force",
-              "assumed", "assumed: numerical stick band, 2 % of v_c1", 0, INF, True),
+              "assumed", "because a continuous friction law needs a stick band: 2 % of v_c1",
+              0, INF, True),
     # air and ambient
-    Parameter("k", 1.4, "1", "k", "ratio of specific heats (polytropic exponent)", "paper",
-              "Section 3 / equations.md", 1, 2),
-    Parameter("R", 287.0, "J/(kg.K)", "R", "specific gas constant of air", "paper",
-              "equations.md", 0, INF, True),
-    Parameter("T", 293.15, "K", "T", "air temperature (supply, chamber and tank)", "standard",
+    Parameter("k", _AIR["k"], "1", "k", "ratio of specific heats (polytropic exponent)",
+              "paper", "Section 3: polytropic exponent 1.4 of air", 1, 2),
+    Parameter("R", _AIR["R"], "J/(kg.K)", "R", "specific gas constant of air", "paper",
+              "Section 3: ideal gas, air", 0, INF, True),
+    Parameter("T", _AIR["T"], "K", "T", "air temperature (supply, chamber and tank)", "standard",
               "ISO 8778 reference temperature 20 degC; the paper assumes constant T", 0, INF, True),
-    Parameter("P_e", 101325.0, "Pa", "P_e", "ambient (exhaust) pressure, absolute", "standard",
-              "ISO 2533 standard atmosphere", 0, INF, True),
-    Parameter("r_lam", 0.999, "1", "b_lam", "pressure ratio above which orifice flow is laminar",
-              "standard", "ISO 6358-1:2013, b_lam = 0.999", 0.6, 1.0, True, True),
+    Parameter("P_e", _AIR["P_e"], "Pa", "P_e", "ambient (exhaust) pressure, absolute",
+              "standard", "ISO 2533 standard atmosphere", 0, INF, True),
+    Parameter("r_lam", _AIR["r_lam"], "1", "b_lam",
+              "pressure ratio above which orifice flow is laminar", "standard",
+              "ISO 6358-1:2013, b_lam = 0.999", 0.6, 1.0, True, True),
     # pressures
     Parameter("P_s", 600e3, "Pa", "P_s", "supply pressure, absolute", "paper",
-              "Section 5 (taken as absolute, equations.md)", 0, INF, True),
-    Parameter("P_d", 320e3, "Pa", "P_d", "chamber-B pressure set-point, absolute", "paper",
+              "Section 5; read as absolute, as every pressure here (docs/model.md)", 0, INF, True),
+    Parameter("P_d", _P_SET, "Pa", "P_d", "chamber-B pressure set-point, absolute", "paper",
               "Section 5", 0, INF, True),
     # tank branch, eqs. (4)-(5)
     Parameter("V_t", 0.08, "m3", "V_t", "tank volume", "paper", "Section 5", 0, INF, True),
-    Parameter("P_t", 320e3, "Pa", "P_t", "tank pressure preset by the regulator, absolute",
+    Parameter("P_t", _P_SET, "Pa", "P_t", "tank pressure preset by the regulator, absolute",
               "paper", "Section 3: tank pressure equal to the preset pressure", 0, INF, True),
     Parameter("C_1", 1.0, "1", "C_1", "discharge coefficient, tank orifice", "assumed",
-              "convention: 1, so that A_t is the effective area C_1*A_t", 0, 1.0, True),
+              "because only C_1*A_t enters eq. (4): 1, so that A_t is the effective area", 0, 1.0,
+              True),
     Parameter("A_t", _CAL["A_t"], "m2", "A_t", "effective area, chamber-to-tank orifice/pipe",
               "calibrated", _CAL_TARGET, 0, INF, True),
     Parameter("A_reg", 2e-5, "m2", "-", "effective area of the tank regulator, fully open",
-              "assumed", "assumed: a 1/4\" regulator, ~5 mm equivalent orifice", 0, INF, True),
+              "assumed", _NO_REGULATOR + "a 1/4\" regulator, ~5 mm equivalent orifice", 0, INF,
+              True),
     Parameter("dP_reg", 10e3, "Pa", "-", "regulator proportional band about P_t",
-              "assumed", "assumed: relieving regulator, fully open 10 kPa off its preset",
+              "assumed", _NO_REGULATOR + "a relieving regulator, fully open 10 kPa off its preset",
               0, INF, True),
     # servo valve, eqs. (6)-(8)
-    Parameter("C_2", 1.0, "1", "C_2", "discharge coefficient, servo valve", "assumed",
-              "convention: 1, so that k_v carries the effective area", 0, 1.0, True),
+    Parameter("C_2", _C_2, "1", "C_2", "discharge coefficient, servo valve", "assumed",
+              "because only C_2*k_v enters eq. (8): 1, so that k_v carries the effective area",
+              0, 1.0, True),
     Parameter("k_v", _mpye_k_v(), "m2/V", "k_v", "valve effective-area gain A_v = k_v*|u|",
               "derived", "FESTO MPYE-5-1/8-HF data sheet: standard nominal flow 700 l/min "
               "(6 -> 5 bar gauge, ANR per ISO 8778) at u = 5 V, through eq. (8)", 0, INF, True),
@@ -208,23 +232,27 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("f_s", 100.0, "Hz", "-", "controller sampling frequency", "paper", "Section 5",
               0, INF, True),
     Parameter("G_e", 4e-5, "1/Pa", "Ge", "fuzzy input scaling of S (4 per bar)", "paper",
-              "Section 5, units per equations.md", 0, INF, True),
+              "Section 5: 4 per bar, here in SI units", 0, INF, True),
     Parameter("G_v", 1.5e-5, "s/Pa", "Gv", "fuzzy input scaling of dS/dt (1.5 per bar/s)",
-              "paper", "Section 5, units per equations.md", 0, INF, True),
+              "paper", "Section 5: 1.5 per bar/s, here in SI units", 0, INF, True),
     Parameter("G_u", 0.7, "V", "Gu", "fuzzy output scaling", "paper", "Section 5", 0, INF, True),
     Parameter("b_min", 0.5 * _b_datasheet(), "m2/(s2.K0.5.V)", "b_min",
               "lower bound of the flow gain b = C_2*k*k_v*R*sqrt(T)/A_b (eq. 15)", "assumed",
-              "assumed: 0.5 x the data-sheet b (valve-to-valve spread, C_2 and T unknown)",
+              "because the paper states the bounds of b without values: 0.5 x the data-sheet b "
+              "(valve-to-valve spread; C_2 and T unknown)",
               0, INF, True),
     Parameter("b_max", 1.5 * _b_datasheet(), "m2/(s2.K0.5.V)", "b_max",
               "upper bound of the flow gain b (eq. 15)", "assumed",
-              "assumed: 1.5 x the data-sheet b; b_hat = sqrt(b_min*b_max) = 0.87 b", 0, INF, True),
+              "because the paper states the bounds of b without values: 1.5 x the data-sheet b; "
+              "b_hat = sqrt(b_min*b_max) = 0.87 b", 0, INF, True),
     Parameter("N_vel", 5.0, "1", "N", "samples in the least-squares velocity estimator",
-              "assumed", "assumed: 5 samples (40 ms span at 100 Hz), Brown et al. 1992", 2, 50),
+              "assumed", "because the paper names no window: 5 samples (40 ms at 100 Hz), after "
+              "Brown, Schneider & Mulligan 1992", 2, 50),
     Parameter("q_z", 1e-6, "m", "-", "position-measurement resolution (pulse scale)",
-              "assumed", "assumed: 1 um linear scale", 0, INF),
+              "assumed", "because the paper names no scale: a 1 um linear scale", 0, INF),
     Parameter("q_p", 1e6 / 4096, "Pa", "-", "pressure-measurement resolution",
-              "assumed", "assumed: 0-10 bar sensor on a 12-bit converter, 244 Pa", 0, INF),
+              "assumed", "because the paper names no sensor: 0-10 bar on a 12-bit converter, "
+              "244 Pa", 0, INF),
     Parameter("K_pi_p", _CAL["K_pi_p"], "V/Pa", "-", "PI baseline: proportional gain", "calibrated",
               _TUNED, 0, INF),
     Parameter("K_pi_i", _CAL["K_pi_i"], "V/(Pa.s)", "-", "PI baseline: integral gain", "calibrated",
@@ -235,16 +263,17 @@ PARAMETERS: tuple[Parameter, ...] = (
               "calibrated", _TUNED, 0, INF, True),
     # linear-motor drive
     Parameter("f_drive", 20.0, "Hz", "-", "position-servo bandwidth (natural frequency)",
-              "assumed", "assumed: the issue's documented ~20 Hz servo bandwidth", 0, INF, True),
+              "assumed", _NO_DRIVE + "20 Hz, typical of a linear-motor position loop", 0, INF,
+              True),
     Parameter("zeta_drive", 1.0, "1", "-", "position-servo damping ratio", "assumed",
-              "assumed: critically damped, no overshoot", 0, INF, True),
+              _NO_DRIVE + "critically damped, no overshoot", 0, INF, True),
     Parameter("F_m_max", 2000.0, "N", "-", "linear-motor force limit", "assumed",
-              "assumed: peak force of a mid-size iron-core linear motor", 0, INF, True),
+              _NO_DRIVE + "the peak force of a mid-size iron-core linear motor", 0, INF, True),
     # motion of the experiments
     Parameter("z_top", 0.19, "m", "-", "upper rest position", "assumed", _MOTION, 0, INF),
     Parameter("z_bottom", 0.01, "m", "-", "lower rest position", "assumed", _MOTION, 0, INF),
-    Parameter("v_max", 0.5, "m/s", "-", "velocity limit of the profile", "assumed",
-              "assumed, because the paper names no setting velocities: this project's "
+    Parameter("v_max", max(SETTING_VELOCITIES), "m/s", "-", "velocity limit of the profile",
+              "assumed", "because the paper names no setting velocities: this project's "
               f"experiments use {_SETTING} m/s, the default is the highest", 0, INF, True),
     Parameter("a_max", 5.0, "m/s2", "-", "acceleration of the profile", "assumed", _MOTION,
               0, INF, True),

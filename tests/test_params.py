@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import pytest
 
@@ -22,6 +23,15 @@ def test_every_parameter_is_documented():
         assert p.provenance in PROVENANCES, p.name
         assert p.unit and p.description and p.source, p.name
         assert p.admits(p.value), p.name
+
+
+def test_provenance_strings_stand_alone():
+    # a source names where a value comes from; an assumption says why it is assumed
+    for p in PARAMETERS:
+        assert not re.match(rf"({'|'.join(PROVENANCES)})\s*[:(]", p.source), (p.name, p.source)
+        assert "issue" not in p.source and "equations.md" not in p.source, p.name
+        if p.provenance == "assumed":
+            assert p.source.startswith("because "), (p.name, p.source)
 
 
 def test_names_are_unique():

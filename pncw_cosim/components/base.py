@@ -11,7 +11,9 @@ wraps them; the reference results in ``fmus/*/`` are produced by them directly.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 from ..params import PARAMETERS_BY_NAME, default_parameters
 from ..physics.choices import Choices
@@ -22,6 +24,26 @@ from ..physics.drive import paper_motion
 DEFAULT_STEP = 1e-3
 #: the stop time every FMU proposes [s]: the end of the default motion, last dwell included
 DEFAULT_STOP_TIME = paper_motion(default_parameters()).stop_time
+
+
+Inputs = Mapping[str, float]  # input name -> value (SI), held over a step
+Options = Mapping[str, Any]  # the FMU's non-physical parameters: option indices, h_max
+Outputs = dict[str, Any]  # output name -> value (SI; Booleans for flags)
+State = dict[str, Any]  # plain JSON-compatible data
+
+
+class ComponentModel(Protocol):
+    """What the FMI slave drives: a component's model over a step of held inputs."""
+
+    def reset(self, inputs: Inputs) -> None: ...
+
+    def outputs(self, time: float, inputs: Inputs) -> Outputs: ...
+
+    def step(self, time: float, h: float, inputs: Inputs) -> None: ...
+
+    def get_state(self) -> State: ...
+
+    def set_state(self, state: State) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -74,14 +96,14 @@ def option(name: str, choices: Choices, start: str) -> Variable:
 class StatelessModel:
     """A component whose outputs depend on time and inputs only: nothing to step or save."""
 
-    def reset(self, inputs) -> None:
+    def reset(self, inputs: Inputs) -> None:
         pass
 
-    def step(self, time, h, inputs) -> None:
+    def step(self, time: float, h: float, inputs: Inputs) -> None:
         pass
 
-    def get_state(self) -> dict:
+    def get_state(self) -> State:
         return {}
 
-    def set_state(self, state) -> None:
+    def set_state(self, state: State) -> None:
         pass

@@ -5,8 +5,9 @@ from __future__ import annotations
 from ..params import default_parameters
 from ..physics.choices import TANK_MODELS
 from ..physics.drive import balance_force
+from ..physics.parameters import Parameters
 from ..physics.plant import H_MAX, CylinderTankPlant
-from .base import Variable, option, parameter
+from .base import Inputs, Options, Outputs, State, Variable, option, parameter
 
 DESCRIPTION = (
     "Pneumatic counterweight cylinder (chamber B, rod side) with its tank "
@@ -71,27 +72,27 @@ VARIABLES = (
 
 
 class CylinderTankModel:
-    def __init__(self, p, options):
+    def __init__(self, p: Parameters, options: Options):
         self.plant = CylinderTankPlant(p, TANK_MODELS.key(options["tank_model"]), options["h_max"])
         self.z0 = p.z_top
         self.x = self.plant.initial_state(self.z0)
 
-    def reset(self, inputs) -> None:
+    def reset(self, inputs: Inputs) -> None:
         self.x = self.plant.initial_state(self.z0)
         self.plant.stepper.set_state({"Minv": None, "h_used": 0.0, "age": 0, "slope": None})
 
-    def outputs(self, time, inputs) -> dict:
+    def outputs(self, time: float, inputs: Inputs) -> Outputs:
         out = self.plant.outputs(self.x, inputs["F_m"])
         out["P_tank"] = out.pop("P_t")
         return out
 
-    def step(self, time, h, inputs) -> None:
+    def step(self, time: float, h: float, inputs: Inputs) -> None:
         self.x = self.plant.step(self.x, h, inputs["F_m"], inputs["mdot_v"])
 
-    def get_state(self) -> dict:
+    def get_state(self) -> State:
         return {"x": [float(v) for v in self.x], "stepper": self.plant.stepper.get_state()}
 
-    def set_state(self, state) -> None:
+    def set_state(self, state: State) -> None:
         self.x = [float(v) for v in state["x"]]
         self.plant.stepper.set_state(state["stepper"])
 

@@ -13,7 +13,8 @@ from __future__ import annotations
 from ..params import default_parameters
 from ..physics.choices import CONTROL_LAWS
 from ..physics.controller import ControllerState, PressureController
-from .base import Variable, option, parameter
+from ..physics.parameters import Parameters
+from .base import Inputs, Options, Outputs, State, Variable, option, parameter
 
 DESCRIPTION = (
     "Fuzzy sliding-mode chamber-pressure controller, sampled at f_s with a "
@@ -61,22 +62,22 @@ VARIABLES = (
 
 
 class FuzzySMCModel:
-    def __init__(self, p, options):
+    def __init__(self, p: Parameters, options: Options):
         self.ctrl = PressureController(p, CONTROL_LAWS.key(options["law"]), delay_samples=1)
         self.T_s = 1.0 / p.f_s
         self.k = 0  # index of the next sampling instant
         self.u = 0.0
 
-    def reset(self, inputs) -> None:
+    def reset(self, inputs: Inputs) -> None:
         self.ctrl.reset(inputs["P_b"], inputs["z"])
         self.k, self.u = 0, 0.0
 
-    def outputs(self, time, inputs) -> dict:
+    def outputs(self, time: float, inputs: Inputs) -> Outputs:
         last = self.ctrl.state.last
         keys = ("S", "S_dot", "z_dot_est", "u_hat", "u_fuzzy")
         return {"u": self.u, **{key: last.get(key, 0.0) for key in keys}}
 
-    def step(self, time, h, inputs) -> None:
+    def step(self, time: float, h: float, inputs: Inputs) -> None:
         end = time + h
         while self.k * self.T_s < end - SAMPLE_TOLERANCE:
             self.u = self.ctrl.sample(inputs["P_b"], inputs["z"])
@@ -84,7 +85,7 @@ class FuzzySMCModel:
         if self.k * self.T_s <= end + SAMPLE_TOLERANCE:  # the next instant is now: its command
             self.u = self.ctrl.state.pending_u[0]
 
-    def get_state(self) -> dict:
+    def get_state(self) -> State:
         st = self.ctrl.state
         return {
             "k": self.k,
@@ -96,7 +97,7 @@ class FuzzySMCModel:
             "last": dict(st.last),
         }
 
-    def set_state(self, state) -> None:
+    def set_state(self, state: State) -> None:
         self.k, self.u = state["k"], state["u"]
         self.ctrl.set_state(
             ControllerState(

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from ..params import default_parameters
 from ..physics.drive import ServoGains, paper_motion, servo_force
-from .base import StatelessModel, Variable, parameter
+from ..physics.parameters import Parameters
+from .base import Inputs, Options, Outputs, StatelessModel, Variable, parameter
 
 DESCRIPTION = (
     "Linear-motor drive: trapezoidal motion profile and 20 Hz position servo "
@@ -47,11 +48,11 @@ VARIABLES = (
 
 
 class LinearMotorModel(StatelessModel):
-    def __init__(self, p, options):
+    def __init__(self, p: Parameters, options: Options):
         self.motion = paper_motion(p)
         self.gains = ServoGains.from_params(p)
 
-    def outputs(self, time, inputs) -> dict:
+    def outputs(self, time: float, inputs: Inputs) -> Outputs:
         z_ref, v_ref, a_ref = self.motion.reference(time)
         F_m = servo_force(z_ref, v_ref, a_ref, inputs["z"], inputs["z_dot"], self.gains)
         return {"F_m": F_m, "z_ref": z_ref, "v_ref": v_ref, "a_ref": a_ref}

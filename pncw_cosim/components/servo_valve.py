@@ -5,6 +5,7 @@ from __future__ import annotations
 from ..params import default_parameters
 from ..physics.choices import SPOOL_MODELS
 from ..physics.orifice import FlowFunction
+from ..physics.parameters import Parameters
 from ..physics.valve import (
     port_flow_per_opening,
     saturate_command,
@@ -14,7 +15,7 @@ from ..physics.valve import (
     static_spool_position,
     valve_mass_flow,
 )
-from .base import Variable, option, parameter
+from .base import Inputs, Options, Outputs, State, Variable, option, parameter
 
 DESCRIPTION = (
     "FESTO MPYE-5-1/8-HF proportional valve connecting chamber B to supply or "
@@ -43,7 +44,7 @@ VARIABLES = (
 
 
 class ServoValveModel:
-    def __init__(self, p, options):
+    def __init__(self, p: Parameters, options: Options):
         self.p = p
         self.dynamic = SPOOL_MODELS.key(options["spool_dynamics"]) == "dynamic"
         self.flow = FlowFunction(p.k, p.R, p.r_lam)
@@ -51,14 +52,14 @@ class ServoValveModel:
         self.x_v, self.m_supply, self.m_vented = 0.0, 0.0, 0.0
         self.mdot_mean = self.m_step = 0.0
 
-    def reset(self, inputs) -> None:
+    def reset(self, inputs: Inputs) -> None:
         self.x_v = self._spool(inputs["u"]) if not self.dynamic else 0.0
         self.m_supply = self.m_vented = self.mdot_mean = 0.0
 
     def _spool(self, u: float) -> float:
         return self.x_v if self.dynamic else static_spool_position(u, self.p.u_max)
 
-    def outputs(self, time, inputs) -> dict:
+    def outputs(self, time: float, inputs: Inputs) -> Outputs:
         p, x_v = self.p, self._spool(inputs["u"])
         mdot = valve_mass_flow(x_v, inputs["P_b"], p.P_s, p.P_e, self.CA_max, p.T, self.flow)
         return {
@@ -70,7 +71,7 @@ class ServoValveModel:
             "saturated": saturate_command(inputs["u"], p.u_max) != inputs["u"],
         }
 
-    def step(self, time, h, inputs) -> None:
+    def step(self, time: float, h: float, inputs: Inputs) -> None:
         p, u, P_b = self.p, inputs["u"], inputs["P_b"]
         self.m_step = 0.0
         if not self.dynamic:
@@ -97,7 +98,7 @@ class ServoValveModel:
         elif opening_time < 0.0:
             self.m_vented += max(-mass, 0.0)
 
-    def get_state(self) -> dict:
+    def get_state(self) -> State:
         return {
             "x_v": self.x_v,
             "m_supply": self.m_supply,
@@ -105,7 +106,7 @@ class ServoValveModel:
             "mdot_mean": self.mdot_mean,
         }
 
-    def set_state(self, state) -> None:
+    def set_state(self, state: State) -> None:
         self.x_v, self.m_supply, self.m_vented = state["x_v"], state["m_supply"], state["m_vented"]
         self.mdot_mean = state["mdot_mean"]
 

@@ -33,6 +33,7 @@ import numpy as np
 from .choices import CONTROL_LAWS, VELOCITY_SOURCES
 from .fuzzy import FuzzyInference
 from .orifice import FlowFunction
+from .parameters import Parameters
 from .valve import saturate_command
 
 
@@ -65,7 +66,7 @@ class PressureController:
 
     def __init__(
         self,
-        p,
+        p: Parameters,
         law: str = "fsmc",
         *,
         delay_samples: int = 1,

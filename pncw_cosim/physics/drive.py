@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from .geometry import annulus_area
+from .parameters import Parameters
 
 
 @dataclass(frozen=True)
@@ -127,14 +128,14 @@ class MotionProfile:
         return tuple(windows)
 
 
-def paper_motion(p) -> MotionProfile:
+def paper_motion(p: Parameters) -> MotionProfile:
     """The experiments' motion from z_top down to z_bottom and back, with dwells t_dwell."""
     down = TrapezoidalMove(p.z_top, p.z_bottom, p.v_max, p.a_max, p.t_dwell)
     up = TrapezoidalMove(p.z_bottom, p.z_top, p.v_max, p.a_max, down.t_end + p.t_dwell)
     return MotionProfile((down, up), up.t_end + p.t_dwell)
 
 
-def balance_force(p) -> float:
+def balance_force(p: Parameters) -> float:
     """F_bal [N]: the motor force that holds the mass at rest with P_b = P_d, M*g less the
     nominal pneumatic force (P_d - P_e)*A_b (eq. 1 at rest, friction aside)."""
     return p.M * p.g - (p.P_d - p.P_e) * annulus_area(p.D_bore, p.d_rod)
@@ -152,7 +153,7 @@ class ServoGains:
     F_max: float
 
     @classmethod
-    def from_params(cls, p) -> ServoGains:
+    def from_params(cls, p: Parameters) -> ServoGains:
         omega = 2.0 * math.pi * p.f_drive
         return cls(
             M=p.M,

@@ -1,6 +1,6 @@
 """Seal friction, eq. (2), with stiction at zero velocity.
 
-Sliding (the continuous reading of eq. 2 in equations.md; the viscous a_i*z_dot terms are
+Sliding (a continuous reading of eq. 2, docs/model.md; the viscous a_i*z_dot terms are
 carried by beta in eq. 1):
 
     z_dot > 0:  F_f = F_f1 + (F_fm1 - F_f1) * exp(-5 z_dot / v_c1)

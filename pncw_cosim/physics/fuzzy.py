@@ -19,6 +19,8 @@ That table is non-increasing along both inputs, odd-symmetric and zero at (ZE, Z
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 LABELS = ("NB", "NM", "NS", "ZE", "PS", "PM", "PB")
 CENTRES = (-1.0, -2.0 / 3.0, -1.0 / 3.0, 0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)  # mirror-exact
 HALF_WIDTH = 1.0 / 3.0
@@ -90,7 +92,7 @@ def aggregated(y: float, fired: list[tuple[float, float]]) -> float:
     return best
 
 
-def polygon_centroid(y, mu) -> float:
+def polygon_centroid(y: Sequence[float], mu: Sequence[float]) -> float:
     """Centroid of the piecewise-linear set through the samples (y, mu); 0 if it is empty."""
     area = moment = 0.0
     for y0, y1, m0, m1 in zip(y[:-1], y[1:], mu[:-1], mu[1:], strict=True):

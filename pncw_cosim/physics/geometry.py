@@ -1,7 +1,8 @@
 """Cylinder geometry and chamber-B volume.
 
-Datum (equations.md): z is the piston/mass position, up positive, z = 0 at the bottom of the
-stroke where chamber B (the rod-side annulus, the lower chamber) is smallest; z in [0, L].
+Datum (docs/model.md, Conventions): z is the piston/mass position, up positive, z = 0 at
+the bottom of the stroke where chamber B (the rod-side annulus, the lower chamber) is
+smallest; z in [0, L].
 """
 
 from __future__ import annotations

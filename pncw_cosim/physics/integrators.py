@@ -28,13 +28,18 @@ FIRST_ITERATION_ACCEPT = 0.1  # a first correction this small (in tolerances) is
 MAX_HALVINGS = 6
 MATRIX_REUSE = 10  # substeps of one size that share an iteration matrix
 Vector = list[float]
+Matrix = list[Vector]
+RightHandSide = Callable[[Vector], Vector]  # dx/dt = f(x), the inputs held
+Validity = Callable[[Vector], bool]  # a physical-range check of a state
 
 
 class IntegrationError(RuntimeError):
     """A step that could not be completed (Newton did not converge or the state blew up)."""
 
 
-def jacobian(f: Callable, x: Sequence[float], fx: Sequence[float], scale) -> list[Vector]:
+def jacobian(
+    f: RightHandSide, x: Sequence[float], fx: Sequence[float], scale: Sequence[float]
+) -> Matrix:
     """Forward-difference Jacobian J[i][j] = d f_i / d x_j, perturbations scaled by scale."""
     n = len(x)
     J = [[0.0] * n for _ in range(n)]
@@ -86,7 +91,9 @@ def _verdict(size: float, previous: float) -> bool:
     return theta / (1.0 - theta) * size <= 1.0
 
 
-def _solve_stage(f, base: Vector, gh: float, Y: Vector, Minv, tol: Vector) -> Vector:
+def _solve_stage(
+    f: RightHandSide, base: Vector, gh: float, Y: Vector, Minv: Matrix, tol: Vector
+) -> Vector:
     """The stage value Y = base + gh*f(Y) by simplified Newton from the guess Y;
     ``tol[i]`` bounds the error of Y[i]."""
     previous = 0.0
@@ -102,7 +109,9 @@ def _solve_stage(f, base: Vector, gh: float, Y: Vector, Minv, tol: Vector) -> Ve
     raise IntegrationError("Newton iteration of an implicit stage did not converge")
 
 
-def _solve_stage3(f, base: Vector, gh: float, Y: Vector, Minv, tol: Vector) -> Vector:
+def _solve_stage3(
+    f: RightHandSide, base: Vector, gh: float, Y: Vector, Minv: Matrix, tol: Vector
+) -> Vector:
     """:func:`_solve_stage` written out for three states (the plant with an ideal tank):
     the same arithmetic in the same order without the per-element list overhead, which
     dominates the cost of so small a system."""
@@ -125,7 +134,9 @@ def _solve_stage3(f, base: Vector, gh: float, Y: Vector, Minv, tol: Vector) -> V
     raise IntegrationError("Newton iteration of an implicit stage did not converge")
 
 
-def iteration_matrix_inverse(f, x, fx, h: float, scale) -> list[Vector]:
+def iteration_matrix_inverse(
+    f: RightHandSide, x: Vector, fx: Vector, h: float, scale: Sequence[float]
+) -> Matrix:
     """(I - gamma*h*J)^-1 with J the finite-difference Jacobian of f at x."""
     n = len(x)
     J = jacobian(f, x, fx, scale)
@@ -134,12 +145,12 @@ def iteration_matrix_inverse(f, x, fx, h: float, scale) -> list[Vector]:
 
 
 def sdirk2_step(
-    f: Callable,
+    f: RightHandSide,
     x: Sequence[float],
     h: float,
-    scale,
-    valid: Callable | None = None,
-    Minv: list[Vector] | None = None,
+    scale: Sequence[float],
+    valid: Validity | None = None,
+    Minv: Matrix | None = None,
     slope: Vector | None = None,
 ) -> tuple[Vector, Vector]:
     """One L-stable SDIRK2 step of dx/dt = f(x) (autonomous: inputs held) of size h.
@@ -167,7 +178,9 @@ def sdirk2_step(
     return x_new, k2
 
 
-def _stages(f, x: Vector, gh: float, slope: Vector, Minv, tol: Vector):
+def _stages(
+    f: RightHandSide, x: Vector, gh: float, slope: Vector, Minv: Matrix, tol: Vector
+) -> tuple[Vector, Vector]:
     """The two stages of a step from x: (x_new, the last stage's slope).
 
     Stage values Y_i = base_i + gamma*h*k_i; the method is stiffly accurate, x_new = Y_2.
@@ -180,7 +193,9 @@ def _stages(f, x: Vector, gh: float, slope: Vector, Minv, tol: Vector):
     return x_new, [(y - b) / gh for y, b in zip(x_new, base, strict=True)]
 
 
-def _stages3(f, x: Vector, gh: float, slope: Vector, Minv, tol: Vector):
+def _stages3(
+    f: RightHandSide, x: Vector, gh: float, slope: Vector, Minv: Matrix, tol: Vector
+) -> tuple[Vector, Vector]:
     """:func:`_stages` written out for three states, as :func:`_solve_stage3`."""
     x0, x1, x2 = x
     s0, s1, s2 = slope
@@ -193,7 +208,14 @@ def _stages3(f, x: Vector, gh: float, slope: Vector, Minv, tol: Vector):
     return x_new, [(z0 - b0) / gh, (z1 - b1) / gh, (z2 - b2) / gh]
 
 
-def _substep(f, x, h, scale, valid, halvings_left) -> tuple[Vector, Vector]:
+def _substep(
+    f: RightHandSide,
+    x: Vector,
+    h: float,
+    scale: Sequence[float],
+    valid: Validity | None,
+    halvings_left: int,
+) -> tuple[Vector, Vector]:
     """One substep with a fresh iteration matrix; on failure two halves, recursively."""
     try:
         return sdirk2_step(f, x, h, scale, valid)
@@ -211,19 +233,25 @@ class ReusingStepper:
     slope) is part of the integrator's state: :meth:`get_state` / :meth:`set_state`."""
 
     def __init__(
-        self, scale, h_max: float, valid: Callable | None = None, reuse: int = MATRIX_REUSE
+        self,
+        scale: Sequence[float],
+        h_max: float,
+        valid: Validity | None = None,
+        reuse: int = MATRIX_REUSE,
     ):
         self.scale, self.h_max, self.valid, self.reuse = scale, h_max, valid, reuse
-        self.Minv, self.h_used, self.age, self.slope = None, 0.0, 0, None
+        self.Minv: Matrix | None = None
+        self.h_used, self.age = 0.0, 0
+        self.slope: Vector | None = None
 
-    def advance(self, f: Callable, x: Sequence[float], h: float) -> Vector:
+    def advance(self, f: RightHandSide, x: Sequence[float], h: float) -> Vector:
         n = max(1, math.ceil(h / self.h_max - 1e-9))
-        x = list(x)
+        state = list(x)
         for _ in range(n):
-            x, self.slope = self._substep(f, x, h / n)
-        return x
+            state, self.slope = self._substep(f, state, h / n)
+        return state
 
-    def _substep(self, f, x, h):
+    def _substep(self, f: RightHandSide, x: Vector, h: float) -> tuple[Vector, Vector]:
         if self.Minv is not None and self.h_used == h and self.age < self.reuse:
             try:
                 done = sdirk2_step(f, x, h, self.scale, self.valid, self.Minv, self.slope)

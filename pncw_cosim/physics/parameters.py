@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from types import SimpleNamespace
 from typing import Protocol
 
 
@@ -15,3 +16,8 @@ class Parameters(Protocol):
     def keys(self) -> Iterable[str]: ...
 
     def __getitem__(self, name: str, /) -> float: ...
+
+
+#: what the per-step arithmetic reads: the set itself, or a SimpleNamespace copy of its
+#: values (plain attribute lookups, the cheapest Python has)
+ParameterValues = Parameters | SimpleNamespace

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from .friction import friction_force
 from .geometry import end_stop_penetration
+from .parameters import ParameterValues
 
 
 def pneumatic_force(P_b: float, P_e: float, A_b: float) -> float:
@@ -27,7 +28,13 @@ def end_stop_force(z: float, z_dot: float, L: float, k_stop: float, c_stop: floa
 
 
 def acceleration(
-    z: float, z_dot: float, F_m: float, F_p: float, p, *, with_friction: bool = True
+    z: float,
+    z_dot: float,
+    F_m: float,
+    F_p: float,
+    p: ParameterValues,
+    *,
+    with_friction: bool = True,
 ) -> tuple[float, float]:
     """(z_ddot [m/s2], F_f [N]) of eq. (1) for motor force F_m and pneumatic force F_p [N].
 

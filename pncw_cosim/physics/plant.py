@@ -9,6 +9,7 @@ L-stable SDIRK2 of :mod:`pncw_cosim.physics.integrators`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from types import SimpleNamespace
 
 from .chamber import pressure_rate
@@ -16,6 +17,7 @@ from .choices import TANK_MODELS
 from .geometry import annulus_area, chamber_volume, end_stop_penetration
 from .integrators import ReusingStepper
 from .orifice import FlowFunction
+from .parameters import Parameters
 from .piston import acceleration, pneumatic_force
 from .tank import regulator_mass_flow, tank_mass_flow, tank_pressure_rate
 
@@ -26,7 +28,7 @@ H_MAX = 1e-3
 class CylinderTankPlant:
     """Piston-load dynamics with friction, chamber B and the tank branch."""
 
-    def __init__(self, p, tank: str = "ideal", h_max: float = H_MAX):
+    def __init__(self, p: Parameters, tank: str = "ideal", h_max: float = H_MAX):
         TANK_MODELS.check(tank)
         self.p = SimpleNamespace(**p)
         self.tank = tank
@@ -43,7 +45,7 @@ class CylinderTankPlant:
         p = self.p
         return [z0, 0.0, p.P_d, p.P_t][: self.n_states]
 
-    def derivatives(self, x, F_m: float, mdot_v: float) -> list[float]:
+    def derivatives(self, x: Sequence[float], F_m: float, mdot_v: float) -> list[float]:
         """dx/dt [z_dot, z_ddot, dP_b/dt (, dP_t/dt)] for motor force F_m [N] and valve
         mass flow mdot_v [kg/s] into chamber B."""
         p = self.p
@@ -64,7 +66,7 @@ class CylinderTankPlant:
             dx.append(tank_pressure_rate(mdot_t + mdot_reg, p.V_t, p.k, p.R, p.T))
         return dx
 
-    def outputs(self, x, F_m: float) -> dict[str, float]:
+    def outputs(self, x: Sequence[float], F_m: float) -> dict[str, float | bool]:
         """Output signals for state x (SI): z, z_dot, P_b, F_p, V_b, mdot_t, F_f, contact, P_t."""
         p = self.p
         z, z_dot, P_b = float(x[0]), float(x[1]), float(x[2])
@@ -83,11 +85,11 @@ class CylinderTankPlant:
             "P_t": P_t,
         }
 
-    def step(self, x, h: float, F_m: float, mdot_v: float) -> list[float]:
+    def step(self, x: Sequence[float], h: float, F_m: float, mdot_v: float) -> list[float]:
         """The state after h [s] with F_m and mdot_v held (raises IntegrationError)."""
         return self.stepper.advance(lambda y: self.derivatives(y, F_m, mdot_v), x, h)
 
-    def physical(self, x) -> bool:
+    def physical(self, x: Sequence[float]) -> bool:
         """Absolute pressures positive and the chamber volume positive."""
         pressures_ok = x[2] > 0.0 and (self.n_states == 3 or x[3] > 0.0)
         return pressures_ok and chamber_volume(x[0], self.p.V_b0, self.A_b) > 0.0

@@ -10,6 +10,7 @@ itself stays in the component modules.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -76,7 +77,9 @@ class Rig:
             x0.append(self.p.P_t)
         return x0
 
-    def _inputs(self, t: float, x):
+    def _inputs(
+        self, t: float, x: Sequence[float]
+    ) -> tuple[tuple[float, float], float, float, float, tuple[float, ...]]:
         """Motor force, valve opening and flow, and the plant's part of the state at t."""
         p = self._c
         z, z_dot, P_b = x[0], x[1], x[2]
@@ -89,7 +92,7 @@ class Rig:
         plant_x = (z, z_dot, P_b, x[self._i_P_t]) if self._i_P_t is not None else (z, z_dot, P_b)
         return (z_ref, v_ref), F_m, x_v, mdot_v, plant_x
 
-    def derivatives(self, t: float, x) -> list[float]:
+    def derivatives(self, t: float, x: Sequence[float]) -> list[float]:
         """dx/dt of the rig's state x at time t [s] under the held command self.u."""
         _, F_m, x_v, mdot_v, plant_x = self._inputs(t, x)
         dx = self.plant.derivatives(plant_x, F_m, mdot_v)
@@ -97,7 +100,7 @@ class Rig:
             dx.insert(3, spool_rate(x_v, self.u, self._c.f_v, self._c.u_max))
         return dx
 
-    def outputs(self, t: float, x) -> RigOutputs:
+    def outputs(self, t: float, x: Sequence[float]) -> RigOutputs:
         """The algebraic signals at time t [s] for state x."""
         (z_ref, v_ref), F_m, x_v, mdot_v, plant_x = self._inputs(t, x)
         out = self.plant.outputs(plant_x, F_m)

@@ -72,7 +72,7 @@ def spool_integral(x_v: float, u: float, h: float, f_v: float, u_max: float) -> 
     return target * h + (x_v - target) * (-math.expm1(-omega * h)) / omega
 
 
-def spool_zero_crossing(x_v: float, u: float, h: float, f_v: float, u_max: float):
+def spool_zero_crossing(x_v: float, u: float, h: float, f_v: float, u_max: float) -> float | None:
     """Time in (0, h) [s] where x_v changes sign under eq. (6), or None."""
     target = static_spool_position(u, u_max)
     if x_v == 0.0 or target == 0.0 or (x_v > 0.0) == (target > 0.0):
