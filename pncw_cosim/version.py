@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import re
-from importlib import metadata
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
@@ -35,6 +34,8 @@ def version() -> str:
     checkout = _from_pyproject(PACKAGE.parent / "pyproject.toml")
     if checkout is not None:  # a checkout: its own file wins over an older installed copy
         return checkout
+    from importlib import metadata  # not inside an FMU (build_info.json): it imports much
+
     try:
         return metadata.version(DISTRIBUTION)
     except metadata.PackageNotFoundError:

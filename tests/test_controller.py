@@ -61,10 +61,12 @@ def test_one_sample_delay_applies_the_command_one_period_later():
 
 
 def test_least_squares_velocity_is_exact_on_a_ramp():
-    w = least_squares_slope_weights(5, 0.01)
+    w = np.array(least_squares_slope_weights(5, 0.01))
     z = 0.19 - 0.3 * 0.01 * np.arange(5)
     assert w @ z == pytest.approx(-0.3, rel=1e-12)
     assert w.sum() == pytest.approx(0.0, abs=1e-12)
+    # numpy's own least-squares line through the same samples (an independent fit)
+    assert np.polyfit(0.01 * np.arange(5), z, 1)[0] == pytest.approx(w @ z, rel=1e-12)
     with pytest.raises(ValueError, match="N_vel"):
         least_squares_slope_weights(1, 0.01)
 

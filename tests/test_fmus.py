@@ -14,9 +14,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from pncw_cosim import __version__
+from pncw_cosim.params import default_parameters
+from pncw_cosim.physics.drive import balance_force
 from pncw_cosim.studies.reference_results import CASES, read_csv, reference_result
 
-STATUS_DISCARD, STATUS_FATAL = 2, 4
+STATUS_DISCARD, STATUS_ERROR = 2, 3
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -225,7 +227,7 @@ def test_do_step_before_initialisation_is_refused(fmus):
     inst = load(fmus["CylinderTank"], "early")
     with pytest.raises(FMICallException) as info:
         inst.step(1e-3)
-    assert info.value.status == STATUS_DISCARD
+    assert info.value.status == STATUS_ERROR  # a call in the wrong state (FMI 2.0, 2.1.3)
     assert any("refused" in m and "instantiated" in m for m in inst.messages())
     assert survivor(fmus)
 
@@ -235,16 +237,18 @@ def test_fixed_parameter_after_initialisation_is_refused(fmus):
     inst.initialise()
     with pytest.raises(FMICallException) as info:
         inst.set(M=120.0)
-    assert info.value.status == STATUS_FATAL
+    assert info.value.status == STATUS_ERROR
     assert any("'M' is fixed" in m for m in inst.messages())
+    assert inst.get("M") == 95.0  # nothing changed
     assert survivor(fmus)
 
 
 def test_wrong_value_reference_is_refused(fmus):
     inst = load(fmus["LinearMotor"], "bad-vr")
     inst.initialise()
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException) as info:
         inst.fmu.getReal([999])
+    assert info.value.status == STATUS_ERROR
     assert any("value reference 999 does not exist" in m for m in inst.messages())
     assert survivor(fmus)
 
@@ -257,7 +261,7 @@ def test_invalid_parameter_is_refused_naming_it(fmus, name, value):
         inst.set(**{name: value})
         inst.fmu.enterInitializationMode()
         inst.fmu.exitInitializationMode()
-    assert info.value.status == STATUS_FATAL
+    assert info.value.status == STATUS_ERROR
     assert any(f"parameter '{name}' = {value!r}" in m for m in inst.messages())
     assert survivor(fmus)
 
@@ -265,13 +269,14 @@ def test_invalid_parameter_is_refused_naming_it(fmus, name, value):
 def test_non_finite_input_is_refused_and_the_step_fails(fmus):
     inst = load(fmus["CylinderTank"], "nan-input")
     inst.initialise()
-    inst.set(F_m=float("nan"))
     with pytest.raises(FMICallException) as info:
-        inst.step(1e-3)
-    assert info.value.status == STATUS_DISCARD
+        inst.set(F_m=float("nan"))
+    assert info.value.status == STATUS_ERROR  # refused when set: the previous value stays
     assert any("input 'F_m' = nan N was refused" in m for m in inst.messages())
+    assert inst.get("F_m") == pytest.approx(balance_force(default_parameters()))
+    inst.step(1e-3)  # no latched refusal
     inst.set(F_m=0.0)
-    inst.step(1e-3)  # a valid input works again
+    inst.step(1e-3)
     assert np.isfinite(inst.get("P_b"))
     assert survivor(fmus)
 
@@ -286,6 +291,7 @@ def test_a_step_that_cannot_be_completed_fails_without_garbage(fmus):
     assert info.value.status == STATUS_DISCARD
     assert (inst.get("P_b"), inst.get("z")) == before  # state left as it was
     assert any("could not be completed" in m for m in inst.messages())
+    assert inst.fmu.getRealStatus(2) == 0.0  # fmi2LastSuccessfulTime: the step did not happen
     assert survivor(fmus)
 
 

@@ -1,4 +1,5 @@
-"""The FMUs run in a fresh virtual environment holding only fmpy, numpy and scipy."""
+"""The FMUs run in a fresh virtual environment holding only fmpy (and its numpy): they
+need nothing of the host's Python but the interpreter."""
 
 from __future__ import annotations
 
@@ -49,20 +50,9 @@ def venv(tmp_path_factory):
     return python
 
 
-def test_fresh_venv_runs_the_four_fmus_and_names_a_missing_scipy(venv, fmus):
-    has_scipy = run(venv, "-c", "import scipy").returncode == 0
-    if not has_scipy:
-        script = (
-            "from fmpy import simulate_fmu; import sys; "
-            "simulate_fmu(sys.argv[1], stop_time=0.01, debug_logging=True)"
-        )
-        proc = run(venv, "-c", script, str(fmus["ServoValve"]))
-        assert proc.returncode != 0
-        assert "needs numpy and scipy" in proc.stdout + proc.stderr
-        assert "No module named 'scipy'" in proc.stdout + proc.stderr
-    assert run(venv, "-m", "pip", "install", "--quiet", "scipy").returncode == 0
+def test_fresh_venv_runs_the_four_fmus_with_fmpy_alone(venv, fmus):
     listing = run(venv, "-m", "pip", "list", "--format=freeze").stdout.lower()
-    assert "pncw" not in listing and "pythonfmu" not in listing
+    assert "pncw" not in listing and "pythonfmu" not in listing and "scipy" not in listing
     proc = run(venv, "-c", CHECK, str(fmus["CylinderTank"].parent), str(ROOT / "fmus"))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("ok ") == len(NAMES)

@@ -28,9 +28,9 @@ LAYERS = (
 LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}
 #: layers below a layer that it still may not use: the master knows no physics
 NOT_USED = {"master": ("physics", "components")}
-#: third-party packages the layers an FMU embeds may use (numpy until the standalone runtime)
+#: third-party packages the layers an FMU embeds may use: none, the standard library only
 EMBEDDED_LAYERS = ("units", "version", "physics", "params", "components")
-EMBEDDED_MAY_IMPORT = {"numpy"}
+EMBEDDED_MAY_IMPORT: set[str] = set()
 
 
 def _modules():

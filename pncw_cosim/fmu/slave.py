@@ -19,18 +19,36 @@ False into fmi2Error; docs/fmus.md):
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
+import sys
+from collections import OrderedDict
+from types import ModuleType
 from xml.etree.ElementTree import Element, SubElement
-
-from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
-from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
 from ..components import component
 from ..components.base import DEFAULT_STEP, DEFAULT_STOP_TIME, Variable
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
 from ..units import UNITS
 from ..version import BUILD_INFO, __version__
+
+
+def _pythonfmu(module: str) -> ModuleType:
+    """A module of pythonfmu: inside an FMU its own copy, registered under the FMU's private
+    name (``<private package>_pythonfmu``) by the FMU's loader, so that a host's pythonfmu
+    never replaces it; elsewhere (the build, the tests) the installed one."""
+    private = f"{__package__.split('.')[0]}_pythonfmu"
+    package = private if private in sys.modules else "pythonfmu"
+    return importlib.import_module(f"{package}.{module}")
+
+
+_fmi2slave, _enums, _variables = (_pythonfmu(m) for m in ("fmi2slave", "enums", "variables"))
+Fmi2Slave = _fmi2slave.Fmi2Slave
+DefaultExperiment = _pythonfmu("default_experiment").DefaultExperiment
+Boolean, Integer, Real = _variables.Boolean, _variables.Integer, _variables.Real
+Fmi2Causality, Fmi2Initial = _enums.Fmi2Causality, _enums.Fmi2Initial
+Fmi2Status, Fmi2Variability = _enums.Fmi2Status, _enums.Fmi2Variability
 
 
 class FmuUsageError(RuntimeError):
@@ -62,7 +80,15 @@ class PncwSlave(Fmi2Slave):
     default_experiment = DefaultExperiment(0.0, DEFAULT_STOP_TIME, DEFAULT_STEP)
 
     def __init__(self, **kwargs):
-        super().__init__(**kwargs)
+        # Fmi2Slave.__init__'s attributes, without its uuid1(): on a host without the _uuid
+        # module that runs `ip link` in a subprocess inside the host (the GUID is the build's)
+        self.vars = OrderedDict()
+        self.instance_name = kwargs["instance_name"]
+        self.resources = kwargs.get("resources")
+        self.visible = kwargs.get("visible", False)
+        self.log_queue = []
+        self.guid = ""  # to_xml writes the build's
+        self.modelName = type(self).__name__
         self._spec = {v.name: v for v in self.VARIABLES}
         self._values = {v.name: v.start for v in self.VARIABLES if v.causality == "parameter"}
         self._input_values = {v.name: v.start for v in self.VARIABLES if v.causality == "input"}
@@ -183,12 +209,10 @@ class PncwSlave(Fmi2Slave):
             self._set_parameter(var, value)
             return
         if isinstance(value, float) and not math.isfinite(value):
-            self._refused = (
+            raise FmuUsageError(
                 f"input '{name}' = {value!r} {var.unit} was refused: expected a "
-                f"finite value in {var.range_text()}"
+                f"finite value in {var.range_text()}; the previous value stays"
             )
-            self.log(self._refused, Fmi2Status.error)
-            return
         self._input_values[name] = value
         self._cache = None
 
@@ -252,6 +276,12 @@ class PncwSlave(Fmi2Slave):
         self._mode = "terminated"
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """pythonfmu's doStep: True for fmi2OK (the native runtime calls :meth:`step`)."""
+        return self.step(current_time, step_size) == int(Fmi2Status.ok)
+
+    def step(self, current_time: float, step_size: float) -> int:
+        """One communication step; the fmi2Status: Error for a call the FMU refuses (state
+        unchanged), Discard for a step it cannot complete (state rolled back)."""
         if self._mode != "stepping":
             return self._fail(
                 f"doStep at t = {current_time:g} s refused: the FMU is "
@@ -265,19 +295,20 @@ class PncwSlave(Fmi2Slave):
         saved = self._model.get_state()
         try:
             self._model.step(current_time, step_size, self._inputs())
-        except Exception as exc:  # the host gets fmi2Error, never a crash or garbage
+        except Exception as exc:  # the host gets fmi2Discard, never a crash or garbage
             self._model.set_state(saved)
             return self._fail(
                 f"doStep from t = {current_time:g} s over {step_size:g} s could "
-                f"not be completed: {exc}"
+                f"not be completed: {exc}",
+                Fmi2Status.discard,
             )
         self._time = current_time + step_size
         self._cache = None
-        return True
+        return int(Fmi2Status.ok)
 
-    def _fail(self, message: str) -> bool:
-        self.log(f"{self.modelName} '{self.instance_name}': {message}", Fmi2Status.error)
-        return False
+    def _fail(self, message: str, status: Fmi2Status = Fmi2Status.error) -> int:
+        self.log(f"{self.modelName} '{self.instance_name}': {message}", status)
+        return int(status)
 
     # --- FMU state: everything, not only the registered variables -----------------------------
     def _get_fmu_state(self) -> dict:
@@ -366,12 +397,54 @@ def _complete_model_description(root: Element, variables: tuple[Variable, ...]) 
         )
 
 
-def slave_class(name: str) -> type[PncwSlave]:
-    """The slave class of the FMU called ``name``, over its component module."""
+class PythonfmuGuard:
+    """For FMUs on pythonfmu's binary runtime: its wrapper turns an exception into fmi2Fatal
+    and then uses a released object (a crash on the second one), so each call the FMU
+    refuses is logged as an error and answered with a harmless value instead; a refused
+    input also refuses the next doStep (fmi2Discard, pythonfmu's only failure status)."""
+
+    def _guarded(self, call, *args, default=None):
+        try:
+            return call(*args)
+        except Exception as exc:  # every exception would reach pythonfmu's wrapper
+            message = f"{self.modelName} '{self.instance_name}': {exc}"
+            self.log(message, Fmi2Status.error)
+            self._refused = self._refused or str(exc)
+            return default
+
+    def get_real(self, vrs):
+        return self._guarded(super().get_real, vrs, default=[0.0] * len(vrs))
+
+    def get_integer(self, vrs):
+        return self._guarded(super().get_integer, vrs, default=[0] * len(vrs))
+
+    def get_boolean(self, vrs):
+        return self._guarded(super().get_boolean, vrs, default=[False] * len(vrs))
+
+    def set_real(self, vrs, values):
+        self._guarded(super().set_real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._guarded(super().set_integer, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._guarded(super().set_boolean, vrs, values)
+
+    def exit_initialization_mode(self):
+        self._guarded(super().exit_initialization_mode)
+
+    def _set_fmu_state(self, state):
+        self._guarded(super()._set_fmu_state, state)
+
+
+def slave_class(name: str, runtime: str = "native") -> type[PncwSlave]:
+    """The slave class of the FMU called ``name``, over its component module, for the
+    ``native`` runtime or, guarded, for pythonfmu's."""
     module = component(name)
     attrs = {
         "VARIABLES": module.VARIABLES,
         "MODEL": module.MODEL,
         "FMU_DESCRIPTION": module.DESCRIPTION,
     }
-    return type(f"{name}Slave", (PncwSlave,), attrs)
+    bases = (PythonfmuGuard, PncwSlave) if runtime == "pythonfmu" else (PncwSlave,)
+    return type(f"{name}Slave", bases, attrs)

@@ -28,8 +28,6 @@ import copy
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from .choices import CONTROL_LAWS, VELOCITY_SOURCES
 from .fuzzy import FuzzyInference
 from .orifice import FlowFunction
@@ -42,12 +40,14 @@ def quantise(x: float, q: float) -> float:
     return q * round(x / q) if q > 0.0 else x
 
 
-def least_squares_slope_weights(n: int, dt: float) -> np.ndarray:
-    """Weights w such that w @ window is the slope of the LS line through n samples dt apart."""
+def least_squares_slope_weights(n: int, dt: float) -> list[float]:
+    """Weights w such that sum(w * window) is the slope of the LS line through n samples dt
+    apart."""
     if n < 2:
         raise ValueError(f"velocity window N_vel = {n} is invalid: expected at least 2 samples")
-    i = np.arange(n) - (n - 1) / 2.0
-    return i / (dt * np.sum(i**2))
+    centred = [k - (n - 1) / 2.0 for k in range(n)]
+    spread = dt * math.fsum(c * c for c in centred)
+    return [c / spread for c in centred]
 
 
 @dataclass
@@ -129,8 +129,10 @@ class PressureController:
         S_dot = (S - st.S_previous) / self.T_s
         st.S_previous = S
         if self.velocity == "estimated":
-            window = np.asarray(st.z_window)
-            z_dot = float(self.weights @ (window - window[-1]))  # exact 0 on a still window
+            last = st.z_window[-1]  # relative to the newest sample: exact 0 on a still window
+            z_dot = math.fsum(
+                w * (z_k - last) for w, z_k in zip(self.weights, st.z_window, strict=True)
+            )
         else:
             z_dot = z_dot_true
         u_hat = u_fuzzy = 0.0

@@ -1,0 +1,280 @@
+"""The Python half of the native FMI 2.0 runtime: what its C binary calls on each instance.
+
+Every method returns an fmi2Status code, with :data:`LOG_PENDING` added while log messages
+wait for :meth:`Adapter.take_log`, and never raises: a refused call is fmi2Error with a
+logged message naming the call, the variable and the value, and nothing changed. Value
+arrays arrive as memoryviews of the host's own buffers (references as unsigned 32-bit
+integers, reals as doubles, integers and booleans as C ints); results are written into them.
+FMU states live here, in a registry keyed by small integers: the C side hands the host a
+key, never a pointer to dereference, so a foreign or stale state is refused, not followed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+from .slave import Fmi2Status, FmuUsageError
+
+OK, WARNING, DISCARD, ERROR, FATAL = (int(s) for s in list(Fmi2Status)[:5])
+LOG_PENDING = 0x100
+STATE_FORMAT = "pncw-cosim FMU state 1"
+_STATES: dict[int, tuple[str, dict]] = {}  # key -> (GUID, state), every FMU of this process
+_KEYS = itertools.count(1)
+_MAX_STATES = 1_000_000  # a host that never frees its states meets a clear error
+
+
+class Adapter:
+    """One FMU instance as the C runtime sees it."""
+
+    def __init__(self, slave, guid: str, logging_on: bool):
+        self.slave = slave
+        self.guid = guid
+        self.logging_on = bool(logging_on)
+        self.categories: set[str] | None = None  # None: every category
+        self.last_successful_time = 0.0
+        self.strings: list[bytes] = []  # fmi2GetString's results, kept for the C side
+
+    # --- statuses and log ---------------------------------------------------------------------
+    def _done(self, status: int = OK) -> int:
+        worst = max((int(m.status) for m in self.slave.log_queue), default=OK)
+        status = max(status, worst if worst >= ERROR else status)
+        return status | LOG_PENDING if self.slave.log_queue else status
+
+    def _refuse(self, call: str, exc: BaseException) -> int:
+        text = str(exc) if isinstance(exc, FmuUsageError) else f"{type(exc).__name__}: {exc}"
+        self.slave.log(
+            f"{self.slave.modelName} '{self.slave.instance_name}': {call}: {text}", Fmi2Status.error
+        )
+        return self._done(ERROR)
+
+    def take_log(self) -> list[tuple[int, str, str]]:
+        """The waiting messages the host asked for: errors always, others when logging is on
+        and their category is enabled."""
+        queue, self.slave.log_queue[:] = list(self.slave.log_queue), []
+        return [(int(m.status), m.category, m.msg) for m in queue if self._wanted(m)]
+
+    def _wanted(self, message) -> bool:
+        if int(message.status) >= ERROR:
+            return True
+        return self.logging_on and (self.categories is None or message.category in self.categories)
+
+    def set_debug_logging(self, logging_on: int, categories: list[str]) -> int:
+        known = set(self.slave.log_categories)
+        unknown = [c for c in categories if c not in known]
+        if unknown:
+            return self._refuse(
+                "fmi2SetDebugLogging",
+                FmuUsageError(
+                    f"log category {unknown[0]!r} does not exist: expected one of {sorted(known)}"
+                ),
+            )
+        self.logging_on = bool(logging_on)
+        self.categories = set(categories) or None
+        return self._done()
+
+    # --- calling sequence ---------------------------------------------------------------------
+    def setup_experiment(self, tolerance_defined, tolerance, start, stop_defined, stop) -> int:
+        try:
+            self.slave.setup_experiment(
+                start, stop if stop_defined else None, tolerance if tolerance_defined else None
+            )
+            self.last_successful_time = float(start)
+        except Exception as exc:  # a status, never an exception to C
+            return self._refuse("fmi2SetupExperiment", exc)
+        return self._done()
+
+    def enter_initialization_mode(self) -> int:
+        return self._call("fmi2EnterInitializationMode", self.slave.enter_initialization_mode)
+
+    def exit_initialization_mode(self) -> int:
+        return self._call("fmi2ExitInitializationMode", self.slave.exit_initialization_mode)
+
+    def terminate(self) -> int:
+        return self._call("fmi2Terminate", self.slave.terminate)
+
+    def reset(self) -> int:
+        try:
+            fresh = type(self.slave)(
+                instance_name=self.slave.instance_name, resources=self.slave.resources
+            )
+        except Exception as exc:
+            return self._refuse("fmi2Reset", exc)
+        fresh.log_queue.extend(self.slave.log_queue)
+        self.slave, self.last_successful_time = fresh, 0.0
+        return self._done()
+
+    def _call(self, name: str, method, *args) -> int:
+        try:
+            method(*args)
+        except Exception as exc:
+            return self._refuse(name, exc)
+        return self._done()
+
+    def do_step(self, time: float, step: float, no_set_prior: int) -> int:
+        try:
+            status = self.slave.step(time, step)
+        except Exception as exc:
+            return self._refuse("fmi2DoStep", exc)
+        if status == OK:
+            self.last_successful_time = time + step
+        return self._done(status)
+
+    # --- values -------------------------------------------------------------------------------
+    def get_real(self, vrs, out) -> int:
+        try:
+            values = self.slave.get_real(vrs.cast("I").tolist())
+            target = out.cast("d")
+            for i, value in enumerate(values):
+                target[i] = value
+        except Exception as exc:
+            return self._refuse("fmi2GetReal", exc)
+        return self._done()
+
+    def get_integer(self, vrs, out) -> int:
+        return self._get_ints("fmi2GetInteger", self.slave.get_integer, vrs, out)
+
+    def get_boolean(self, vrs, out) -> int:
+        return self._get_ints("fmi2GetBoolean", self.slave.get_boolean, vrs, out)
+
+    def _get_ints(self, name: str, getter, vrs, out) -> int:
+        try:
+            values = getter(vrs.cast("I").tolist())
+            target = out.cast("i")
+            for i, value in enumerate(values):
+                target[i] = int(value)
+        except Exception as exc:
+            return self._refuse(name, exc)
+        return self._done()
+
+    def get_string(self, vrs) -> int:
+        try:
+            self.strings = [s.encode() for s in self.slave.get_string(vrs.cast("I").tolist())]
+        except Exception as exc:
+            return self._refuse("fmi2GetString", exc)
+        return self._done()
+
+    def set_real(self, vrs, values) -> int:
+        try:
+            self.slave.set_real(vrs.cast("I").tolist(), values.cast("d").tolist())
+        except Exception as exc:
+            return self._refuse("fmi2SetReal", exc)
+        return self._done()
+
+    def set_integer(self, vrs, values) -> int:
+        try:
+            self.slave.set_integer(vrs.cast("I").tolist(), values.cast("i").tolist())
+        except Exception as exc:
+            return self._refuse("fmi2SetInteger", exc)
+        return self._done()
+
+    def set_boolean(self, vrs, values) -> int:
+        try:
+            flags = [value != 0 for value in values.cast("i").tolist()]
+            self.slave.set_boolean(vrs.cast("I").tolist(), flags)
+        except Exception as exc:
+            return self._refuse("fmi2SetBoolean", exc)
+        return self._done()
+
+    def set_string(self, vrs, values: list[str]) -> int:
+        try:
+            self.slave.set_string(vrs.cast("I").tolist(), values)
+        except Exception as exc:
+            return self._refuse("fmi2SetString", exc)
+        return self._done()
+
+    # --- FMU states ---------------------------------------------------------------------------
+    def get_state(self) -> tuple[int, int]:
+        """(status, key) of a new saved state."""
+        try:
+            if len(_STATES) >= _MAX_STATES:
+                raise FmuUsageError(f"{_MAX_STATES} FMU states are held: free some first")
+            state = json.loads(json.dumps(self.slave._get_fmu_state()))  # a deep, plain copy
+            key = next(_KEYS)
+            _STATES[key] = (self.guid, state)
+        except Exception as exc:
+            return self._refuse("fmi2GetFMUstate", exc), 0
+        return self._done(), key
+
+    def update_state(self, key: int) -> int:
+        """fmi2GetFMUstate into an existing state of this FMU."""
+        try:
+            self._owned(key, "fmi2GetFMUstate")
+            _STATES[key] = (self.guid, json.loads(json.dumps(self.slave._get_fmu_state())))
+        except Exception as exc:
+            return self._refuse("fmi2GetFMUstate", exc)
+        return self._done()
+
+    def set_state(self, key: int) -> int:
+        try:
+            state = self._owned(key, "fmi2SetFMUstate")
+            self.slave._set_fmu_state(json.loads(json.dumps(state)))
+            self.last_successful_time = float(self.slave._time)
+        except Exception as exc:
+            return self._refuse("fmi2SetFMUstate", exc)
+        return self._done()
+
+    def free_state(self, key: int) -> int:
+        try:
+            self._owned(key, "fmi2FreeFMUstate")
+            del _STATES[key]
+        except Exception as exc:
+            return self._refuse("fmi2FreeFMUstate", exc)
+        return self._done()
+
+    def serialize_state(self, key: int) -> tuple[int, bytes]:
+        try:
+            state = self._owned(key, "fmi2SerializeFMUstate")
+            document = {"format": STATE_FORMAT, "guid": self.guid, "state": state}
+            data = json.dumps(document, allow_nan=False).encode()
+        except Exception as exc:
+            return self._refuse("fmi2SerializeFMUstate", exc), b""
+        return self._done(), data
+
+    def deserialize_state(self, data: bytes) -> tuple[int, int]:
+        try:
+            document = _parse_state(data, self.guid)
+            key = next(_KEYS)
+            _STATES[key] = (self.guid, document["state"])
+        except Exception as exc:
+            return self._refuse("fmi2DeSerializeFMUstate", exc), 0
+        return self._done(), key
+
+    def _owned(self, key: int, call: str) -> dict:
+        entry = _STATES.get(key)
+        if entry is None:
+            raise FmuUsageError(f"state {key:#x} is not a live FMU state of this process")
+        guid, state = entry
+        if guid != self.guid:
+            raise FmuUsageError(f"the state belongs to another FMU (GUID {guid}), not {self.guid}")
+        return state
+
+    # --- status queries -----------------------------------------------------------------------
+    def real_status(self, kind: int) -> tuple[int, float]:
+        if kind == 2:  # fmi2LastSuccessfulTime
+            return self._done(), self.last_successful_time
+        return self._refuse(
+            "fmi2GetRealStatus",
+            FmuUsageError(
+                f"status kind {kind} has no Real value: expected fmi2LastSuccessfulTime (2)"
+            ),
+        ), 0.0
+
+
+def _parse_state(data: bytes, guid: str) -> dict:
+    """A serialized state of this FMU, or FmuUsageError saying what is wrong with it."""
+    try:
+        document = json.loads(bytes(data).decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        raise FmuUsageError(
+            f"the {len(data)} bytes are not a serialized pncw-cosim FMU state (not JSON)"
+        ) from None
+    if not isinstance(document, dict) or document.get("format") != STATE_FORMAT:
+        raise FmuUsageError(f"the bytes are not a serialized state of format {STATE_FORMAT!r}")
+    if document.get("guid") != guid:
+        raise FmuUsageError(
+            f"the state belongs to another FMU (GUID {document.get('guid')}), not {guid}"
+        )
+    if not isinstance(document.get("state"), dict):
+        raise FmuUsageError("the serialized state has no state table")
+    return document

@@ -1,0 +1,136 @@
+"""Native FMUs in a host with no Python: a bare C host, under env -i, and (as root) in a mount
+namespace in which this machine's Python installations and libpython files are hidden."""
+
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+import subprocess
+import sys
+import urllib.parse
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmi_host import NAMES, ROOT
+from fmpy import read_model_description
+
+from pncw_cosim.studies.reference_results import CASES, read_csv
+
+HOSTS = Path(__file__).resolve().parent / "hosts"
+CC = shutil.which("cc") or shutil.which("gcc")
+pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler for the test hosts")
+
+
+@pytest.fixture(scope="session")
+def csv_host(tmp_path_factory):
+    import fmpy
+
+    exe = tmp_path_factory.mktemp("hosts") / "csv_host"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    command = [CC, "-O2", "-Wall", "-I", str(headers), "-o", str(exe), str(HOSTS / "csv_host.c")]
+    subprocess.run([*command, "-ldl"], check=True)
+    return exe
+
+
+def _hidden_paths() -> list[str]:
+    """Every Python installation and libpython of this machine."""
+    folders = {sys.base_prefix, sys.prefix, *glob.glob("/usr/lib/python3*")}
+    folders |= set(glob.glob("/usr/local/lib/python3*"))
+    folders |= {p for p in (os.environ.get("PYENV_ROOT"), "/root/.pyenv") if p and Path(p).exists()}
+    files = set()
+    for pattern in (
+        "/usr/lib/*/libpython3*",
+        "/usr/lib/libpython3*",
+        "/usr/local/lib/libpython3*",
+        "/usr/bin/python3*",
+        "/usr/local/bin/python3*",
+    ):
+        files |= {os.path.realpath(p) for p in glob.glob(pattern) if Path(p).is_file()}
+    folders = {f for f in folders if not any(f != g and f.startswith(g + "/") for g in folders)}
+    files = {f for f in files if not any(f.startswith(g + "/") for g in folders)}
+    return sorted(folders), sorted(files)
+
+
+def _no_python_command(command: list[str], workdir: Path) -> list[str]:
+    """command under env -i, inside a mount namespace hiding every Python (root only)."""
+    plain = ["env", "-i", "PATH=/usr/bin:/bin", *command]
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        return plain
+    folders, files = _hidden_paths()
+    empty = workdir / "empty"
+    empty.mkdir(exist_ok=True)
+    lines = ["set -e"]
+    lines += [f"mount --bind '{empty}' '{f}'" for f in folders]
+    lines += [f"mount --bind /dev/null '{f}'" for f in files]
+    lines += [
+        "if command -v python3 >/dev/null; then echo 'python3 still visible' >&2; exit 97; fi"
+    ]
+    lines += ['exec "$@"']
+    script = workdir / "hide_python.sh"
+    script.write_text("\n".join(lines) + "\n")
+    probe = subprocess.run(["unshare", "-m", "true"], capture_output=True)
+    if probe.returncode != 0:
+        return plain
+    return ["unshare", "-m", "--propagation", "private", "sh", str(script), *plain]
+
+
+def _extract(fmu: Path, folder: Path) -> Path:
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    return folder
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
+    fmus, csv_host, tmp_path, name
+):
+    md = read_model_description(str(fmus[name]))
+    folder = _extract(fmus[name], tmp_path / "extracted with space")  # a %20 in the URI
+    uri = "file://" + urllib.parse.quote(str(folder / "resources"))
+    inputs = read_csv(ROOT / "fmus" / name / "in.csv")
+    expected = read_csv(ROOT / "fmus" / name / "out.csv")
+    variables = {v.name: v for v in md.modelVariables}
+    in_names = [k for k in inputs if k != "time"]
+    out_names = [k for k in expected if k != "time" and variables[k].type == "Real"]
+    options = [
+        f"{variables[k].valueReference}={v}"
+        for k, v in CASES[name][1].items()
+        if variables[k].type == "Integer"
+    ]
+    out_csv = tmp_path / "out.csv"
+    command = [
+        str(csv_host),
+        str(folder / "binaries" / "linux64" / f"{name}.so"),
+        uri,
+        md.guid,
+        str(ROOT / "fmus" / name / "in.csv"),
+        str(out_csv),
+        "0.001",
+        str(CASES[name][2]),
+        ",".join(str(variables[k].valueReference) for k in in_names),
+        ",".join(str(variables[k].valueReference) for k in out_names),
+        *options,
+    ]
+    proc = subprocess.run(
+        _no_python_command(command, tmp_path), capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    got = np.loadtxt(out_csv, delimiter=",", ndmin=2)
+    np.testing.assert_array_equal(got[:, 0], expected["time"])
+    for j, key in enumerate(out_names, start=1):
+        want = expected[key]
+        floor = 1e-6 * max(np.abs(want).max(), 1.0) if name == "CylinderTank" else 1e-12
+        np.testing.assert_allclose(got[:, j], want, rtol=1e-9, atol=floor, err_msg=key)
+
+
+def test_the_namespace_hides_every_python(tmp_path):
+    if os.geteuid() != 0 or subprocess.run(["unshare", "-m", "true"]).returncode != 0:
+        pytest.skip("needs root and unshare -m")
+    command = _no_python_command(["sh", "-c", "python3 -c 1"], tmp_path)
+    assert subprocess.run(command, capture_output=True).returncode != 0
+    for library in _hidden_paths()[1]:
+        check = _no_python_command(["sh", "-c", f"test -s '{library}'"], tmp_path)
+        assert subprocess.run(check).returncode != 0, library  # seen as empty
