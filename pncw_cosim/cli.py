@@ -104,7 +104,8 @@ def cmd_paper(args) -> None:
 def cmd_build(args) -> None:
     from .fmu.build import main as build_main
 
-    build_main(["--dest", str(args.dest), *args.names])
+    runtime = ["--runtime", args.runtime] if args.runtime else []
+    build_main(["--dest", str(args.dest), *runtime, *args.names])
 
 
 def _add_fmu_and_plot_options(parser) -> None:
@@ -156,9 +157,16 @@ def build_parser() -> argparse.ArgumentParser:
     build = sub.add_parser(
         "build",
         help="build the four FMUs",
-        description="Build the FMI 2.0 co-simulation FMUs with pythonfmu.",
+        description="Build the FMI 2.0 co-simulation FMUs: the native runtime (a C binary "
+        "and a bundled CPython, no Python needed on the host) wherever a C compiler is "
+        "found, else pythonfmu's binaries.",
     )
     build.add_argument("--dest", type=Path, default=Path("fmus"), help="output folder (./fmus)")
+    build.add_argument(
+        "--runtime",
+        choices=("native", "pythonfmu"),
+        help="native (default with a C compiler) or pythonfmu (needs Python on the host)",
+    )
     build.add_argument("names", nargs="*", help="FMUs to build (default all four)")
     build.set_defaults(handler=cmd_build)
     ref = sub.add_parser(

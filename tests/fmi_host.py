@@ -17,10 +17,11 @@ NAMES = ("CylinderTank", "ServoValve", "FuzzySMC", "LinearMotor")
 LOGS = Logs()  # the master's logger callback, collecting every instance's messages
 
 
-def build(dest: Path, names=NAMES, passthrough: bool = False) -> dict[str, Path]:
-    """Build FMUs (default the four) into dest with build_fmus.py in a fresh process (one
-    that loaded FMUs would import their embedded pythonfmu)."""
+def build(dest: Path, names=NAMES, passthrough: bool = False, runtime=None) -> dict[str, Path]:
+    """Build FMUs (default the four, default runtime) into dest with build_fmus.py in a fresh
+    process (one that loaded pythonfmu FMUs would import their embedded pythonfmu)."""
     flags = ["--passthrough"] if passthrough else []
+    flags += ["--runtime", runtime] if runtime else []
     command = [sys.executable, str(ROOT / "build_fmus.py"), "--dest", str(dest), *flags, *names]
     subprocess.run(command, check=True, capture_output=True, text=True)
     return {name: dest / f"{name}.fmu" for name in names}

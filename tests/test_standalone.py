@@ -4,6 +4,7 @@ namespace in which this machine's Python installations and libpython files are h
 from __future__ import annotations
 
 import glob
+import json
 import os
 import shutil
 import subprocess
@@ -134,3 +135,44 @@ def test_the_namespace_hides_every_python(tmp_path):
     for library in _hidden_paths()[1]:
         check = _no_python_command(["sh", "-c", f"test -s '{library}'"], tmp_path)
         assert subprocess.run(check).returncode != 0, library  # seen as empty
+
+
+RUN_ON_REFERENCE = """
+import json, os, sys
+import numpy as np
+from fmpy import simulate_fmu
+from pncw_cosim.studies.reference_results import CASES, read_csv
+from pathlib import Path
+
+folder, root, out = map(Path, sys.argv[1:4])
+results = {}
+for name, (_, options, stop) in CASES.items():
+    inputs = read_csv(root / "fmus" / name / "in.csv")
+    signal = np.zeros(len(inputs["time"]), dtype=[(k, float) for k in inputs])
+    for key, values in inputs.items():
+        signal[key] = values
+    run = simulate_fmu(str(folder / f"{name}.fmu"), stop_time=stop, output_interval=1e-3,
+                       input=signal, start_values=dict(options))
+    results[name] = {k: run[k].astype(float).tolist() for k in run.dtype.names}
+out.write_text(json.dumps(results))
+sys.stdout.flush()
+os._exit(0)  # pythonfmu 0.7.0's binary corrupts the heap at interpreter exit (docs/fmus.md)
+"""
+
+
+def test_native_and_pythonfmu_runtimes_give_bit_identical_outputs(fmu_dir, tmp_path):
+    from fmi_host import build
+
+    theirs = build(tmp_path / "pythonfmu", runtime="pythonfmu")["CylinderTank"].parent
+    results = {}
+    for label, folder in (("native", fmu_dir), ("pythonfmu", theirs)):
+        out = tmp_path / f"{label}.json"
+        command = [sys.executable, "-c", RUN_ON_REFERENCE, str(folder), str(ROOT), str(out)]
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=ROOT)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        results[label] = json.loads(out.read_text())
+    for name in NAMES:
+        native, other = results["native"][name], results["pythonfmu"][name]
+        assert set(native) == set(other)
+        for key in native:
+            assert native[key] == other[key], f"{name}.{key}"

@@ -13,15 +13,32 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
+from types import ModuleType
 
 from .slave import Fmi2Status, FmuUsageError
 
 OK, WARNING, DISCARD, ERROR, FATAL = (int(s) for s in list(Fmi2Status)[:5])
 LOG_PENDING = 0x100
 STATE_FORMAT = "pncw-cosim FMU state 1"
-_STATES: dict[int, tuple[str, dict]] = {}  # key -> (GUID, state), every FMU of this process
-_KEYS = itertools.count(1)
 _MAX_STATES = 1_000_000  # a host that never frees its states meets a clear error
+_REGISTRY = "pncw_cosim_fmu_states"
+
+
+def _registry() -> ModuleType:
+    """The FMU states of the process, one registry for every pncw-cosim FMU in it (each has
+    its own private copy of this module): keys never collide, and a state handed to another
+    FMU is found and refused as foreign."""
+    registry = sys.modules.get(_REGISTRY)
+    if registry is None:
+        registry = ModuleType(_REGISTRY, "FMU states of the pncw-cosim FMUs: key -> (GUID, state)")
+        registry.states, registry.keys = {}, itertools.count(1)
+        registry = sys.modules.setdefault(_REGISTRY, registry)
+    return registry
+
+
+_STATES: dict[int, tuple[str, dict]] = _registry().states
+_KEYS = _registry().keys
 
 
 class Adapter:

@@ -352,6 +352,8 @@ class PncwSlave(Fmi2Slave):
         root.set("version", __version__)
         root.set("guid", info.get("guid", root.get("guid")))  # the content hash's, not random
         root.attrib.pop("generationDateAndTime", None)  # optional; a date breaks reproducibility
+        runtime = info.get("runtime", "unbuilt")
+        root.set("generationTool", f"pncw-cosim {__version__} ({runtime} runtime)")
         build = info.get("build_id", "none")
         root.set("description", f"{self.FMU_DESCRIPTION} Version {__version__}, build {build}.")
         _complete_model_description(root, self.VARIABLES)
