@@ -199,6 +199,21 @@ def test_fmu_ignores_the_host_s_own_pncw_cosim(fmus, monkeypatch):
     assert drive_plant(inst, 30, F=400.0) == expected  # the FMU runs its own physics
 
 
+def test_fmu_ignores_the_host_s_own_pythonfmu(fmus, monkeypatch):
+    import pythonfmu.fmi2slave
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the host's pythonfmu was used")
+
+    monkeypatch.setattr(pythonfmu.fmi2slave.Fmi2Slave, "log", broken)
+    inst = load(fmus["LinearMotor"], "host-pythonfmu")
+    inst.initialise()
+    with pytest.raises(FMICallException):
+        inst.fmu.getReal([999])  # the FMU logs through its own pythonfmu
+    assert any("value reference 999 does not exist" in m for m in inst.messages())
+    inst.step(1e-3)
+
+
 def test_earlier_extraction_folder_removed_mid_process(fmus, tmp_path):
     first_dir = tmp_path / "first"
     with zipfile.ZipFile(fmus["LinearMotor"]) as z:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import glob
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -176,3 +177,19 @@ def test_native_and_pythonfmu_runtimes_give_bit_identical_outputs(fmu_dir, tmp_p
         assert set(native) == set(other)
         for key in native:
             assert native[key] == other[key], f"{name}.{key}"
+
+
+def _newest_glibc(path: Path) -> tuple[int, ...]:
+    symbols = subprocess.run(["objdump", "-T", str(path)], capture_output=True, text=True).stdout
+    versions = {tuple(map(int, v.split("."))) for v in re.findall(r"GLIBC_([0-9.]+)", symbols)}
+    return max(versions, default=(0,))
+
+
+@pytest.mark.skipif(shutil.which("objdump") is None, reason="needs objdump")
+def test_the_glibc_the_binaries_need_is_the_documented_one(fmus, tmp_path):
+    folder = _extract(fmus["ServoValve"], tmp_path / "fmu")
+    runtime = _newest_glibc(folder / "binaries" / "linux64" / "ServoValve.so")
+    python = _newest_glibc(folder / "resources" / "python" / "libpython3.11.so.1.0")
+    doc = (ROOT / "docs" / "fmus.md").read_text()
+    assert runtime <= (2, 17) and "glibc 2.17" in doc  # any Linux x86-64 of the last decade
+    assert f"glibc {'.'.join(map(str, python))}" in doc  # the bundled libpython's, as built

@@ -25,7 +25,7 @@ from functools import cache
 from pathlib import Path
 
 RUNTIME = Path(__file__).resolve().parent / "runtime"
-C_SOURCES = ("fmi2_runtime.c", "bundled.c", "python_api.h")
+C_SOURCES = ("fmi2_runtime.c", "bundled.c", "python_api.h", "glibc_compat.h")
 BOOTSTRAP = RUNTIME / "bootstrap.py"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: everything Py_Initialize reads besides frozen modules: the codecs

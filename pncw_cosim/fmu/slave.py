@@ -438,6 +438,9 @@ class PythonfmuGuard:
     def _set_fmu_state(self, state):
         self._guarded(super()._set_fmu_state, state)
 
+    def _fmu_state_from_bytes(self, state):
+        return self._guarded(super()._fmu_state_from_bytes, state)
+
 
 def slave_class(name: str, runtime: str = "native") -> type[PncwSlave]:
     """The slave class of the FMU called ``name``, over its component module, for the

@@ -8,6 +8,8 @@
 #include <Python.h>
 
 #include <dlfcn.h>
+
+#include "glibc_compat.h"
 #include <stdio.h>
 #include <string.h>
 

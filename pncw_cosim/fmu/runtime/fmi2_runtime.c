@@ -29,6 +29,7 @@
 
 #include "fmi2Functions.h"
 #include "python_api.h"
+#include "glibc_compat.h"
 
 #define BUNDLED_LIBRARY "libpython3.11.so.1.0"
 #define BUNDLED_VERSION "3.11."
@@ -127,6 +128,14 @@ static int copy_file(const char *from, const char *to, mode_t mode) {
     return result;
 }
 
+/* Whether a directory entry is a folder (no stat: its symbol version is glibc 2.33's). */
+static int is_folder(const struct dirent *entry, const char *path) {
+    if (entry->d_type != DT_UNKNOWN) return entry->d_type == DT_DIR;
+    DIR *dir = opendir(path);
+    if (dir) closedir(dir);
+    return dir != NULL;
+}
+
 /* Copy the folder tree from -> to (files and folders only). */
 static int copy_tree(const char *from, const char *to) {
     DIR *dir = opendir(from);
@@ -138,13 +147,10 @@ static int copy_tree(const char *from, const char *to) {
         char source[PATH_MAX], target[PATH_MAX];
         snprintf(source, sizeof source, "%s/%s", from, entry->d_name);
         snprintf(target, sizeof target, "%s/%s", to, entry->d_name);
-        struct stat info;
-        if (stat(source, &info) != 0) {
-            result = -1;
-        } else if (S_ISDIR(info.st_mode)) {
+        if (is_folder(entry, source)) {
             result = mkdir(target, 0700) == 0 ? copy_tree(source, target) : -1;
         } else {
-            result = copy_file(source, target, info.st_mode & 0700);
+            result = copy_file(source, target, 0600);
         }
     }
     closedir(dir);
@@ -159,8 +165,7 @@ static void remove_tree(const char *path) {
             if (!strcmp(entry->d_name, ".") || !strcmp(entry->d_name, "..")) continue;
             char child[PATH_MAX];
             snprintf(child, sizeof child, "%s/%s", path, entry->d_name);
-            struct stat info;
-            if (lstat(child, &info) == 0 && S_ISDIR(info.st_mode)) {
+            if (entry->d_type != DT_LNK && is_folder(entry, child)) {
                 remove_tree(child);
             } else {
                 unlink(child);

@@ -1,0 +1,12 @@
+/* Bind the dl functions to their oldest versions: glibc 2.34 moved them into libc under a new
+ * symbol version, which would make the binary refuse to load on any older glibc. With these
+ * the newest version the runtime needs is glibc 2.14's (memcpy); docs/fmus.md. */
+#ifndef PNCW_GLIBC_COMPAT_H
+#define PNCW_GLIBC_COMPAT_H
+#if defined(__x86_64__) && defined(__GLIBC__)
+__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
+__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
+__asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
+__asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
+#endif
+#endif
