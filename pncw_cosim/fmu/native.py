@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import struct
 import sys
 from types import ModuleType
 
@@ -51,9 +52,14 @@ class Adapter:
         self.categories: set[str] | None = None  # None: every category
         self.last_successful_time = 0.0
         self.strings: list[bytes] = []  # fmi2GetString's results, kept for the C side
+        # per list of references a host asks for (its raw bytes): the references and the
+        # packer of the values, so that a step's calls decode nothing twice
+        self._plans: dict[tuple[bytes, str], tuple] = {}
 
     # --- statuses and log ---------------------------------------------------------------------
     def _done(self, status: int = OK) -> int:
+        if not self.slave.log_queue:  # the per-step path: nothing was logged
+            return status
         worst = max((int(m.status) for m in self.slave.log_queue), default=OK)
         status = max(status, worst if worst >= ERROR else status)
         return status | LOG_PENDING if self.slave.log_queue else status
@@ -135,18 +141,30 @@ class Adapter:
             return self._refuse("fmi2DoStep", exc)
         if status == OK:
             self.last_successful_time = time + step
+            if not self.slave.log_queue:
+                return OK
         return self._done(status)
 
     # --- values -------------------------------------------------------------------------------
+    def _plan(self, vrs, call: str) -> tuple:
+        """(packer, fast path or None, references) for a list of references of a call."""
+        key = (bytes(vrs), call)
+        plan = self._plans.get(key)
+        if plan is None:
+            if len(self._plans) > 256:  # a host asking ever new combinations
+                self._plans.clear()
+            refs = vrs.cast("I").tolist()
+            fast = {"get": self.slave.real_reader, "set": self.slave.real_writer}[call](refs)
+            plan = self._plans[key] = (struct.Struct(f"={len(refs)}d"), fast, refs)
+        return plan
+
     def get_real(self, vrs, out) -> int:
         try:
-            values = self.slave.get_real(vrs.cast("I").tolist())
-            target = out.cast("d")
-            for i, value in enumerate(values):
-                target[i] = value
+            packer, read, refs = self._plan(vrs, "get")
+            packer.pack_into(out, 0, *(read() if read else self.slave.get_real(refs)))
         except Exception as exc:
             return self._refuse("fmi2GetReal", exc)
-        return self._done()
+        return self._done() if self.slave.log_queue else OK
 
     def get_integer(self, vrs, out) -> int:
         return self._get_ints("fmi2GetInteger", self.slave.get_integer, vrs, out)
@@ -173,10 +191,14 @@ class Adapter:
 
     def set_real(self, vrs, values) -> int:
         try:
-            self.slave.set_real(vrs.cast("I").tolist(), values.cast("d").tolist())
+            packer, write, refs = self._plan(vrs, "set")
+            if write:
+                write(packer.unpack(values))
+            else:
+                self.slave.set_real(refs, packer.unpack(values))
         except Exception as exc:
             return self._refuse("fmi2SetReal", exc)
-        return self._done()
+        return self._done() if self.slave.log_queue else OK
 
     def set_integer(self, vrs, values) -> int:
         try:

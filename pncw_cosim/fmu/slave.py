@@ -22,6 +22,7 @@ from __future__ import annotations
 import importlib
 import json
 import math
+import operator
 import sys
 from collections import OrderedDict
 from types import ModuleType
@@ -171,6 +172,36 @@ class PncwSlave(Fmi2Slave):
             return [float(g()) for g in self._refs(self._getters["Real"], vrs, "Real")]
         values = self._cache if self._cache is not None else self._compute_outputs()
         return [values[n] for n in names]
+
+    # the native runtime's per-step fast paths: one reader or writer per list of references
+    def real_reader(self, vrs: list[int]):
+        """A callable giving the values of the Real outputs vrs, or None when vrs are not
+        all Real outputs (the general getter serves them)."""
+        names = [self._real_outputs.get(vr) for vr in vrs]
+        if not names or None in names:
+            return None
+        pick = operator.itemgetter(*names)
+        if len(names) == 1:
+            return lambda: (
+                pick(self._cache if self._cache is not None else self._compute_outputs()),
+            )
+        return lambda: pick(self._cache if self._cache is not None else self._compute_outputs())
+
+    def real_writer(self, vrs: list[int]):
+        """A callable setting the Real inputs vrs (non-finite values refused, the general
+        setter explains), or None when vrs are not all Real inputs."""
+        names = [self._real_inputs.get(vr) for vr in vrs]
+        if not names or None in names:
+            return None
+        inputs, finite = self._input_values, math.isfinite
+
+        def write(values) -> None:
+            if not all(map(finite, values)):
+                self.set_real(vrs, values)  # refuses, naming the input and its value
+            inputs.update(zip(names, values, strict=True))
+            self._cache = None
+
+        return write
 
     def get_integer(self, vrs):
         return [int(g()) for g in self._refs(self._getters["Integer"], vrs, "Integer")]
