@@ -193,3 +193,71 @@ def test_the_glibc_the_binaries_need_is_the_documented_one(fmus, tmp_path):
     doc = (ROOT / "docs" / "fmus.md").read_text()
     assert runtime <= (2, 17) and "glibc 2.17" in doc  # any Linux x86-64 of the last decade
     assert f"glibc {'.'.join(map(str, python))}" in doc  # the bundled libpython's, as built
+
+
+def _plan(scenario, folders: dict[str, Path], n: int) -> str:
+    """The rig_master plan of a loaded scenario: its wiring, as the master makes it."""
+    names = list(scenario.instances)
+    outputs = {name: [] for name in names}
+
+    def output(instance: str, variable: str) -> int:
+        if variable not in outputs[instance]:
+            outputs[instance].append(variable)
+        return outputs[instance].index(variable)
+
+    inputs = {name: [] for name in names}
+    feedthrough = dict.fromkeys(names, 0)
+    for c in scenario.connections:
+        inputs[c.target].append((c.input, names.index(c.source), output(c.source, c.output)))
+        feedthrough[c.source] |= scenario.feeds_through(c.source, c.output)
+    recorded = (names.index("plant"), output("plant", "P_b"))
+    lines = [f"{n} {scenario.base_step!r} {len(names)}"]
+    for name in names:
+        inst = scenario.instances[name]
+        var = inst.variables
+        folder = folders[name]
+        uri = "file://" + urllib.parse.quote(str(folder / "resources"))
+        binary = folder / "binaries" / "linux64" / f"{inst.model_identifier}.so"
+        params = [
+            f"{var[p].value_reference} {'I' if var[p].type == 'Integer' else 'R'} {v!r}"
+            for p, v in inst.parameters.items()
+        ]
+        lines.append(f"{binary} {uri} {inst.guid} {inst.decimation} {feedthrough[name]:d}")
+        lines.append(f"{len(params)} " + " ".join(params))
+        lines.append(
+            f"{len(outputs[name])} " + " ".join(str(var[o].value_reference) for o in outputs[name])
+        )
+        wired = [f"{var[i].value_reference} {s} {k}" for i, s, k in inputs[name]]
+        lines.append(f"{len(wired)} " + " ".join(wired))
+    lines.append(" ".join(str(names.index(o)) for o in scenario.order))
+    lines.append(f"{recorded[0]} {recorded[1]}")
+    return "\n".join(lines) + "\n"
+
+
+def test_a_c_master_without_python_equals_our_master_bit_for_bit(fmu_dir, tmp_path):
+    import fmpy
+
+    from pncw_cosim.master import load_scenario, run_scenario
+
+    exe = tmp_path / "rig_master"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    source = HOSTS / "rig_master.c"
+    subprocess.run(
+        [CC, "-O2", "-Wall", "-I", str(headers), "-o", str(exe), str(source), "-ldl"], check=True
+    )
+    path = ROOT / "scenarios" / "active.toml"
+    ours = run_scenario(path, fmu_dir=fmu_dir, build=False)["plant.P_b"]
+    scenario = load_scenario(path, fmu_dir=fmu_dir)
+    folders = {n: _extract(i.path, tmp_path / n) for n, i in scenario.instances.items()}
+    plan = tmp_path / "plan.txt"
+    plan.write_text(_plan(scenario, folders, len(ours) - 1))
+    proc = subprocess.run(
+        _no_python_command([str(exe), str(plan)], tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    theirs = np.array([float(x) for x in proc.stdout.split()])
+    assert len(theirs) == len(ours)
+    np.testing.assert_array_equal(theirs, ours)  # bundled CPython and host Python alike

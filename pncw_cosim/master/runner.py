@@ -21,11 +21,11 @@ import math
 import shutil
 import tempfile
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -239,7 +239,7 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         for name, inst in scenario.instances.items():
             current = name
             if inst.path not in folders:
-                folders[inst.path] = extract(str(inst.path), unzipdir=str(tmp / inst.fmu))
+                folders[inst.path] = _extract(inst.path, tmp / inst.fmu)
             slaves[name] = _Slave(scenario, name, folders[inst.path], logs)
         block, recorded = _wire(scenario, slaves)
         order = [slaves[name] for name in scenario.order]
@@ -289,6 +289,20 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         raise RunError("(master)", k * h, f"stopped before the stop time {stop_time:g} s", [])
     _fill(result, recording, n + 1, columns)
     return result
+
+
+#: what an FMU may carry for hosts without Python: this master is a Python host, so the FMU
+#: runtime uses the master's interpreter and the bundled one need not be unpacked (it is most
+#: of a native FMU's bytes)
+BUNDLED_PYTHON = "resources/python/"
+
+
+def _extract(fmu: Path, folder: Path) -> str:
+    """Unpack an FMU into folder, its bundled interpreter left out."""
+    with zipfile.ZipFile(fmu) as archive:
+        members = [m for m in archive.namelist() if not m.startswith(BUNDLED_PYTHON)]
+        archive.extractall(folder, members)
+    return str(folder)
 
 
 def _gauss_seidel_step(order: list[_Slave], k: int, n: int, h: float) -> None:
