@@ -325,3 +325,12 @@ def test_integrator_settings_in_the_docs_are_the_code_s():
     from pncw_cosim.report.interface_docs import integrator_text
 
     assert section((ROOT / "docs" / "fmus.md").read_text(), "integrator") == integrator_text()
+
+
+def test_debug_logging_and_its_categories(fmus):
+    inst = load(fmus["ServoValve"], "categories")
+    with pytest.raises(FMICallException) as info:
+        inst.fmu.setDebugLogging(True, ["no such"])
+    assert info.value.status == STATUS_ERROR
+    assert any("log category 'no such' does not exist" in m for m in inst.messages())
+    inst.fmu.setDebugLogging(True, ["logStatusError"])  # a known category: fmi2OK

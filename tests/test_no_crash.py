@@ -119,3 +119,24 @@ def test_no_temporary_files_are_left(fmus, probe_host, tmp_path):
     _passed(_probe(probe_host, "alive-at-exit", args, tmp_path))
     assert set(root.glob("pncw-cosim-python-*")) <= before
     shutil.rmtree(tmp_path / "fmu")
+
+
+@pytest.mark.parametrize("form", ["file:/", "file://localhost/", "file:///"])
+def test_every_form_of_the_resource_uri_is_decoded(fmus, probe_host, tmp_path, form):
+    folder = tmp_path / "a folder with spaces & 100%"
+    binary, _, guid = _unpacked(fmus["ServoValve"], folder)
+    uri = form + urllib.parse.quote(str(folder / "resources").lstrip("/"))
+    args = [binary, uri, guid, *_refs(fmus["ServoValve"], "mdot_v", "u")]
+    _passed(_probe(probe_host, "alive-at-exit", args, tmp_path))
+
+
+@pytest.mark.parametrize("what", ["guid", "uri"])
+def test_a_wrong_guid_or_resource_location_is_refused(fmus, probe_host, tmp_path, what):
+    binary, uri, guid = _unpacked(fmus["ServoValve"], tmp_path / "fmu")
+    if what == "guid":
+        guid = "{00000000-0000-0000-0000-000000000000}"
+    else:
+        uri = "file://elsewhere/no/such/folder"
+    proc = _probe(probe_host, "alive-at-exit", [binary, uri, guid, "0", "0"], tmp_path)
+    assert proc.returncode == 1 and "two instances: FAILED" in proc.stdout  # refused, no crash
+    assert ("is not this FMU's GUID" if what == "guid" else "not a local file URI") in proc.stderr

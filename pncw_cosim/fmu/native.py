@@ -125,6 +125,7 @@ class Adapter:
             return self._refuse("fmi2Reset", exc)
         fresh.log_queue.extend(self.slave.log_queue)
         self.slave, self.last_successful_time = fresh, 0.0
+        self._plans.clear()  # they read the old slave (the C side drops its copies too)
         return self._done()
 
     def _call(self, name: str, method, *args) -> int:
@@ -188,6 +189,34 @@ class Adapter:
         except Exception as exc:
             return self._refuse("fmi2GetString", exc)
         return self._done()
+
+    def real_plan(self, vrs, call: str):
+        """The C side's per-step fast path: a callable doing fmi2GetReal (call "get", on the
+        host's value buffer) or fmi2SetReal ("set") for these references, kept by the C side
+        per list of references until fmi2Reset."""
+        packer, fast, refs = self._plan(vrs, call)
+        slave = self.slave
+        if call == "get":
+            read = fast or (lambda: slave.get_real(refs))
+
+            def get(out) -> int:
+                try:
+                    packer.pack_into(out, 0, *read())
+                except Exception as exc:
+                    return self._refuse("fmi2GetReal", exc)
+                return self._done() if slave.log_queue else OK
+
+            return get
+        write = fast or (lambda values: slave.set_real(refs, values))
+
+        def put(values) -> int:
+            try:
+                write(packer.unpack(values))
+            except Exception as exc:
+                return self._refuse("fmi2SetReal", exc)
+            return self._done() if slave.log_queue else OK
+
+        return put
 
     def set_real(self, vrs, values) -> int:
         try:

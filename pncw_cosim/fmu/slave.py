@@ -50,6 +50,7 @@ DefaultExperiment = _pythonfmu("default_experiment").DefaultExperiment
 Boolean, Integer, Real = _variables.Boolean, _variables.Integer, _variables.Real
 Fmi2Causality, Fmi2Initial = _enums.Fmi2Causality, _enums.Fmi2Initial
 Fmi2Status, Fmi2Variability = _enums.Fmi2Status, _enums.Fmi2Variability
+_OK = int(Fmi2Status.ok)  # the per-step status, converted once
 
 
 class FmuUsageError(RuntimeError):
@@ -308,7 +309,7 @@ class PncwSlave(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """pythonfmu's doStep: True for fmi2OK (the native runtime calls :meth:`step`)."""
-        return self.step(current_time, step_size) == int(Fmi2Status.ok)
+        return self.step(current_time, step_size) == _OK
 
     def step(self, current_time: float, step_size: float) -> int:
         """One communication step; the fmi2Status: Error for a call the FMU refuses (state
@@ -335,7 +336,7 @@ class PncwSlave(Fmi2Slave):
             )
         self._time = current_time + step_size
         self._cache = None
-        return int(Fmi2Status.ok)
+        return _OK
 
     def _fail(self, message: str, status: Fmi2Status = Fmi2Status.error) -> int:
         self.log(f"{self.modelName} '{self.instance_name}': {message}", status)

@@ -297,14 +297,25 @@ enum {
     M_SET_DEBUG_LOGGING, M_SETUP_EXPERIMENT, M_ENTER_INIT, M_EXIT_INIT, M_TERMINATE, M_RESET,
     M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_REAL, M_SET_INTEGER,
     M_SET_BOOLEAN, M_SET_STRING, M_DO_STEP, M_GET_STATE, M_UPDATE_STATE, M_SET_STATE,
-    M_FREE_STATE, M_SERIALIZE_STATE, M_DESERIALIZE_STATE, M_REAL_STATUS, M_TAKE_LOG, M_COUNT
+    M_FREE_STATE, M_SERIALIZE_STATE, M_DESERIALIZE_STATE, M_REAL_STATUS, M_TAKE_LOG,
+    M_REAL_PLAN, M_COUNT
 };
 static const char *const METHOD_NAMES[M_COUNT] = {
     "set_debug_logging", "setup_experiment", "enter_initialization_mode",
     "exit_initialization_mode", "terminate", "reset", "get_real", "get_integer",
     "get_boolean", "get_string", "set_real", "set_integer", "set_boolean", "set_string",
     "do_step", "get_state", "update_state", "set_state", "free_state", "serialize_state",
-    "deserialize_state", "real_status", "take_log"};
+    "deserialize_state", "real_status", "take_log", "real_plan"};
+
+/* The per-step fast path: per list of references a host passes to fmi2GetReal or
+ * fmi2SetReal, the Python callable that serves it (a host asks for the same lists every
+ * step); dropped at fmi2Reset. */
+#define PLANS 8
+typedef struct {
+    size_t n;
+    fmi2ValueReference *refs;
+    PyObject *plan;
+} Plan;
 
 typedef struct {
     int status;
@@ -325,6 +336,8 @@ typedef struct {
     char *serialized; /* the bytes of the state last measured by SerializedFMUstateSize */
     size_t serialized_size;
     uintptr_t serialized_key;
+    Plan plans[2][PLANS]; /* [0]: fmi2GetReal, [1]: fmi2SetReal */
+    int next_plan[2];
 } Instance;
 
 static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
@@ -515,6 +528,48 @@ static PyObject *tuple_of(int n, PyObject *items[]) {
     return tuple;
 }
 
+/* With the GIL held: drop every kept plan (their slave is gone at fmi2Reset). */
+static void drop_plans(Instance *c) {
+    for (int kind = 0; kind < 2; kind++) {
+        for (int i = 0; i < PLANS; i++) {
+            Plan *p = &c->plans[kind][i];
+            if (p->plan) P.Py_DecRef(p->plan);
+            free(p->refs);
+            memset(p, 0, sizeof *p);
+        }
+    }
+}
+
+/* With the GIL held: the kept plan for these references, made when new; NULL on failure. */
+static PyObject *real_plan(Instance *c, int kind, const fmi2ValueReference vr[], size_t nvr) {
+    for (int i = 0; i < PLANS; i++) {
+        Plan *p = &c->plans[kind][i];
+        if (p->plan && p->n == nvr && !memcmp(p->refs, vr, nvr * sizeof *vr)) return p->plan;
+    }
+    PyObject *items[] = {P.PyMemoryView_FromMemory((char *)vr, (Py_ssize_t)(nvr * sizeof *vr), PNCW_PYBUF_READ),
+                         P.PyUnicode_FromString(kind ? "set" : "get")};
+    PyObject *args = tuple_of(2, items);
+    PyObject *plan = args ? P.PyObject_CallObject(c->methods[M_REAL_PLAN], args) : NULL;
+    if (args) P.Py_DecRef(args);
+    fmi2ValueReference *refs = malloc(nvr * sizeof *vr);
+    if (!plan || !refs) {
+        if (plan) P.Py_DecRef(plan);
+        free(refs);
+        return NULL;
+    }
+    memcpy(refs, vr, nvr * sizeof *vr);
+    Plan *slot = &c->plans[kind][c->next_plan[kind]];
+    c->next_plan[kind] = (c->next_plan[kind] + 1) % PLANS;
+    if (slot->plan) P.Py_DecRef(slot->plan);
+    free(slot->refs);
+    *slot = (Plan){nvr, refs, plan};
+    return plan;
+}
+
+/* fmi2GetReal / fmi2SetReal through their plan (kind 0 / 1). */
+static fmi2Status real_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                              const fmi2Real *values, int kind, const char *call);
+
 #define ENTER(component, call)                                                             \
     Instance *c = registered(component);                                                   \
     if (!c) return fmi2Error; /* not a live instance of this FMU: touch nothing */         \
@@ -607,6 +662,8 @@ static PyObject *run_bootstrap(Instance *c, const char *resources) {
 }
 
 static void free_instance_memory(Instance *c) {
+    for (int kind = 0; kind < 2; kind++)
+        for (int i = 0; i < PLANS; i++) free(c->plans[kind][i].refs); /* NULL once dropped */
     for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
     free(c->strings);
     free(c->serialized);
@@ -707,6 +764,7 @@ void fmi2FreeInstance(fmi2Component component) {
     if (!c || !registry_remove(c)) return; /* NULL, freed already or not ours: nothing */
     PyGILState_STATE gil;
     if (gil_take(&gil)) { /* an interpreter being finalised is left alone */
+        drop_plans(c);
         for (int m = 0; m < M_COUNT; m++) P.Py_DecRef(c->methods[m]);
         P.Py_DecRef(c->adapter);
         P.PyGILState_Release(gil);
@@ -755,7 +813,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2Terminate(fmi2Component c) { return simple_call(c, M_TERMINATE, "fmi2Terminate"); }
 
-fmi2Status fmi2Reset(fmi2Component c) { return simple_call(c, M_RESET, "fmi2Reset"); }
+fmi2Status fmi2Reset(fmi2Component component) {
+    ENTER(component, "fmi2Reset")
+    drop_plans(c);
+    fmi2Status status = invoke(c, M_RESET, NULL, NULL);
+    LEAVE(status)
+}
 
 /* --- values --------------------------------------------------------------------------------- */
 
@@ -793,9 +856,28 @@ static fmi2Status set_values(fmi2Component component, const fmi2ValueReference v
     LEAVE(status)
 }
 
+static fmi2Status real_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                              const fmi2Real *values, int kind, const char *call) {
+    ENTER(component, call)
+    fmi2Status status = fmi2OK;
+    if (nvr > 0 && (!vr || !values)) {
+        queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
+        status = fmi2Error;
+    } else if (nvr > 0) {
+        PyObject *plan = real_plan(c, kind, vr, nvr);
+        PyObject *buffer = plan ? view(values, nvr * sizeof *values, kind ? PNCW_PYBUF_READ : PNCW_PYBUF_WRITE) : NULL;
+        PyObject *items[] = {buffer};
+        PyObject *args = buffer ? tuple_of(1, items) : NULL;
+        PyObject *result = args ? P.PyObject_CallObject(plan, args) : NULL;
+        if (args) P.Py_DecRef(args);
+        status = python_status(c, result, call, NULL);
+    }
+    LEAVE(status)
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
-    return get_values(c, vr, nvr, value, sizeof(fmi2Real), M_GET_REAL, "fmi2GetReal");
+    return real_values(c, vr, nvr, value, 0, "fmi2GetReal");
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -810,7 +892,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
-    return set_values(c, vr, nvr, value, sizeof(fmi2Real), M_SET_REAL, "fmi2SetReal");
+    return real_values(c, vr, nvr, value, 1, "fmi2SetReal");
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
