@@ -455,9 +455,11 @@ def targets(results: dict) -> str:
   (pythonfmu {bk_p["floor_us"]:.0f} us), of which the master alone {bk["master_us"]:.0f} us.
 - The active rig at the 1 ms default: target >= 6.5 times real time from the runtime alone;
   native {act["real_time_factor"]:.1f} (pythonfmu {act_p["real_time_factor"]:.1f}).
-- Halving the physics per macro step (about 94 -> 47 us) for >= 9 times real time: not done
-  here. The physics costs {physics:.0f} us per macro step over the floor; its largest item is
-  the CylinderTank doStep, {plant:.0f} us per 1 ms step (the implicit integrator in Python).
+- At least 9 times real time: {"reached" if act["real_time_factor"] >= 9 else "not reached"}
+  ({act["real_time_factor"]:.1f}) with the physics unchanged. The physics was not halved: it
+  costs {physics:.0f} us per macro step over the floor; its largest item is the CylinderTank
+  doStep, {plant:.0f} us per 1 ms step (the implicit integrator in Python; the profile
+  above shows where the time goes).
 - libcosim on the same native FMUs: {pt["libcosim_us_per_macro_step"]:.0f} us per macro step on
   the pass-through twins against our master's {pt["ours_us_per_macro_step"]:.0f} us; on null
   FMUs {null["libcosim_us_per_macro_step"]:.0f} us against {null["ours_us_per_macro_step"]:.0f} us.

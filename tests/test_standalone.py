@@ -261,3 +261,32 @@ def test_a_c_master_without_python_equals_our_master_bit_for_bit(fmu_dir, tmp_pa
     theirs = np.array([float(x) for x in proc.stdout.split()])
     assert len(theirs) == len(ours)
     np.testing.assert_array_equal(theirs, ours)  # bundled CPython and host Python alike
+
+
+def test_a_host_python_opened_locally_is_found_and_used(fmus, tmp_path):
+    import sysconfig
+
+    import fmpy
+
+    library = Path(sysconfig.get_config_var("LIBDIR") or "") / (
+        sysconfig.get_config_var("INSTSONAME") or ""
+    )
+    if not library.is_file():
+        pytest.skip("the test interpreter has no shared libpython")
+    exe = tmp_path / "local_python_host"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    source = HOSTS / "local_python_host.c"
+    subprocess.run([CC, "-O2", "-I", str(headers), "-o", str(exe), str(source), "-ldl"], check=True)
+    folder = _extract(fmus["ServoValve"], tmp_path / "fmu")
+    uri = "file://" + urllib.parse.quote(str(folder / "resources"))
+    md = read_model_description(str(fmus["ServoValve"]))
+    binary = folder / "binaries" / "linux64" / "ServoValve.so"
+    proc = subprocess.run(
+        [str(exe), str(library), str(binary), uri, md.guid],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "doStep: 0" in proc.stdout
+    assert "shared: True the host interpreter" in proc.stdout  # one interpreter, the host's
