@@ -295,17 +295,23 @@ static int gil_take(PyGILState_STATE *gil) {
 
 enum {
     M_SET_DEBUG_LOGGING, M_SETUP_EXPERIMENT, M_ENTER_INIT, M_EXIT_INIT, M_TERMINATE, M_RESET,
-    M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_REAL, M_SET_INTEGER,
+    M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_INTEGER,
     M_SET_BOOLEAN, M_SET_STRING, M_DO_STEP, M_GET_STATE, M_UPDATE_STATE, M_SET_STATE,
     M_FREE_STATE, M_SERIALIZE_STATE, M_DESERIALIZE_STATE, M_REAL_STATUS, M_TAKE_LOG,
     M_REAL_PLAN, M_COUNT
 };
 static const char *const METHOD_NAMES[M_COUNT] = {
-    "set_debug_logging", "setup_experiment", "enter_initialization_mode",
-    "exit_initialization_mode", "terminate", "reset", "get_real", "get_integer",
-    "get_boolean", "get_string", "set_real", "set_integer", "set_boolean", "set_string",
-    "do_step", "get_state", "update_state", "set_state", "free_state", "serialize_state",
-    "deserialize_state", "real_status", "take_log", "real_plan"};
+    [M_SET_DEBUG_LOGGING] = "set_debug_logging", [M_SETUP_EXPERIMENT] = "setup_experiment",
+    [M_ENTER_INIT] = "enter_initialization_mode", [M_EXIT_INIT] = "exit_initialization_mode",
+    [M_TERMINATE] = "terminate", [M_RESET] = "reset", [M_GET_INTEGER] = "get_integer",
+    [M_GET_BOOLEAN] = "get_boolean", [M_GET_STRING] = "get_string",
+    [M_SET_INTEGER] = "set_integer", [M_SET_BOOLEAN] = "set_boolean",
+    [M_SET_STRING] = "set_string", [M_DO_STEP] = "do_step", [M_GET_STATE] = "get_state",
+    [M_UPDATE_STATE] = "update_state", [M_SET_STATE] = "set_state",
+    [M_FREE_STATE] = "free_state", [M_SERIALIZE_STATE] = "serialize_state",
+    [M_DESERIALIZE_STATE] = "deserialize_state", [M_REAL_STATUS] = "real_status",
+    [M_TAKE_LOG] = "take_log", [M_REAL_PLAN] = "real_plan"};
+_Static_assert(sizeof(fmi2Boolean) == sizeof(fmi2Integer), "Booleans travel as C ints");
 
 /* The per-step fast path: per list of references a host passes to fmi2GetReal or
  * fmi2SetReal, the Python callable that serves it (a host asks for the same lists every
@@ -826,31 +832,18 @@ static PyObject *view(const void *memory, size_t bytes, int flags) {
     return P.PyMemoryView_FromMemory((char *)memory, (Py_ssize_t)bytes, flags);
 }
 
-static fmi2Status get_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                             void *values, size_t size, int method, const char *call) {
+/* fmi2Get/SetInteger and Boolean: the references and the host's buffer, writable for a get. */
+static fmi2Status int_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                             const void *values, int method, int writable, const char *call) {
     ENTER(component, call)
     fmi2Status status = fmi2OK;
     if (nvr > 0 && (!vr || !values)) {
         queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
         status = fmi2Error;
     } else if (nvr > 0) {
+        int flags = writable ? PNCW_PYBUF_WRITE : PNCW_PYBUF_READ;
         PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ),
-                             view(values, nvr * size, PNCW_PYBUF_WRITE)};
-        status = invoke(c, method, tuple_of(2, items), NULL);
-    }
-    LEAVE(status)
-}
-
-static fmi2Status set_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                             const void *values, size_t size, int method, const char *call) {
-    ENTER(component, call)
-    fmi2Status status = fmi2OK;
-    if (nvr > 0 && (!vr || !values)) {
-        queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
-        status = fmi2Error;
-    } else if (nvr > 0) {
-        PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ),
-                             view(values, nvr * size, PNCW_PYBUF_READ)};
+                             view(values, nvr * sizeof(fmi2Integer), flags)};
         status = invoke(c, method, tuple_of(2, items), NULL);
     }
     LEAVE(status)
@@ -882,12 +875,12 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    return get_values(c, vr, nvr, value, sizeof(fmi2Integer), M_GET_INTEGER, "fmi2GetInteger");
+    return int_values(c, vr, nvr, value, M_GET_INTEGER, 1, "fmi2GetInteger");
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    return get_values(c, vr, nvr, value, sizeof(fmi2Boolean), M_GET_BOOLEAN, "fmi2GetBoolean");
+    return int_values(c, vr, nvr, value, M_GET_BOOLEAN, 1, "fmi2GetBoolean");
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -897,12 +890,12 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    return set_values(c, vr, nvr, value, sizeof(fmi2Integer), M_SET_INTEGER, "fmi2SetInteger");
+    return int_values(c, vr, nvr, value, M_SET_INTEGER, 0, "fmi2SetInteger");
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    return set_values(c, vr, nvr, value, sizeof(fmi2Boolean), M_SET_BOOLEAN, "fmi2SetBoolean");
+    return int_values(c, vr, nvr, value, M_SET_BOOLEAN, 0, "fmi2SetBoolean");
 }
 
 fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
