@@ -163,7 +163,6 @@ os._exit(0)  # pythonfmu 0.7.0's binary corrupts the heap at interpreter exit (d
 
 def test_native_and_pythonfmu_runtimes_give_bit_identical_outputs(fmu_dir, tmp_path):
     from fmi_host import build
-
     from fmpy.validation import validate_fmu
 
     theirs = build(tmp_path / "pythonfmu", runtime="pythonfmu")["CylinderTank"].parent
