@@ -227,10 +227,10 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("f_v", 90.0, "Hz", "-", "valve critical frequency (first-order corner, eq. 6)",
               "paper", "Section 3, from the MPYE operating instructions", 0, INF, True),
     Parameter("u_max", MPYE_U_MAX, "V", "-", "valve command limit about the centre",
-              "datasheet", "FESTO MPYE: set-point 0-10 V, centre 5 V", 0, INF, True),
+              "datasheet", "FESTO MPYE: set-point 0-10 V, centre 5 V", 0, 10.0, True),
     # controller (Section 4 / 5)
-    Parameter("f_s", 100.0, "Hz", "-", "controller sampling frequency", "paper", "Section 5",
-              0, INF, True),
+    Parameter("f_s", 100.0, "Hz", "-", "controller sampling frequency (10^6/f_s a whole number "
+              "of microseconds)", "paper", "Section 5", 0, 1e6, True),
     Parameter("G_e", 4e-5, "1/Pa", "Ge", "fuzzy input scaling of S (4 per bar)", "paper",
               "Section 5: 4 per bar, here in SI units", 0, INF, True),
     Parameter("G_v", 1.5e-5, "s/Pa", "Gv", "fuzzy input scaling of dS/dt (1.5 per bar/s)",
@@ -268,7 +268,7 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("zeta_drive", 1.0, "1", "-", "position-servo damping ratio", "assumed",
               _NO_DRIVE + "critically damped, no overshoot", 0, INF, True),
     Parameter("F_m_max", 2000.0, "N", "-", "linear-motor force limit", "assumed",
-              _NO_DRIVE + "the peak force of a mid-size iron-core linear motor", 0, INF, True),
+              _NO_DRIVE + "the peak force of a mid-size iron-core linear motor", 0, 2e4, True),
     # motion of the experiments
     Parameter("z_top", 0.19, "m", "-", "upper rest position", "assumed", _MOTION, 0, INF),
     Parameter("z_bottom", 0.01, "m", "-", "lower rest position", "assumed", _MOTION, 0, INF),
@@ -304,6 +304,9 @@ def _cross_checks(v: Mapping[str, float]) -> Iterator[tuple[str, str]]:
         yield "z_top", f"z_top <= L = {v['L']:g} m"
     if v["z_bottom"] >= v["z_top"]:
         yield "z_bottom", f"z_bottom < z_top = {v['z_top']:g} m"
+    period = 1e6 / v["f_s"]  # the FMUs' clocks count microseconds
+    if abs(period - round(period)) > 1e-9 * period:
+        yield "f_s", "f_s with 10^6/f_s a whole number of microseconds (e.g. 100 Hz, 1 kHz)"
 
 
 def validate(values: Mapping[str, float]) -> None:

@@ -121,7 +121,7 @@ def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     got = np.loadtxt(out_csv, delimiter=",", ndmin=2)
-    np.testing.assert_array_equal(got[:, 0], expected["time"])
+    np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)  # host's k*h
     for j, key in enumerate(out_names, start=1):
         want = expected[key]
         floor = 1e-6 * max(np.abs(want).max(), 1.0) if name == "CylinderTank" else 1e-12

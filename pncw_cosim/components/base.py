@@ -24,6 +24,15 @@ from ..physics.drive import paper_motion
 DEFAULT_STEP = 1e-3
 #: the stop time every FMU proposes [s]: the end of the default motion, last dwell included
 DEFAULT_STOP_TIME = paper_motion(default_parameters()).stop_time
+#: the declared ranges of the inputs (enforced when set): what the rig can produce, and a
+#: margin; a host that writes 0 into every connector before the first step is refused
+PRESSURE_RANGE = (1e3, 1e7)  # Pa absolute: a chamber never reaches vacuum, a supply 100 bar
+POSITION_RANGE = (-0.05, 0.25)  # m: the default stroke [0, 0.2] m and 50 mm each side
+VELOCITY_RANGE = (-10.0, 10.0)  # m/s
+MASS_FLOW_RANGE = (-1.0, 1.0)  # kg/s: 60 times the valve's largest flow
+COMMAND_RANGE = (-100.0, 100.0)  # V: beyond +-u_max the valve saturates (its output says)
+FORCE_LIMIT = PARAMETERS_BY_NAME["F_m_max"].maximum  # N: the largest motor force limit
+VOLTAGE_LIMIT = PARAMETERS_BY_NAME["u_max"].maximum  # V: the largest valve command range
 
 
 Inputs = Mapping[str, float]  # input name -> value (SI), held over a step

@@ -5,13 +5,25 @@ from __future__ import annotations
 from ..params import default_parameters
 from ..physics.choices import TANK_MODELS
 from ..physics.drive import balance_force
+from ..physics.integrators import MAX_SUBSTEPS
 from ..physics.parameters import Parameters
 from ..physics.plant import H_MAX, CylinderTankPlant
-from .base import Inputs, Options, Outputs, State, Variable, option, parameter
+from .base import (
+    FORCE_LIMIT,
+    MASS_FLOW_RANGE,
+    Inputs,
+    Options,
+    Outputs,
+    State,
+    Variable,
+    option,
+    parameter,
+)
 
 DESCRIPTION = (
     "Pneumatic counterweight cylinder (chamber B, rod side) with its tank "
-    "branch and the 95 kg load: Tsai & Shih eqs. (1)-(5), (9)."
+    "branch and the 95 kg load: Tsai & Shih eqs. (1)-(5), (9). Longest communication step: "
+    f"{MAX_SUBSTEPS} substeps of h_max ({MAX_SUBSTEPS * H_MAX:g} s at the default)."
 )
 
 _P = default_parameters()
@@ -54,8 +66,9 @@ VARIABLES = (
     Variable("h_max", "parameter", "s", "largest substep of the internal L-stable SDIRK2 "
              "integrator", H_MAX, 1e-6, 1e-2),
     Variable("F_m", "input", "N", "linear-motor force on the mass, up positive",
-             balance_force(_P)),
-    Variable("mdot_v", "input", "kg/s", "valve mass flow into chamber B", 0.0),
+             balance_force(_P), -FORCE_LIMIT, FORCE_LIMIT),
+    Variable("mdot_v", "input", "kg/s", "valve mass flow into chamber B", 0.0,
+             *MASS_FLOW_RANGE),
     Variable("z", "output", "m", "mass/piston position, up positive, 0 at the bottom"),
     Variable("z_dot", "output", "m/s", "mass/piston velocity, up positive"),
     Variable("P_b", "output", "Pa", "chamber-B pressure, absolute", minimum=0.0),

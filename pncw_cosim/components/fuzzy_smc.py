@@ -14,13 +14,25 @@ from ..params import default_parameters
 from ..physics.choices import CONTROL_LAWS
 from ..physics.controller import ControllerState, PressureController
 from ..physics.parameters import Parameters
-from .base import Inputs, Options, Outputs, State, Variable, option, parameter
+from .base import (
+    POSITION_RANGE,
+    PRESSURE_RANGE,
+    VOLTAGE_LIMIT,
+    Inputs,
+    Options,
+    Outputs,
+    State,
+    Variable,
+    option,
+    parameter,
+)
+from .timing import TICKS_PER_SECOND
 
 DESCRIPTION = (
     "Fuzzy sliding-mode chamber-pressure controller, sampled at f_s with a "
     "one-sample delay: Tsai & Shih eqs. (10)-(18)."
 )
-SAMPLE_TOLERANCE = 1e-9  # s: a sampling instant this close to a communication point is on it
+MAX_SAMPLES_PER_STEP = 100_000  # bounded work: 1000 s of a 100 Hz controller in one step
 
 _P = default_parameters()
 PARAMETERS = (
@@ -49,10 +61,11 @@ PARAMETERS = (
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
     option("law", CONTROL_LAWS, "fsmc"),
-    Variable("P_b", "input", "Pa", "chamber-B pressure as measured, absolute", _P.P_d),
-    Variable("z", "input", "m", "mass position as measured", _P.z_top),
-    Variable("u", "output", "V", "valve command about the centre, in force from this instant",
-             minimum=-_P.u_max, maximum=_P.u_max),
+    Variable("P_b", "input", "Pa", "chamber-B pressure as measured, absolute", _P.P_d,
+             *PRESSURE_RANGE),
+    Variable("z", "input", "m", "mass position as measured", _P.z_top, *POSITION_RANGE),
+    Variable("u", "output", "V", "valve command about the centre, in force from this instant "
+             "(within +-u_max)", minimum=-VOLTAGE_LIMIT, maximum=VOLTAGE_LIMIT),
     Variable("S", "output", "Pa", "sliding variable P_b - P_d at the last sample"),
     Variable("S_dot", "output", "Pa/s", "dS/dt at the last sample"),
     Variable("z_dot_est", "output", "m/s", "estimated velocity at the last sample"),
@@ -64,13 +77,14 @@ VARIABLES = (
 class FuzzySMCModel:
     def __init__(self, p: Parameters, options: Options):
         self.ctrl = PressureController(p, CONTROL_LAWS.key(options["law"]), delay_samples=1)
-        self.T_s = 1.0 / p.f_s
+        self.period = round(TICKS_PER_SECOND / p.f_s)  # in ticks: whole (params checks it)
         self.k = 0  # index of the next sampling instant
         self.u = 0.0
+        self.warnings: list[str] = []  # for the host's log, taken after each step
+        self._warned = False
 
     def reset(self, inputs: Inputs) -> None:
-        self.ctrl.reset(inputs["P_b"], inputs["z"])
-        self.k, self.u = 0, 0.0
+        self.k, self.u = 0, 0.0  # the first sample seeds the windows
 
     def outputs(self, time: float, inputs: Inputs) -> Outputs:
         last = self.ctrl.state.last
@@ -78,12 +92,35 @@ class FuzzySMCModel:
         return {"u": self.u, **{key: last.get(key, 0.0) for key in keys}}
 
     def step(self, time: float, h: float, inputs: Inputs) -> None:
-        end = time + h
-        while self.k * self.T_s < end - SAMPLE_TOLERANCE:
+        """Sample at every instant k/f_s in [time, time + h): its own instants, on the FMU's
+        integer clock, whatever the host's step."""
+        start, end = round(time * TICKS_PER_SECOND), round((time + h) * TICKS_PER_SECOND)
+        samples = -(-end // self.period) - self.k  # instants before end not yet sampled
+        if samples > MAX_SAMPLES_PER_STEP:
+            raise ValueError(
+                f"a step of {h!r} s holds {samples} sampling instants: at most "
+                f"{MAX_SAMPLES_PER_STEP} ({MAX_SAMPLES_PER_STEP * self.period / 1e6:g} s at f_s)"
+            )
+        while self.k * self.period < end:
+            instant = self.k * self.period
+            if instant > start:
+                self._late(instant, start, end)
+            if self.k == 0:  # seed the windows from the first sample: no start-up transient
+                self.ctrl.reset(inputs["P_b"], inputs["z"])
             self.u = self.ctrl.sample(inputs["P_b"], inputs["z"])
             self.k += 1
-        if self.k * self.T_s <= end + SAMPLE_TOLERANCE:  # the next instant is now: its command
+        if self.k * self.period == end:  # the next instant is now: its command
             self.u = self.ctrl.state.pending_u[0]
+
+    def _late(self, instant: int, start: int, end: int) -> None:
+        if not self._warned:
+            self._warned = True
+            self.warnings.append(
+                f"the sampling instant t = {instant / 1e6:g} s falls inside the step "
+                f"[{start / 1e6:g}, {end / 1e6:g}] s: it samples the inputs of "
+                f"{start / 1e6:g} s and its command is seen {(end - instant) / 1e3:g} ms late; "
+                f"step on the {self.period / 1e3:g} ms sampling instants (warned once)"
+            )
 
     def get_state(self) -> State:
         st = self.ctrl.state

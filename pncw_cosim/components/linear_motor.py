@@ -9,7 +9,17 @@ from __future__ import annotations
 from ..params import default_parameters
 from ..physics.drive import ServoGains, paper_motion, servo_force
 from ..physics.parameters import Parameters
-from .base import Inputs, Options, Outputs, StatelessModel, Variable, parameter
+from .base import (
+    FORCE_LIMIT,
+    POSITION_RANGE,
+    VELOCITY_RANGE,
+    Inputs,
+    Options,
+    Outputs,
+    StatelessModel,
+    Variable,
+    parameter,
+)
 
 DESCRIPTION = (
     "Linear-motor drive: trapezoidal motion profile and 20 Hz position servo "
@@ -37,10 +47,10 @@ PARAMETERS = (
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
-    Variable("z", "input", "m", "mass position", _P.z_top),
-    Variable("z_dot", "input", "m/s", "mass velocity", 0.0),
-    Variable("F_m", "output", "N", "motor force on the mass, up positive",
-             minimum=-_P.F_m_max, maximum=_P.F_m_max, depends_on=("z", "z_dot")),
+    Variable("z", "input", "m", "mass position", _P.z_top, *POSITION_RANGE),
+    Variable("z_dot", "input", "m/s", "mass velocity", 0.0, *VELOCITY_RANGE),
+    Variable("F_m", "output", "N", "motor force on the mass, up positive (within +-F_m_max)",
+             minimum=-FORCE_LIMIT, maximum=FORCE_LIMIT, depends_on=("z", "z_dot")),
     Variable("z_ref", "output", "m", "position reference of the motion profile"),
     Variable("v_ref", "output", "m/s", "velocity reference"),
     Variable("a_ref", "output", "m/s2", "acceleration reference"),

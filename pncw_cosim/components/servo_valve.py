@@ -15,7 +15,17 @@ from ..physics.valve import (
     static_spool_position,
     valve_mass_flow,
 )
-from .base import Inputs, Options, Outputs, State, Variable, option, parameter
+from .base import (
+    COMMAND_RANGE,
+    PRESSURE_RANGE,
+    Inputs,
+    Options,
+    Outputs,
+    State,
+    Variable,
+    option,
+    parameter,
+)
 
 DESCRIPTION = (
     "FESTO MPYE-5-1/8-HF proportional valve connecting chamber B to supply or "
@@ -29,8 +39,9 @@ VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
     option("spool_dynamics", SPOOL_MODELS, "dynamic"),
     Variable("u", "input", "V", "valve command about the centre (MPYE set-point minus 5 V); "
-             "> 0 fills chamber B, < 0 vents it", 0.0),
-    Variable("P_b", "input", "Pa", "chamber-B pressure, absolute", _P.P_d),
+             "> 0 fills chamber B, < 0 vents it; beyond +-u_max it saturates", 0.0,
+             *COMMAND_RANGE),
+    Variable("P_b", "input", "Pa", "chamber-B pressure, absolute", _P.P_d, *PRESSURE_RANGE),
     Variable("mdot_v", "output", "kg/s", "mass flow into chamber B", depends_on=("u", "P_b")),
     Variable("mdot_v_mean", "output", "kg/s", "mean mass flow into chamber B over the last "
              "communication step (exact for the held inputs)"),

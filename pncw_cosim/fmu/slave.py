@@ -28,7 +28,7 @@ from collections import OrderedDict
 from types import ModuleType
 from xml.etree.ElementTree import Element, SubElement
 
-from ..components import component
+from ..components import component, timing
 from ..components.base import DEFAULT_STEP, DEFAULT_STOP_TIME, Variable
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
 from ..units import UNITS
@@ -50,11 +50,26 @@ DefaultExperiment = _pythonfmu("default_experiment").DefaultExperiment
 Boolean, Integer, Real = _variables.Boolean, _variables.Integer, _variables.Real
 Fmi2Causality, Fmi2Initial = _enums.Fmi2Causality, _enums.Fmi2Initial
 Fmi2Status, Fmi2Variability = _enums.Fmi2Status, _enums.Fmi2Variability
-_OK = int(Fmi2Status.ok)  # the per-step status, converted once
+_OK, _WARNING = int(Fmi2Status.ok), int(Fmi2Status.warning)  # converted once
 
 
 class FmuUsageError(RuntimeError):
     """A call the FMU refuses: the message says what was called, with what, and what is allowed."""
+
+
+#: The calling sequence (FMI 2.0 co-simulation, 4.2.4): the modes each call is allowed in.
+#: fmi2Reset and fmi2SetFMUstate are allowed in every mode; a mode not listed refuses.
+SEQUENCE = {
+    "fmi2SetupExperiment": ("instantiated",),
+    "fmi2EnterInitializationMode": ("instantiated",),
+    "fmi2ExitInitializationMode": ("initialization",),
+    "fmi2DoStep": ("stepping",),
+    "fmi2Terminate": ("stepping", "initialization"),
+    "set a parameter": ("instantiated", "initialization"),
+    "set an input": ("instantiated", "initialization", "stepping"),
+}
+MODES = ("instantiated", "initialization", "stepping", "terminated")
+STATE_FORMAT = 2  # of the FMU state (the serialized one adds the GUID, native.py)
 
 
 _CAUSALITY = {
@@ -95,7 +110,7 @@ class PncwSlave(Fmi2Slave):
         self._values = {v.name: v.start for v in self.VARIABLES if v.causality == "parameter"}
         self._input_values = {v.name: v.start for v in self.VARIABLES if v.causality == "input"}
         self._mode = "instantiated"
-        self._time = 0.0
+        self._ticks = 0  # the FMU's own clock (timing.py)
         self._model = None
         self._refused: str | None = None
         self._cache: dict | None = None
@@ -235,46 +250,88 @@ class PncwSlave(Fmi2Slave):
         ):
             setter(value)
 
+    @property
+    def _time(self) -> float:
+        return timing.seconds(self._ticks)
+
+    def _require(self, call: str, what: str = "") -> None:
+        """FmuUsageError unless the calling sequence allows ``call`` in the current mode."""
+        if self._mode not in SEQUENCE[call]:
+            allowed = " or ".join(SEQUENCE[call])
+            raise FmuUsageError(
+                f"{call}{what} refused: the FMU is {self._mode}, expected {allowed}"
+            )
+
     def _set(self, name: str, value) -> None:
         var = self._spec[name]
         if var.causality == "parameter":
             self._set_parameter(var, value)
             return
-        if isinstance(value, float) and not math.isfinite(value):
-            raise FmuUsageError(
-                f"input '{name}' = {value!r} {var.unit} was refused: expected a "
-                f"finite value in {var.range_text()}; the previous value stays"
-            )
+        self._require("set an input", f" '{name}'")
+        self._check_input(var, value)
         self._input_values[name] = value
         self._cache = None
 
+    def _check_input(self, var: Variable, value) -> None:
+        if var.type != "Real":
+            return
+        lo = -math.inf if var.minimum is None else var.minimum
+        hi = math.inf if var.maximum is None else var.maximum
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+            raise FmuUsageError(
+                f"input '{var.name}' = {value!r} {var.unit} was refused: expected a "
+                f"finite value in {var.range_text()}; the previous value stays"
+            )
+
     def _set_parameter(self, var: Variable, value) -> None:
-        if self._mode in ("stepping", "terminated"):
+        if self._mode not in SEQUENCE["set a parameter"]:
             raise FmuUsageError(
                 f"parameter '{var.name}' is fixed: it cannot be set after "
                 f"initialisation (attempted {value!r} {var.unit})"
             )
-        if var.choices and value not in range(len(var.choices)):
-            raise FmuUsageError(
-                f"parameter '{var.name}' = {value!r} is invalid: expected {var.range_text()}"
-            )
-        if var.name in PARAMETERS_BY_NAME and not PARAMETERS_BY_NAME[var.name].admits(value):
-            p = PARAMETERS_BY_NAME[var.name]
-            expected = f"a finite value in {p.range_text()}"
-            raise FmuUsageError(str(ParameterError(var.name, value, p.unit, expected)))
+        self._check_parameter(var, value)
         self._values[var.name] = value
         self._model = None
         self._cache = None
 
+    def _check_parameter(self, var: Variable, value) -> None:
+        """FmuUsageError naming parameter, value, unit and range for a value out of range."""
+        if var.choices:
+            if value not in range(len(var.choices)):
+                raise FmuUsageError(
+                    f"parameter '{var.name}' = {value!r} is invalid: expected {var.range_text()}"
+                )
+            return
+        library = PARAMETERS_BY_NAME.get(var.name)
+        if library is not None:
+            if not library.admits(value):
+                expected = f"a finite value in {library.range_text()}"
+                raise FmuUsageError(str(ParameterError(var.name, value, library.unit, expected)))
+            return
+        lo = -math.inf if var.minimum is None else var.minimum
+        hi = math.inf if var.maximum is None else var.maximum
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+            expected = f"a finite value in {var.range_text()}"
+            raise FmuUsageError(str(ParameterError(var.name, value, var.unit, expected)))
+
     # --- model --------------------------------------------------------------------------------
-    def _build_model(self):
-        physical = {n: x for n, x in self._values.items() if n in PARAMETERS_BY_NAME}
+    def _build_model(self, values: dict | None = None):
+        values = self._values if values is None else values
+        physical = {n: x for n, x in values.items() if n in PARAMETERS_BY_NAME}
         try:
             p = default_parameters().replace(**physical)
         except ParameterError as exc:
             raise FmuUsageError(f"{self.modelName}: {exc}") from None
-        options = {n: x for n, x in self._values.items() if n not in PARAMETERS_BY_NAME}
-        return self.MODEL(p, options)
+        options = {n: x for n, x in values.items() if n not in PARAMETERS_BY_NAME}
+        try:
+            return self.MODEL(p, options)
+        except (OverflowError, ZeroDivisionError, ValueError) as exc:
+            defaults = {v.name: v.start for v in self.VARIABLES if v.causality == "parameter"}
+            changed = [f"{n} = {x!r}" for n, x in values.items() if x != defaults.get(n)]
+            raise FmuUsageError(
+                f"{self.modelName}: the parameters give no usable model ({exc}); changed from "
+                f"the defaults: {', '.join(changed) or 'none'}"
+            ) from None
 
     def _ensure_model(self):
         if self._model is None:
@@ -293,49 +350,67 @@ class PncwSlave(Fmi2Slave):
         return (self._cache if self._cache is not None else self._compute_outputs())[name]
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._time = float(start_time)
+        self._require("fmi2SetupExperiment")
+        try:
+            self._ticks = timing.whole_ticks(float(start_time), "startTime")
+        except timing.TimingError as exc:
+            raise FmuUsageError(f"fmi2SetupExperiment refused: {exc}") from None
+        self._cache = None
 
     def enter_initialization_mode(self):
+        self._require("fmi2EnterInitializationMode")
         self._mode = "initialization"
 
     def exit_initialization_mode(self):
+        self._require("fmi2ExitInitializationMode")
         self._model = None
         self._ensure_model()
         self._cache = None
         self._mode = "stepping"
 
     def terminate(self):
+        self._require("fmi2Terminate")
         self._mode = "terminated"
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """pythonfmu's doStep: True for fmi2OK (the native runtime calls :meth:`step`)."""
-        return self.step(current_time, step_size) == _OK
+        return self.step(current_time, step_size) <= _WARNING
 
     def step(self, current_time: float, step_size: float) -> int:
         """One communication step; the fmi2Status: Error for a call the FMU refuses (state
         unchanged), Discard for a step it cannot complete (state rolled back)."""
         if self._mode != "stepping":
             return self._fail(
-                f"doStep at t = {current_time:g} s refused: the FMU is "
+                f"doStep at t = {current_time!r} s refused: the FMU is "
                 f"{self._mode}, expected after exitInitializationMode"
             )
-        if not (math.isfinite(step_size) and step_size > 0.0):
+        try:
+            timing.check_point(current_time, self._ticks)
+            steps = timing.whole_ticks(step_size, "communicationStepSize")
+        except timing.TimingError as exc:
+            return self._fail(f"doStep refused: {exc}")
+        if steps <= 0:
             return self._fail(f"doStep refused: step size {step_size!r} s, expected > 0")
         if self._refused is not None:
             message, self._refused = self._refused, None
-            return self._fail(f"doStep at t = {current_time:g} s refused: {message}")
+            return self._fail(f"doStep at t = {current_time!r} s refused: {message}")
+        start, h = self._time, timing.seconds(steps)
         saved = self._model.get_state()
         try:
-            self._model.step(current_time, step_size, self._inputs())
+            self._model.step(start, h, self._inputs())
         except Exception as exc:  # the host gets fmi2Discard, never a crash or garbage
             self._model.set_state(saved)
             return self._fail(
-                f"doStep from t = {current_time:g} s over {step_size:g} s could "
-                f"not be completed: {exc}",
+                f"doStep from t = {start!r} s over {h!r} s could not be completed: {exc}",
                 Fmi2Status.discard,
             )
-        self._time = current_time + step_size
+        self._ticks += steps
         self._cache = None
+        for message in getattr(self._model, "warnings", ()):  # e.g. a late controller command
+            self.log(f"{self.modelName} '{self.instance_name}': {message}", Fmi2Status.warning)
+        if getattr(self._model, "warnings", None):
+            self._model.warnings.clear()
+            return int(Fmi2Status.warning)
         return _OK
 
     def _fail(self, message: str, status: Fmi2Status = Fmi2Status.error) -> int:
@@ -345,7 +420,9 @@ class PncwSlave(Fmi2Slave):
     # --- FMU state: everything, not only the registered variables -----------------------------
     def _get_fmu_state(self) -> dict:
         return {
-            "time": self._time,
+            "format": STATE_FORMAT,
+            "fmu": self.modelName,
+            "ticks": self._ticks,
             "mode": self._mode,
             "parameters": dict(self._values),
             "inputs": dict(self._input_values),
@@ -353,16 +430,48 @@ class PncwSlave(Fmi2Slave):
         }
 
     def _set_fmu_state(self, state: dict) -> None:
+        """Restore a state, every field checked first: nothing changes when one is bad."""
+        parameters, inputs, model = self._checked_state(state)
         self._values.clear()
-        self._values.update(state["parameters"])  # the getters hold these two dicts
+        self._values.update(parameters)  # the getters hold these two dicts
         self._input_values.clear()
-        self._input_values.update(state["inputs"])
-        self._time, self._mode = state["time"], state["mode"]
-        self._model = None
-        if state["model"] is not None:
-            self._model = self._build_model()
-            self._model.set_state(state["model"])
+        self._input_values.update(inputs)
+        self._ticks, self._mode, self._model = state["ticks"], state["mode"], model
         self._cache = None
+
+    def _checked_state(self, state) -> tuple[dict, dict, object]:
+        """(parameters, inputs, model) of a state of this FMU; FmuUsageError naming what is
+        wrong with it (foreign, stale format, a missing or bad field, a non-finite number)."""
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            raise FmuUsageError(f"not an FMU state of format {STATE_FORMAT} of {self.modelName}")
+        if state.get("fmu") != self.modelName:
+            raise FmuUsageError(f"a state of {state.get('fmu')!r}, not of {self.modelName}")
+        ticks, mode = state.get("ticks"), state.get("mode")
+        if not (isinstance(ticks, int) and not isinstance(ticks, bool) and ticks >= 0):
+            raise FmuUsageError(f"state field 'ticks' = {ticks!r}: expected a whole count >= 0")
+        if mode not in MODES:
+            raise FmuUsageError(f"state field 'mode' = {mode!r}: expected one of {MODES}")
+        parameters, inputs = state.get("parameters"), state.get("inputs")
+        for field, table, causality in (
+            ("parameters", parameters, "parameter"),
+            ("inputs", inputs, "input"),
+        ):
+            names = {v.name for v in self.VARIABLES if v.causality == causality}
+            if not isinstance(table, dict) or set(table) != names:
+                raise FmuUsageError(f"state field '{field}' does not hold this FMU's {field}")
+        for name, value in parameters.items():
+            self._check_parameter(self._spec[name], value)
+        for name, value in inputs.items():
+            self._check_input(self._spec[name], value)
+        model = None
+        if state.get("model") is not None:
+            _finite(state["model"], "model")
+            model = self._build_model(parameters)
+            try:
+                model.set_state(state["model"])
+            except (KeyError, TypeError, ValueError, IndexError) as exc:
+                raise FmuUsageError(f"state field 'model' is damaged: {exc!r}") from None
+        return parameters, inputs, model
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict) -> bytes:
@@ -464,8 +573,17 @@ class PythonfmuGuard:
     def set_boolean(self, vrs, values):
         self._guarded(super().set_boolean, vrs, values)
 
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._guarded(super().setup_experiment, start_time, stop_time, tolerance)
+
+    def enter_initialization_mode(self):
+        self._guarded(super().enter_initialization_mode)
+
     def exit_initialization_mode(self):
         self._guarded(super().exit_initialization_mode)
+
+    def terminate(self):
+        self._guarded(super().terminate)
 
     def _set_fmu_state(self, state):
         self._guarded(super()._set_fmu_state, state)
@@ -485,3 +603,15 @@ def slave_class(name: str, runtime: str = "native") -> type[PncwSlave]:
     }
     bases = (PythonfmuGuard, PncwSlave) if runtime == "pythonfmu" else (PncwSlave,)
     return type(f"{name}Slave", bases, attrs)
+
+
+def _finite(value, where: str) -> None:
+    """FmuUsageError naming the first non-finite number anywhere inside value."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise FmuUsageError(f"state field '{where}' = {value!r}: expected a finite number")
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _finite(item, f"{where}.{key}")
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _finite(item, f"{where}[{i}]")

@@ -27,6 +27,7 @@ SLOW_CONTRACTION = 0.9  # a Newton iteration contracting more slowly than this h
 FIRST_ITERATION_ACCEPT = 0.1  # a first correction this small (in tolerances) is converged
 MAX_HALVINGS = 6
 MATRIX_REUSE = 10  # substeps of one size that share an iteration matrix
+MAX_SUBSTEPS = 10_000  # per call of advance: bounded work (10 s at h_max = 1 ms)
 Vector = list[float]
 Matrix = list[Vector]
 RightHandSide = Callable[[Vector], Vector]  # dx/dt = f(x), the inputs held
@@ -246,6 +247,11 @@ class ReusingStepper:
 
     def advance(self, f: RightHandSide, x: Sequence[float], h: float) -> Vector:
         n = max(1, math.ceil(h / self.h_max - 1e-9))
+        if n > MAX_SUBSTEPS:
+            raise IntegrationError(
+                f"a step of {h!r} s needs {n} substeps of h_max = {self.h_max!r} s: at most "
+                f"{MAX_SUBSTEPS} ({MAX_SUBSTEPS * self.h_max:g} s) per communication step"
+            )
         state = list(x)
         for _ in range(n):
             state, self.slope = self._substep(f, state, h / n)

@@ -20,6 +20,7 @@ from ..components.cylinder_tank import CylinderTankModel
 from ..components.fuzzy_smc import FuzzySMCModel
 from ..components.linear_motor import LinearMotorModel
 from ..components.servo_valve import ServoValveModel
+from ..components.timing import TICKS_PER_SECOND
 from ..params import default_parameters
 from ..physics.drive import balance_force
 from ..report.tables import write_csv
@@ -59,7 +60,8 @@ def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.nda
     """(inputs, outputs) of one component on its reference signal, time included."""
     model_class, options, stop = CASES[name]
     p = default_parameters()
-    t = np.arange(round(stop / STEP) + 1) * STEP
+    ticks = round(STEP * TICKS_PER_SECOND)  # the times the FMUs' own clocks give
+    t = np.arange(round(stop / STEP) + 1) * ticks / TICKS_PER_SECOND
     inputs = {"time": t, **_signals(name, t, p)}
     model = model_class(p, options)
     at = [{k: float(v[i]) for k, v in inputs.items() if k != "time"} for i in range(t.size)]
