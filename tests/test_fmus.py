@@ -300,9 +300,9 @@ def test_a_step_that_cannot_be_completed_fails_without_garbage(fmus):
     inst = load(fmus["CylinderTank"], "impossible")
     inst.initialise()
     before = inst.get("P_b"), inst.get("z")
-    inst.set(mdot_v=1e12)  # no chamber pressure survives that
+    inst.set(mdot_v=-1.0)  # in range, but it empties the chamber within the step
     with pytest.raises(FMICallException) as info:
-        inst.step(1e-3)
+        inst.step(5e-3)
     assert info.value.status == STATUS_DISCARD
     assert (inst.get("P_b"), inst.get("z")) == before  # state left as it was
     assert any("could not be completed" in m for m in inst.messages())

@@ -56,7 +56,7 @@ def test_libcosim_runs_the_active_rig(tmp_path, fmu_dir):
     assert np.abs(u).max() > 0.5  # the controller acted
 
 
-def test_libcosim_and_our_jacobi_master_agree_within_half_a_kpa(tmp_path, fmu_dir):
+def test_libcosim_and_our_jacobi_master_agree_bit_for_bit(tmp_path, fmu_dir):
     from pncw_cosim.master import run_scenario
     from pncw_cosim.master.osp import run_libcosim
 
@@ -67,4 +67,4 @@ def test_libcosim_and_our_jacobi_master_agree_within_half_a_kpa(tmp_path, fmu_di
     jacobi.write_text(text.replace('coupling = "gauss-seidel"', 'coupling = "jacobi"'))
     ours = run_scenario(jacobi, fmu_dir=fmu_dir)["plant.P_b"]
     assert len(theirs) == len(ours) - 1
-    assert np.max(np.abs(np.array(theirs) - ours[1:])) < 500.0  # Pa
+    np.testing.assert_array_equal(theirs, ours[1:])  # bit for bit: the FMUs keep their own time

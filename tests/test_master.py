@@ -120,7 +120,9 @@ def test_a_failing_fmu_mid_run_ends_with_partial_results(fmu_dir, tmp_path):
         )
     err = info.value
     assert err.instance == "plant" and 0.5 < err.time < 1.0
-    assert "could not be completed" in str(err) and f"t = {err.time:.6g} s" in str(err)
+    # the plant refuses the valve's 1.5 kg/s, beyond what its input admits (1 kg/s)
+    assert "input 'mdot_v'" in str(err) and "was refused" in str(err)
+    assert f"t = {err.time:.6g} s" in str(err)
     lines = (tmp_path / "results.csv").read_text().splitlines()
     assert len(lines) - 1 == len(err.result.t) and float(lines[-1].split(",")[0]) == err.time
     assert not json.loads((tmp_path / "summary.json").read_text())["complete"]

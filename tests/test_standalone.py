@@ -237,7 +237,8 @@ def _plan(scenario, folders: dict[str, Path], n: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def test_a_c_master_without_python_equals_our_master_bit_for_bit(fmu_dir, tmp_path):
+@pytest.mark.parametrize("arithmetic", ["product", "sum", "nanoseconds"])
+def test_a_c_master_without_python_equals_our_master_bit_for_bit(fmu_dir, tmp_path, arithmetic):
     import fmpy
 
     from pncw_cosim.master import load_scenario, run_scenario
@@ -255,7 +256,7 @@ def test_a_c_master_without_python_equals_our_master_bit_for_bit(fmu_dir, tmp_pa
     plan = tmp_path / "plan.txt"
     plan.write_text(_plan(scenario, folders, len(ours) - 1))
     proc = subprocess.run(
-        _no_python_command([str(exe), str(plan)], tmp_path),
+        _no_python_command([str(exe), str(plan), arithmetic], tmp_path),
         capture_output=True,
         text=True,
         timeout=600,

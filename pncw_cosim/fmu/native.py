@@ -302,6 +302,7 @@ class Adapter:
     def deserialize_state(self, data: bytes) -> tuple[int, int]:
         try:
             document = _parse_state(data, self.guid)
+            self.slave._checked_state(document["state"])  # refused now, not at fmi2SetFMUstate
             key = next(_KEYS)
             _STATES[key] = (self.guid, document["state"])
         except Exception as exc:

@@ -135,7 +135,7 @@ class PncwSlave(Fmi2Slave):
         self._real_outputs = {vr: v.name for vr, v in real.items() if v.causality == "output"}
         self._real_inputs = {vr: v.name for vr, v in real.items() if v.causality == "input"}
         self._output_reads: dict = {}
-        self._input_writes: dict = {}
+        self._writers: dict = {}  # list of references -> its setter (real_writer or checked)
 
     # --- registration -------------------------------------------------------------------------
     def _register(self, var: Variable) -> None:
@@ -209,11 +209,19 @@ class PncwSlave(Fmi2Slave):
         names = [self._real_inputs.get(vr) for vr in vrs]
         if not names or None in names:
             return None
-        inputs, finite = self._input_values, math.isfinite
+        inputs, biggest = self._input_values, sys.float_info.max
+        bounds = [
+            (
+                -biggest if self._spec[n].minimum is None else self._spec[n].minimum,
+                biggest if self._spec[n].maximum is None else self._spec[n].maximum,
+            )
+            for n in names
+        ]
 
         def write(values) -> None:
-            if not all(map(finite, values)):
-                self.set_real(vrs, values)  # refuses, naming the input and its value
+            for value, (lo, hi) in zip(values, bounds, strict=True):
+                if not lo <= value <= hi:  # out of range, infinite or NaN
+                    self._set_checked(vrs, values)  # refuses, naming the input and its value
             inputs.update(zip(names, values, strict=True))
             self._cache = None
 
@@ -226,17 +234,21 @@ class PncwSlave(Fmi2Slave):
         return [bool(g()) for g in self._refs(self._getters["Boolean"], vrs, "Boolean")]
 
     def set_real(self, vrs, values):
-        names = self._names(self._input_writes, self._real_inputs, tuple(vrs))
-        if not names or not all(map(math.isfinite, values)):  # the general, checking path
-            for setter, value in zip(
-                self._refs(self._setters["Real"], vrs, "Real"), values, strict=True
-            ):
-                setter(value)
-            return
-        inputs = self._input_values
-        for name, value in zip(names, values, strict=True):
-            inputs[name] = value
-        self._cache = None
+        writer = self._writers.get(key := tuple(vrs))
+        if writer is None:
+            if len(self._writers) > 256:  # a host asking ever new combinations
+                self._writers.clear()
+            writer = self._writers[key] = self.real_writer(list(vrs)) or (
+                lambda values: self._set_checked(vrs, values)
+            )
+        writer(values)
+
+    def _set_checked(self, vrs, values) -> None:
+        """The general setter: each value through its variable's checks (raises naming it)."""
+        for setter, value in zip(
+            self._refs(self._setters["Real"], vrs, "Real"), values, strict=True
+        ):
+            setter(value)
 
     def set_integer(self, vrs, values):
         for setter, value in zip(

@@ -248,6 +248,9 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
             slave.fmu.setupExperiment(startTime=0.0, stopTime=n * h)
             _set_parameters(slave)
             slave.fmu.enterInitializationMode()
+        for slave in order:  # the initial outputs, from the start values: no zeros sent
+            current = slave.name
+            slave.read(0.0)
         for _ in range(2):  # settle the initial values through the connections
             for slave in order:
                 current = slave.name

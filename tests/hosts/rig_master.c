@@ -6,7 +6,8 @@
  *   binary uri guid decimation feedthrough n_params (vr kind value)* n_outs (vr)*
  *   n_ins (vr source_instance source_output)*
  * then the order (instance indices) and the recorded (instance, output index).
- * usage: rig_master PLAN
+ * usage: rig_master PLAN [product|sum|nanoseconds]
+ *   the host's time arithmetic: t = k*h (the default), t += h, or t = ns/1e9 (libcosim's)
  */
 #include <dlfcn.h>
 #include <stdio.h>
@@ -58,7 +59,8 @@ static void read_outputs(Slave *s, double *into) {
 }
 
 int main(int argc, char **argv) {
-    if (argc != 2) return 2;
+    if (argc < 2) return 2;
+    const char *arithmetic = argc > 2 ? argv[2] : "product";
     FILE *plan = fopen(argv[1], "r");
     if (!plan) return 2;
     long n;
@@ -119,6 +121,7 @@ int main(int argc, char **argv) {
     if (fscanf(plan, "%d %d", &rec_instance, &rec_index) != 2) return 2;
     fclose(plan);
 
+    for (int i = 0; i < count; i++) read_outputs(&slaves[order[i]], slaves[order[i]].out);
     for (int pass = 0; pass < 2; pass++) { /* settle the initial values, as the master does */
         for (int i = 0; i < count; i++) {
             write_inputs(&slaves[order[i]]);
@@ -131,8 +134,12 @@ int main(int argc, char **argv) {
         read_outputs(s, s->out);
     }
     printf("%.17g\n", slaves[rec_instance].out[rec_index]);
+    double sum = 0.0;
+    long long ns = 0, h_ns = (long long)(h * 1e9 + 0.5);
     for (long k = 0; k < n; k++) {
-        double t = k * h;
+        double t = !strcmp(arithmetic, "sum") ? sum : !strcmp(arithmetic, "nanoseconds") ? ns / 1e9 : k * h;
+        sum += h;
+        ns += h_ns;
         for (int i = 0; i < count; i++) {
             Slave *s = &slaves[order[i]];
             if (k % s->decimation) continue;
