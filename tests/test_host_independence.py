@@ -8,10 +8,11 @@ import time
 
 import numpy as np
 import pytest
-from fmi_host import ROOT, load
+from fmi_host import NAMES, ROOT, load
 from fmpy.fmi1 import FMICallException
 
 from pncw_cosim.master import run_scenario
+from pncw_cosim.studies.reference_results import CASES, read_csv
 
 STATUS_WARNING, STATUS_DISCARD, STATUS_ERROR = 1, 2, 3
 
@@ -75,40 +76,34 @@ def test_a_rewind_through_a_state_is_legal(fmus):
     inst.fmu.doStep(0.0, 1e-3)  # after fmi2Reset the FMU's time is 0 again
 
 
-@pytest.mark.parametrize("arithmetic", ["product", "sum", "nanoseconds"])
-def test_every_time_arithmetic_gives_bit_identical_outputs(fmus, reference_trace, arithmetic):
-    name, signal, expected = reference_trace
-    inst = started(fmus, name, f"arith-{arithmetic}")
-    t, got, ns = 0.0, [], 0
-    for k, value in enumerate(signal):
-        inst.set(P_b=value[0], z=value[1])
+def _trace(fmus, name: str, arithmetic: str) -> list[list[float]]:
+    """The FMU's outputs on its reference input, the host's time made by ``arithmetic``."""
+    inputs = read_csv(ROOT / "fmus" / name / "in.csv")
+    expected = read_csv(ROOT / "fmus" / name / "out.csv")
+    keys = [k for k in inputs if k != "time"]
+    outputs = [k for k in expected if k != "time"]
+    inst = load(fmus[name], f"arith-{name}-{arithmetic}")
+    inst.initialise(**CASES[name][1])
+    t, ns, rows = 0.0, 0, []
+    for k in range(len(inputs["time"]) - 1):
+        inst.set(**{key: inputs[key][k] for key in keys})
         inst.fmu.doStep(t, 1e-3)
-        got.append(inst.get("u"))
+        rows.append([float(inst.get(key)) for key in outputs])
         if arithmetic == "product":
             t = (k + 1) * 1e-3
         elif arithmetic == "sum":
             t += 1e-3
-        else:
+        else:  # libcosim's: integer nanoseconds
             ns += 1_000_000
             t = ns / 1e9
-    assert got == expected
+    return rows
 
 
-@pytest.fixture(scope="module")
-def reference_trace(fmus):
-    """FuzzySMC on a pressure and position signal with the host's t = k*h arithmetic."""
-    k = np.arange(600)
-    signal = list(
-        zip(320e3 + 8e3 * np.sin(k / 40.0), 0.19 - 0.1 * (1 - np.cos(k / 90.0)), strict=True)
-    )
-    inst = started(fmus, "FuzzySMC", "trace")
-    out = []
-    for i, value in enumerate(signal):
-        inst.set(P_b=value[0], z=value[1])
-        inst.fmu.doStep(i * 1e-3, 1e-3)
-        out.append(inst.get("u"))
-    assert np.ptp(out) > 0.1  # the controller acts
-    return "FuzzySMC", signal, out
+@pytest.mark.parametrize("name", NAMES)
+def test_every_time_arithmetic_gives_bit_identical_outputs(fmus, name):
+    product = _trace(fmus, name, "product")
+    assert _trace(fmus, name, "sum") == product
+    assert _trace(fmus, name, "nanoseconds") == product
 
 
 # --- timing that hosts cannot change ----------------------------------------------------------

@@ -1,7 +1,8 @@
 """Pass-through twins of the four FMUs, for benchmarking the cost of the FMI calls alone.
 
 Same variables (names, types, causalities, dependencies) as the real FMUs, built the same
-way, but no physics: outputs hold their initial value (0), a step does nothing.
+way, but no physics: outputs hold the real model's initial outputs (the rig at rest, within
+every input's declared range), a step does nothing.
 """
 
 from __future__ import annotations
@@ -21,12 +22,15 @@ class PassThroughModel(StatelessModel):
 
 def passthrough_class(name: str) -> type[PncwSlave]:
     """The pass-through twin of the FMU called ``name``."""
-    variables = component(name).VARIABLES
-    outputs = [v for v in variables if v.causality == "output"]
+    module = component(name)
+    variables = module.VARIABLES
+    start = {v.name: v.start for v in variables if v.causality == "input"}
 
     class Model(PassThroughModel):
         def __init__(self, p, options):
-            self.values = {v.name: False if v.type == "Boolean" else 0.0 for v in outputs}
+            real = module.MODEL(p, options)
+            real.reset(start)
+            self.values = dict(real.outputs(0.0, start))
 
     text = f"Pass-through twin of {name}: benchmark floor, no physics."
     attrs = {"VARIABLES": variables, "MODEL": Model, "FMU_DESCRIPTION": text}
