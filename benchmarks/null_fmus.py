@@ -51,4 +51,5 @@ def build_null_fmus(donors: Path, dest: Path, names) -> dict[str, Path]:
                     if not item.filename.startswith(("binaries/", "resources/")):
                         null.writestr(item, donor.read(item))
                 null.write(library, f"binaries/{fmpy.platform}/{name}.so")
+                null.writestr("resources/README.txt", "A null FMU: its binary does nothing.\n")
     return built

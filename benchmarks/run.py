@@ -17,7 +17,6 @@ import os
 import platform
 import pstats
 import re
-import resource
 import statistics
 import subprocess
 import sys
@@ -214,28 +213,33 @@ def accuracy_against_cost() -> list:
     ]
 
 
+PAPER_IN_A_CHILD = """
+import resource, sys
+from pncw_cosim.cli import main
+
+code = main(sys.argv[1:])
+print("peak_kib", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+sys.exit(code)
+"""
+
+
 def memory() -> dict:
+    """The paper job's own peak resident memory: measured inside the child that runs it
+    (RUSAGE_CHILDREN would give the largest of every child this benchmark started)."""
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "pncw_cosim.cli",
-                "paper",
-                "--out",
-                tmp,
-                "--scenarios",
-                str(SCENARIOS),
-                "--fmu-dir",
-                str(FMUS),
-                "--no-plots",
-            ],
+        args = ["paper", "--out", tmp, "--scenarios", str(SCENARIOS), "--fmu-dir", str(FMUS)]
+        proc = subprocess.run(
+            [sys.executable, "-c", PAPER_IN_A_CHILD, *args, "--no-plots"],
             check=True,
             capture_output=True,
+            text=True,
+            cwd=ROOT,
         )
         wall = time.perf_counter() - start
-    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    peak_kib = int(
+        next(ln for ln in proc.stdout.splitlines() if ln.startswith("peak_kib")).split()[1]
+    )
     return {"paper_peak_rss_MiB": peak_kib / 1024, "paper_wall_s": wall}
 
 

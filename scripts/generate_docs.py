@@ -42,9 +42,9 @@ def fmu_readme(name: str, table: str) -> str:
         "`in.csv` / `out.csv`: the library's reference result (1 ms steps); fmpy reproduces "
         "it with its output interval fixed at the FMU's 1 ms step (by default it doubles the "
         "interval while a run has more than 1000 points):\n\n"
-        "```python\nfrom fmpy import simulate_fmu\n"
+        "```python\nfrom fmpy import simulate_fmu\n\n"
         f'simulate_fmu("{name}.fmu", stop_time={CASES[name][2]:g}, output_interval=1e-3, '
-        "input=signal, start_values=...)\n```\n\n"
+        "input=signal)\n```\n\n"
         f"## Interface\n\n{table}\n"
     )
 

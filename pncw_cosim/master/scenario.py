@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import tomllib
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -116,8 +118,57 @@ def _split(path, key, text) -> tuple[str, str]:
     return parts[0], parts[1]
 
 
+class FmuFileError(ValueError):
+    """An FMU file that cannot be used: names the file and what is wrong with it."""
+
+
+REBUILD = "rebuild it with 'pncw-cosim build' (or fetch it again)"
+
+
+def check_fmu_file(fmu_path: Path):
+    """The model description of an FMU file checked before any use: a readable zip, a
+    modelDescription.xml that parses, a GUID, co-simulation, a binary for this platform,
+    resources present; FmuFileError naming the file and the problem otherwise."""
+    import platform as _platform
+
+    def bad(problem: str) -> FmuFileError:
+        return FmuFileError(f"{fmu_path}: {problem}; {REBUILD}")
+
+    try:
+        with zipfile.ZipFile(fmu_path) as archive:
+            names = set(archive.namelist())
+            try:
+                broken = archive.testzip()
+            except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
+                broken = f"a member ({exc})"
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise bad(f"not a readable FMU archive ({exc})") from None
+    if broken is not None:
+        raise bad(f"the archive is damaged (CRC error in {broken})")
+    if "modelDescription.xml" not in names:
+        raise bad("the archive holds no modelDescription.xml")
+    try:
+        md = read_model_description(str(fmu_path))
+    except Exception as exc:  # fmpy raises XML, validation and key errors alike
+        raise bad(
+            f"its modelDescription.xml cannot be read ({type(exc).__name__}: {exc})"
+        ) from None
+    if not md.guid:
+        raise bad("its model description has no GUID")
+    if md.coSimulation is None:
+        raise bad("it is not a co-simulation FMU")
+    folder = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(_platform.system())
+    suffix = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}.get(folder, "")
+    binary = f"binaries/{folder}/{md.coSimulation.modelIdentifier}{suffix}"
+    if binary not in names:
+        raise bad(f"it has no binary for this platform ({binary})")
+    if not any(n.startswith("resources/") for n in names):
+        raise bad("it has no resources folder")
+    return md
+
+
 def _load_variables(fmu_path: Path):
-    md = read_model_description(str(fmu_path))
+    md = check_fmu_file(fmu_path)
     deps = {u.variable.name: tuple(d.name for d in (u.dependencies or ())) for u in md.outputs}
     variables = {
         v.name: Variable(
@@ -165,7 +216,12 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
         expected = f"a positive integer multiple of base_step = {base_step:g} s"
         raise ScenarioError(path, f"instances.{name}.step", step, expected)
-    md, variables = _load_variables(fmu_path)
+    try:
+        md, variables = _load_variables(fmu_path)
+    except FmuFileError as exc:
+        raise ScenarioError(
+            path, f"instances.{name}.fmu", fmu, f"a usable FMU file ({exc})"
+        ) from None
     shared = {
         k: v for k, v in motion.items() if k in variables and variables[k].causality == "parameter"
     }
