@@ -10,16 +10,19 @@ from .version import __version__
 __all__ = [
     "ParameterError",
     "ParameterSet",
+    "RunError",
+    "ScenarioError",
     "__version__",
     "default_parameters",
     "run_scenario",
 ]
+_FROM_THE_MASTER = ("RunError", "ScenarioError", "run_scenario")
 
 
 def __getattr__(name: str):
     # the master imports fmpy: load it only when asked for, never inside an FMU
-    if name == "run_scenario":
-        from .master import run_scenario
+    if name in _FROM_THE_MASTER:
+        from . import master
 
-        return run_scenario
+        return getattr(master, name)
     raise AttributeError(f"module 'pncw_cosim' has no attribute {name!r}")

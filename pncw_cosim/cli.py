@@ -9,6 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from .components import COMPONENTS
 from .master.scenario import ScenarioError
 from .params import (
     PARAMETERS_BY_NAME,
@@ -17,6 +18,7 @@ from .params import (
     default_parameters,
 )
 from .physics.choices import TANK_MODELS
+from .version import __version__
 
 
 def _assignments(items: list[str]):
@@ -101,6 +103,14 @@ def cmd_paper(args) -> None:
     _stderr(f"paper.json, report.md and figures written to {args.out}/")
 
 
+def _fmu_name(text: str) -> str:
+    if text not in COMPONENTS:
+        raise argparse.ArgumentTypeError(
+            f"unknown FMU {text!r}: expected one of {', '.join(COMPONENTS)}"
+        )
+    return text
+
+
 def cmd_build(args) -> None:
     from .fmu.build import main as build_main
 
@@ -120,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="pncw-cosim",
         description="Pneumatic counterweight of a machine tool (Tsai & Shih): simulation tools.",
     )
+    parser.add_argument("--version", action="version", version=f"pncw-cosim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser(
         "run",
@@ -167,7 +178,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("native", "pythonfmu"),
         help="native (default with a C compiler) or pythonfmu (needs Python on the host)",
     )
-    build.add_argument("names", nargs="*", help="FMUs to build (default all four)")
+    build.add_argument(
+        "names",
+        nargs="*",
+        type=_fmu_name,
+        metavar="NAME",
+        help=f"FMUs to build (default all four: {', '.join(COMPONENTS)})",
+    )
     build.set_defaults(handler=cmd_build)
     ref = sub.add_parser(
         "reference-sweep",

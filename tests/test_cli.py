@@ -47,3 +47,19 @@ def test_bad_input_exits_non_zero_naming_it(args, needle):
     proc = run("reference-sweep", "--no-plots", *args)
     assert proc.returncode == 2
     assert needle in proc.stderr
+
+
+def test_version_and_a_build_of_an_unknown_fmu():
+    proc = run("--version")
+    assert proc.returncode == 0 and proc.stdout.startswith("pncw-cosim ")
+    proc = run("build", "Foo")
+    assert proc.returncode == 2
+    assert "pncw-cosim build: error: argument NAME: unknown FMU 'Foo'" in proc.stderr
+
+
+def test_the_errors_are_importable_from_the_package():
+    import pncw_cosim
+    from pncw_cosim.master.runner import RunError
+    from pncw_cosim.master.scenario import ScenarioError
+
+    assert pncw_cosim.RunError is RunError and pncw_cosim.ScenarioError is ScenarioError

@@ -58,3 +58,34 @@ def test_paper_experiments_default_to_the_setting_velocities(tmp_path):
     assert tuple(velocities) == SETTING_VELOCITIES
     (tmp_path / "paper.toml").write_text('methods = ["active"]\nvelocities = [0.25]\n')
     assert experiments(tmp_path) == (["active"], [0.25])
+
+
+def test_the_report_shows_the_paper_s_figures_where_it_gives_them():
+    from pncw_cosim.studies.paper import LIMIT_CYCLE, PAPER, report
+
+    def row(method, v, rise):
+        strokes = {
+            "down": {"pressure_rise_kPa": rise, "pressure_drop_kPa": 0.0, "force_variation_N": 1.0}
+        }
+        from pncw_cosim.metrics import experiment_row
+
+        return experiment_row(strokes, method=method, velocity_m_s=v, fmus=["A", "B"])
+
+    text = report(
+        [row("conventional", 0.3, -0.04), row("conventional", 0.5, 60.0), row("active", 0.3, 5.0)]
+    )
+    assert "| conventional | 0.3 | 0.0 | 0.0 | 1.0 | - |" in text  # no -0.0, no figure
+    assert f"| conventional | 0.5 | 60.0 | 0.0 | 1.0 | {PAPER['conventional']} |" in text
+    assert f"| active | 0.3 | 5.0 | 0.0 | 1.0 | {PAPER['active']} |" in text
+    assert "calibration target" in text and "conventional: A, B" in text and LIMIT_CYCLE in text
+
+
+def test_both_figures_share_one_scale_rule():
+    import numpy as np
+
+    from pncw_cosim.report.plots import pressure_span
+
+    runs = [(0.5, None, 320e3 + np.array([0.0, 60e3, -40e3]), None)]
+    assert pressure_span(runs, 320e3) == 70e3  # 60 kPa * 1.15, up to 5 kPa
+    quiet = [(0.5, None, 320e3 + np.array([0.0, 7.6e3]), None)]
+    assert pressure_span(quiet, 320e3, band=15e3) == 20e3  # the band sets it

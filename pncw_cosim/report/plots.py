@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 
@@ -18,8 +19,18 @@ def _pyplot():
     return plt
 
 
-def pressure_by_velocity(runs, P_d: float, path: Path, title: str) -> Path:
-    """Chamber pressure and position against time, one curve per setting velocity.
+def pressure_span(runs, P_d: float, band: float | None = None) -> float:
+    """Half-height [Pa] of the pressure axis, the one rule of every such figure: the largest
+    deviation from P_d (or the band, if wider) plus 15 %, rounded up to 5 kPa."""
+    largest = max(float(abs(P_b - P_d).max()) for _, _, P_b, _ in runs)
+    return math.ceil(max(largest, band or 0.0) * 1.15 / 5e3) * 5e3
+
+
+def pressure_by_velocity(
+    runs, P_d: float, path: Path, title: str, band: float | None = None
+) -> Path:
+    """Chamber pressure and position against time, one curve per setting velocity, about the
+    set-point P_d [Pa] (with a shaded +-band [Pa] if given).
 
     ``runs`` is a sequence of (velocity [m/s], t [s], P_b [Pa], z [m]).
     """
@@ -28,6 +39,16 @@ def pressure_by_velocity(runs, P_d: float, path: Path, title: str) -> Path:
     for v, t, P_b, z in runs:
         ax_p.plot(t, P_b / 1e3, label=f"{v:g} m/s")
         ax_z.plot(t, z * 1e3, label=f"{v:g} m/s")
+    if band is not None:
+        ax_p.axhspan(
+            (P_d - band) / 1e3,
+            (P_d + band) / 1e3,
+            color="tab:green",
+            alpha=0.12,
+            label=f"±{band / 1e3:g} kPa (the paper's)",
+        )
+    span = pressure_span(runs, P_d, band)
+    ax_p.set_ylim((P_d - span) / 1e3, (P_d + span) / 1e3)
     ax_p.axhline(P_d / 1e3, color="k", lw=0.8, ls="--", label="set-point")
     ax_p.set_ylabel("chamber-B pressure P_b [kPa abs]")
     ax_p.set_title(title)

@@ -15,11 +15,20 @@ from ..master import ScenarioError, run_scenario
 from ..metrics import experiment_row
 from ..params import SETTING_VELOCITIES, default_parameters
 from ..report.tables import markdown_table
+from .calibration import TARGET_VELOCITY
 
-PAPER = {  # Tsai & Shih, Section 5
-    "conventional": "60 kPa rise going down, 40 kPa drop going up (highest velocity)",
-    "active": "within ±15 kPa, force variation < 64.8 N (every velocity)",
+#: what Tsai & Shih (Section 5) report per method: the conventional figures at the highest
+#: velocity only (this model's calibration targets), the active bound at every velocity
+ACTIVE_BAND = 15e3  # Pa
+PAPER = {
+    "conventional": "60 kPa rise going down, 40 kPa drop going up: the calibration target",
+    "active": "within ±15 kPa, force variation < 64.8 N",
 }
+LIMIT_CYCLE = (
+    "The active rows' ripple at rest is the fuzzy SMC's bounded limit cycle: with the paper's "
+    "gains and the one-sample computation delay its dS/dt channel has a loop gain above 1 "
+    "(docs/controller.md)."
+)
 
 
 def experiments(scenarios: Path) -> tuple[list[str], list[float]]:
@@ -54,7 +63,8 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
             progress=progress,
             plots=False,
         )
-        rows.append(experiment_row(result.metrics, method=method, velocity_m_s=v))
+        fmus = sorted({inst.fmu for inst in result.scenario.instances.values()})
+        rows.append(experiment_row(result.metrics, method=method, velocity_m_s=v, fmus=fmus))
         traces[method].append((v, result.t, result["plant.P_b"], result["plant.z"]))
         progress(f"      done in {time.perf_counter() - start:.1f} s")
     (out / "paper.json").write_text(json.dumps(rows, indent=2) + "\n")
@@ -65,7 +75,8 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
         set_point = default_parameters().P_d
         for method, (filename, title) in FIGURES.items():
             if traces.get(method):
-                pressure_by_velocity(traces[method], set_point, out / filename, title)
+                band = ACTIVE_BAND if method == "active" else None
+                pressure_by_velocity(traces[method], set_point, out / filename, title, band)
     return rows
 
 
@@ -73,6 +84,18 @@ FIGURES = {
     "conventional": ("fig9_conventional.png", "Conventional method (cf. the paper's Fig. 9)"),
     "active": ("fig10_active.png", "Active method, fuzzy SMC (cf. the paper's Fig. 10)"),
 }
+
+
+def _fixed(x: float) -> str:
+    """x to one decimal, never "-0.0"."""
+    text = f"{x:.1f}"
+    return "0.0" if text == "-0.0" else text
+
+
+def _paper_figure(row: dict) -> str:
+    if row["method"] == "conventional" and row["velocity_m_s"] != TARGET_VELOCITY:
+        return "-"  # the paper gives the highest velocity's figures only
+    return PAPER[row["method"]]
 
 
 def report(rows: list[dict]) -> str:
@@ -84,21 +107,27 @@ def report(rows: list[dict]) -> str:
         [
             r["method"],
             f"{r['velocity_m_s']:g}",
-            f"{r['max_pressure_rise_kPa']:.1f}",
-            f"{r['max_pressure_drop_kPa']:.1f}",
-            f"{r['max_force_variation_N']:.1f}",
-            PAPER[r["method"]],
+            _fixed(r["max_pressure_rise_kPa"]),
+            _fixed(r["max_pressure_drop_kPa"]),
+            _fixed(r["max_force_variation_N"]),
+            _paper_figure(r),
         ]
         for r in rows
     ]
+    uses = {r["method"]: ", ".join(r.get("fmus", [])) for r in rows}
     lines = [
         "# Paper vs this model",
         "",
-        "Co-simulation of the FMUs of `scenarios/conventional.toml` and `scenarios/active.toml`,",
+        "Co-simulation of the FMUs of `scenarios/conventional.toml` and `scenarios/active.toml`",
+        "(" + "; ".join(f"{method}: {fmus}" for method, fmus in uses.items()) + "),",
         f"largest pressure rise and drop of P_b about the {set_point / 1e3:g} kPa set-point while",
         "the mass moves, over both strokes; force variation = largest |P_b - P_d| * A_b.",
         f"Setting velocities {velocities} m/s: this project's choice, the paper names no values.",
+        f"The conventional figures at {TARGET_VELOCITY:g} m/s are the calibration targets (A_t and",
+        "V_b0 are fitted to them, docs/model.md); the other rows are predictions.",
         "",
         markdown_table(header, cells),
+        "",
+        LIMIT_CYCLE,
     ]
     return "\n".join(lines) + "\n"
