@@ -1,12 +1,16 @@
 """Command-line interface: ``pncw-cosim``.
 
-Exit codes: 0 success, 1 a run failed, 2 bad input (parameter, option or file).
+Exit codes: 0 success, 1 a run failed, 2 bad input (parameter, option or file), 130 / 143
+interrupted by SIGINT / SIGTERM (the results so far written, marked incomplete).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+import time
 from pathlib import Path
 
 from .components import COMPONENTS
@@ -71,17 +75,43 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
+class _Progress:
+    """Progress on stderr: one line rewritten in place on a terminal, else a plain line
+    every few seconds (a log file gets no carriage returns)."""
+
+    def __init__(self, every: float = 5.0):
+        self.tty, self.every, self.last = sys.stderr.isatty(), every, 0.0
+
+    def __call__(self, text: str) -> None:
+        if not text.startswith("t = "):  # not a stepping update: a message of its own
+            self.done()
+            _stderr(text)
+        elif self.tty:
+            print(f"\r{text}\033[K", end="", file=sys.stderr, flush=True)
+        elif time.monotonic() - self.last >= self.every or "(100 %)" in text:
+            self.last = time.monotonic()
+            _stderr(text)
+
+    def done(self) -> None:
+        if self.tty:
+            print("\r\033[K", end="", file=sys.stderr, flush=True)
+
+
 def cmd_run(args) -> None:
     from .master import run_scenario
 
-    result = run_scenario(
-        args.scenario,
-        out=args.out,
-        fmu_dir=args.fmu_dir,
-        overrides=_scenario_overrides(args.overrides),
-        progress=_stderr,
-        plots=not args.no_plots,
-    )
+    progress = _Progress()
+    try:
+        result = run_scenario(
+            args.scenario,
+            out=args.out,
+            fmu_dir=args.fmu_dir,
+            overrides=_scenario_overrides(args.overrides),
+            progress=progress,
+            plots=not args.no_plots,
+        )
+    finally:
+        progress.done()
     for stroke, m in result.metrics.items():
         print(
             f"{stroke:>4}: rise {m['pressure_rise_kPa']:.2f} kPa, "
@@ -94,9 +124,13 @@ def cmd_run(args) -> None:
 def cmd_paper(args) -> None:
     from .studies.paper import run_paper
 
-    rows = run_paper(
-        args.out, args.scenarios, fmu_dir=args.fmu_dir, progress=_stderr, plots=not args.no_plots
-    )
+    progress = _Progress()
+    try:
+        rows = run_paper(
+            args.out, args.scenarios, args.fmu_dir, progress=progress, plots=not args.no_plots
+        )
+    finally:
+        progress.done()
     from .studies.paper import report
 
     print(report(rows))
@@ -234,18 +268,46 @@ def cmd_reference(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .master import RunError
+    from .master import Interrupted, RunError
 
     args = build_parser().parse_args(argv)
+    previous = _stop_on_signals()
     try:
         args.handler(args)
     except (ParameterError, ScenarioError, OSError) as exc:
         print(f"pncw-cosim: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        where = getattr(args, "out", None)
+        kept = f"; the results so far are in {where}/ (complete: false)" if where else ""
+        print(f"pncw-cosim: {exc.what} at t = {exc.time:.6g} s{kept}", file=sys.stderr)
+        return 128 + exc.signal
     except (RunError, RuntimeError) as exc:
         print(f"pncw-cosim: run failed: {exc}", file=sys.stderr)
         return 1
+    finally:
+        from .master import STOP
+
+        STOP.signal = None  # a later run in this process starts afresh
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     return 0
+
+
+def _stop_on_signals() -> dict:
+    """SIGINT and SIGTERM ask the run to stop at its next macro step. The handler only sets a
+    flag: the FMUs run in this interpreter, and a handler that raised would fire inside a
+    slave's code. Installed from the main thread only (elsewhere signals cannot be caught)."""
+    from .master import STOP
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def request_stop(signum, frame) -> None:
+        if STOP.signal is None:
+            STOP.signal = signum
+
+    return {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
 
 
 if __name__ == "__main__":

@@ -34,12 +34,20 @@ class StrokeMetrics:
         return asdict(self)
 
 
+def finished_windows(t, motion: MotionProfile) -> list[tuple[str, float, float]]:
+    """The stroke windows the samples at times t [s] cover to their end (all of them for a
+    complete run; those that finished for a run that stopped early)."""
+    last = float(np.asarray(t)[-1]) + 1e-9
+    return [w for w in motion.stroke_windows() if w[2] <= last]
+
+
 def stroke_metrics(t, P_b, F_m, p, motion) -> dict[str, StrokeMetrics]:
-    """Per-stroke metrics ("down", "up") of signals sampled at times t [s]."""
+    """Per-stroke metrics ("down", "up") of signals sampled at times t [s], for every stroke
+    the samples cover to its end."""
     t, P_b, F_m = np.asarray(t), np.asarray(P_b), np.asarray(F_m)
     A_b = annulus_area(p.D_bore, p.d_rod)
     result = {}
-    for name, t_from, t_to in motion.stroke_windows():
+    for name, t_from, t_to in finished_windows(t, motion):
         window = (t >= t_from) & (t <= t_to)
         if not window.any():
             raise ValueError(f"no samples in the {name} stroke window [{t_from:g}, {t_to:g}] s")
@@ -75,7 +83,8 @@ def run_summary(t, signals: dict, p, motion: MotionProfile | None = None) -> dic
     motion = motion if motion is not None else paper_motion(p)
     strokes = stroke_metrics(t, signals["pressure"], signals["motor_force"], p, motion)
     summary = {}
-    for (name, t_from, t_to), m in zip(motion.stroke_windows(), strokes.values(), strict=True):
+    windows = finished_windows(t, motion)
+    for (name, t_from, t_to), m in zip(windows, strokes.values(), strict=True):
         entry = {
             "pressure_rise_kPa": m.pressure_rise / 1e3,
             "pressure_drop_kPa": m.pressure_drop / 1e3,

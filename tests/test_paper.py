@@ -30,7 +30,9 @@ def test_paper_command_reproduces_the_paper_s_findings(tmp_path, fmu_dir):
     )
     assert proc.returncode == 0, proc.stderr
     assert "[10/10] active, v = 0.5 m/s" in proc.stderr  # progress indication
-    rows = json.loads((out / "paper.json").read_text())
+    document = json.loads((out / "paper.json").read_text())
+    assert document["complete"] and document["runs"] == "10 of 10"
+    rows = document["rows"]
     conv = [r for r in rows if r["method"] == "conventional"]
     active = [r for r in rows if r["method"] == "active"]
     assert [r["velocity_m_s"] for r in conv] == [0.1, 0.2, 0.3, 0.4, 0.5]

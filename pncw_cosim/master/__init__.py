@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import time
 import tomllib
 from pathlib import Path
 
-from .runner import RunError, RunResult, run_scenario_object
+from .runner import STOP, Interrupted, RunError, RunResult, run_scenario_object
 from .scenario import ScenarioError, default_fmu_dir, load_scenario
 
-__all__ = ["RunError", "RunResult", "ScenarioError", "load_scenario", "run_scenario"]
+__all__ = [
+    "STOP",
+    "Interrupted",
+    "RunError",
+    "RunResult",
+    "ScenarioError",
+    "load_scenario",
+    "run_scenario",
+]
 
 
 def _fmu_names(path: Path) -> list[str]:
@@ -31,23 +40,54 @@ def run_scenario(
     with build=True the FMUs the scenario names are built there when missing or older than
     their sources. overrides: {"instance.parameter": value, "motion.v_max": value}.
     On failure a RunError carries the partial result, which is written to out first.
+    progress: ``progress(text: str) -> None``, called with the FMU build's messages and,
+    about twice a second while stepping, with the simulated time, the share done, the speed
+    and the time left (the CLI prints the same lines).
     """
     from ..fmu.build import ensure_built
     from .experiment import stop_time_of, summary_of
-    from .results import write_results
+    from .results import check_output_folder, write_results
 
     path = Path(path)
+    if out is not None:
+        check_output_folder(Path(out))  # before the run, not after it
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:
         ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))
     scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
     try:
-        result = run_scenario_object(scenario, stop_time_of(scenario))
+        stop = stop_time_of(scenario)
+        result = run_scenario_object(scenario, stop, _stepping(progress, stop))
     except RunError as exc:
-        if out is not None and exc.result is not None:
-            write_results(exc.result, Path(out), plots=False)
+        if exc.result is not None:  # the strokes that finished keep their metrics
+            exc.result.metrics = summary_of(exc.result)
+            if out is not None:
+                write_results(exc.result, Path(out), False, str(exc), overrides)
         raise
     result.metrics = summary_of(result)
     if out is not None:
-        write_results(result, Path(out), plots=plots)
+        write_results(result, Path(out), plots=plots, overrides=overrides)
     return result
+
+
+def _stepping(progress, stop: float):
+    """The stepping loop's progress(k, n) as text for progress(text), twice a second."""
+    if progress is None:
+        return None
+    started = time.perf_counter()
+    last = [started]
+
+    def report(k: int, n: int) -> None:
+        now = time.perf_counter()
+        if now - last[0] < 0.5 and k < n:
+            return
+        last[0] = now
+        simulated, wall = stop * k / n, now - started
+        rate = simulated / wall if wall > 0 else 0.0
+        left = (stop - simulated) / rate if rate > 0 else float("inf")
+        progress(
+            f"t = {simulated:.2f} s of {stop:.2f} s ({100 * k / n:.0f} %), "
+            f"{rate:.1f}x real time, {left:.1f} s left"
+        )
+
+    return report

@@ -18,7 +18,9 @@ import contextlib
 import ctypes
 import functools
 import math
+import os
 import shutil
+import signal
 import tempfile
 import time
 import zipfile
@@ -47,6 +49,17 @@ from .scenario import Scenario
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 
+class StopRequest:
+    """A request to stop the runs of this process at their next macro step: set by the CLI's
+    signal handlers (which do nothing else), read by the stepping loop."""
+
+    def __init__(self):
+        self.signal: int | None = None
+
+
+STOP = StopRequest()
+
+
 class RunError(RuntimeError):
     """A run that could not finish: instance, time, FMI call and the FMU's messages."""
 
@@ -55,6 +68,34 @@ class RunError(RuntimeError):
         self.what = what
         tail = (" FMU log: " + " | ".join(messages[-3:])) if messages else ""
         super().__init__(f"instance '{instance}' at t = {time:.6g} s: {what}{tail}")
+
+
+class Interrupted(RunError):
+    """A run stopped at a macro step by SIGINT or SIGTERM; carries the partial result."""
+
+    def __init__(self, signum: int, time: float, result=None):
+        self.signal = signum
+        name = signal.Signals(signum).name
+        super().__init__("(master)", time, f"interrupted by {name}", [], result)
+
+
+def remove_stale(folder: Path, prefix: str) -> None:
+    """Remove the folders ``<prefix><pid>-*`` in folder whose process is gone (a run that
+    was killed cannot remove its own)."""
+    for path in folder.glob(f"{prefix}*"):
+        pid = path.name[len(prefix) :].partition("-")[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 @dataclass
@@ -229,7 +270,8 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
     """Run a loaded scenario until stop_time [s]; raises RunError with a partial result."""
     started = time.perf_counter()
     logs, folders, slaves = Logs(), {}, {}
-    tmp = Path(tempfile.mkdtemp(prefix="pncw-run-"))
+    remove_stale(Path(tempfile.gettempdir()), "pncw-run-")
+    tmp = Path(tempfile.mkdtemp(prefix=f"pncw-run-{os.getpid()}-"))
     h = scenario.base_step
     n = math.ceil(stop_time / h - 1e-9)
     columns = [f"{i}.{v}" for i, v in scenario.record]
@@ -270,6 +312,8 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         multirate = [s for s in order if s.decimation > 1]
         record = recording.record
         for k in range(n):
+            if STOP.signal is not None:
+                raise Interrupted(STOP.signal, k * h)
             step(order, k, n, h)
             for slave in multirate:  # outputs of a multi-rate step become valid at its end
                 if slave.due == k + 1:
@@ -277,11 +321,16 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
             record(k + 1)
             if progress is not None and k % 100 == 0:
                 progress(k, n)
+        if progress is not None:
+            progress(n, n)
         k = n
         loop = time.perf_counter() - loop_start
         result.timing = {"setup_s": loop_start - started, "loop_s": loop, "macro_steps": n}
     except FMICallException as exc:
         raise _fail(result, recording, k, columns, current, h, str(exc), logs) from None
+    except Interrupted as exc:
+        failed = _fail(result, recording, k + 1, columns, "(master)", h, exc.what, logs)
+        raise Interrupted(exc.signal, exc.time, failed.result) from None
     except RunError as exc:
         raise _fail(result, recording, k + 1, columns, exc.instance, h, exc.what, logs) from None
     finally:

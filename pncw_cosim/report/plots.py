@@ -70,8 +70,9 @@ def _column(result, suffix: str):
     return None, None
 
 
-def run_figures(result, out: Path) -> list[Path]:
-    """pressure.png, motion.png and motor_force.png of one run (what is recorded of them)."""
+def run_figures(result, out: Path, overrides: dict | None = None) -> list[Path]:
+    """pressure.png, motion.png and motor_force.png of one run (what is recorded of them),
+    titled with the scenario and its overrides."""
     plt = _pyplot()
     t, written = result.t, []
     specs = [
@@ -93,7 +94,10 @@ def run_figures(result, out: Path) -> list[Path]:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
         axes[-1, 0].set_xlabel("time t [s]")
-        axes[0, 0].set_title(result.scenario.description or result.scenario.path.name)
+        title = result.scenario.description or result.scenario.path.name
+        if overrides:
+            title += "\n" + ", ".join(f"{k} = {v:g}" for k, v in overrides.items())
+        axes[0, 0].set_title(title, fontsize=10)
         fig.tight_layout()
         fig.savefig(out / filename, dpi=110)
         plt.close(fig)

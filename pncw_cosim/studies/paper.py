@@ -11,7 +11,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from ..master import ScenarioError, run_scenario
+from ..master import RunError, ScenarioError, run_scenario
 from ..metrics import experiment_row
 from ..params import SETTING_VELOCITIES, default_parameters
 from ..report.tables import markdown_table
@@ -47,28 +47,35 @@ def experiments(scenarios: Path) -> tuple[list[str], list[float]]:
 
 
 def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=True) -> list:
-    """Run both methods at the paper's velocities; write paper.json, report.md, figures."""
+    """Run both methods at the paper's velocities; write paper.json, report.md, figures.
+
+    Interrupted (or failed), it keeps the runs that finished and writes paper.json and
+    report.md for them, marked incomplete, then lets the error go on.
+    """
     methods, velocities = experiments(scenarios)
     out.mkdir(parents=True, exist_ok=True)
     rows, traces = [], {m: [] for m in methods}
     jobs = [(m, v) for m in methods for v in velocities]
-    for i, (method, v) in enumerate(jobs, 1):
-        start = time.perf_counter()
-        progress(f"[{i}/{len(jobs)}] {method}, v = {v:g} m/s ...")
-        result = run_scenario(
-            scenarios / f"{method}.toml",
-            out=out / "runs" / f"{method}_v{v:g}",
-            fmu_dir=fmu_dir,
-            overrides={"motion.v_max": v},
-            progress=progress,
-            plots=False,
-        )
-        fmus = sorted({inst.fmu for inst in result.scenario.instances.values()})
-        rows.append(experiment_row(result.metrics, method=method, velocity_m_s=v, fmus=fmus))
-        traces[method].append((v, result.t, result["plant.P_b"], result["plant.z"]))
-        progress(f"      done in {time.perf_counter() - start:.1f} s")
-    (out / "paper.json").write_text(json.dumps(rows, indent=2) + "\n")
-    (out / "report.md").write_text(report(rows))
+    try:
+        for i, (method, v) in enumerate(jobs, 1):
+            start = time.perf_counter()
+            progress(f"[{i}/{len(jobs)}] {method}, v = {v:g} m/s ...")
+            result = run_scenario(
+                scenarios / f"{method}.toml",
+                out=out / "runs" / f"{method}_v{v:g}",
+                fmu_dir=fmu_dir,
+                overrides={"motion.v_max": v},
+                progress=progress,
+                plots=False,
+            )
+            fmus = sorted({inst.fmu for inst in result.scenario.instances.values()})
+            rows.append(experiment_row(result.metrics, method=method, velocity_m_s=v, fmus=fmus))
+            traces[method].append((v, result.t, result["plant.P_b"], result["plant.z"]))
+            progress(f"      done in {time.perf_counter() - start:.1f} s")
+    except RunError as exc:
+        _write(out, rows, len(jobs), str(exc))
+        raise
+    _write(out, rows, len(jobs))
     if plots:
         from ..report.plots import pressure_by_velocity
 
@@ -78,6 +85,22 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
                 band = ACTIVE_BAND if method == "active" else None
                 pressure_by_velocity(traces[method], set_point, out / filename, title, band)
     return rows
+
+
+def _write(out: Path, rows: list[dict], planned: int, reason: str | None = None) -> None:
+    """paper.json and report.md of the runs that finished (complete: all that were planned)."""
+    complete = reason is None and len(rows) == planned
+    document = {
+        "complete": complete,
+        "reason": reason,
+        "runs": f"{len(rows)} of {planned}",
+        "rows": rows,
+    }
+    (out / "paper.json").write_text(json.dumps(document, indent=2) + "\n")
+    text = report(rows)
+    if not complete:
+        text += f"\nIncomplete: {len(rows)} of {planned} runs finished ({reason}).\n"
+    (out / "report.md").write_text(text)
 
 
 FIGURES = {

@@ -1,0 +1,81 @@
+"""Nothing lost on interruption: a run stopped by SIGINT or SIGTERM writes what it computed,
+marked incomplete, with the metrics of every stroke that finished, and leaves no temporary
+folder; the CLI prints one line and exits 130 / 143."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+from fmi_host import ROOT
+
+from pncw_cosim.master import STOP, Interrupted, run_scenario
+
+SCENARIO = ROOT / "scenarios" / "active.toml"
+SLOW = {"motion.v_max": 0.01}  # 18 s strokes: about 40 s of simulated time
+
+
+def _leftovers(out: Path, pid_marker: str = "") -> list[Path]:
+    staging = list(out.parent.glob(f".{out.name}.*"))
+    runs = [p for p in Path(tempfile.gettempdir()).glob("pncw-run-*") if pid_marker in p.name]
+    return staging + runs
+
+
+def test_a_run_stopped_at_a_macro_step_keeps_what_it_computed(fmu_dir, tmp_path):
+    out = tmp_path / "run"
+
+    def progress(text: str) -> None:
+        if text.startswith("t = ") and float(text.split()[2]) > 22.0:
+            STOP.signal = signal.SIGINT  # what the CLI's handler does, and nothing more
+
+    try:
+        with pytest.raises(Interrupted) as info:
+            run_scenario(SCENARIO, out=out, fmu_dir=fmu_dir, overrides=SLOW, progress=progress)
+    finally:
+        STOP.signal = None
+    err = info.value
+    assert 22.0 < err.time < 40.0 and "interrupted by SIGINT" in str(err)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and "interrupted by SIGINT" in summary["reason"]
+    assert list(summary["strokes"]) == ["down"]  # the down stroke had finished, the up not
+    assert summary["overrides"] == SLOW
+    rows = (out / "results.csv").read_text().splitlines()[1:]
+    assert float(rows[-1].split(",")[0]) == pytest.approx(err.time)
+    assert not _leftovers(out)
+
+
+@pytest.mark.skipif(shutil.which("pncw-cosim") is None, reason="console script not installed")
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_the_cli_stops_on_a_signal_with_one_line(fmu_dir, tmp_path, signum, code):
+    out = tmp_path / "run"
+    args = [
+        "pncw-cosim",
+        "run",
+        str(SCENARIO),
+        "--out",
+        str(out),
+        "--fmu-dir",
+        str(fmu_dir),
+        "--set",
+        "motion.v_max=0.01",
+        "--no-plots",
+    ]
+    proc = subprocess.Popen(args, stderr=subprocess.PIPE, text=True)
+    first = proc.stderr.readline()  # the first progress line: the loop is running
+    assert first.startswith("t = "), first
+    proc.send_signal(signum)
+    time.sleep(0.05)
+    proc.send_signal(signum)  # a second one changes nothing
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=120) == code
+    lines = [ln for ln in rest.splitlines() if not ln.startswith("t = ")]
+    assert len(lines) == 1 and "interrupted by SIG" in lines[0] and str(out) in lines[0]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False
+    assert not _leftovers(out, f"pncw-run-{proc.pid}-")
