@@ -11,6 +11,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 from .components import COMPONENTS
@@ -109,6 +110,7 @@ def cmd_run(args) -> None:
             overrides=_scenario_overrides(args.overrides),
             progress=progress,
             plots=not args.no_plots,
+            force=args.force,
         )
     finally:
         progress.done()
@@ -174,6 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("scenario", type=Path, help="scenario file, e.g. scenarios/active.toml")
     run.add_argument("--out", type=Path, required=True, help="results folder")
+    run.add_argument(
+        "--force", action="store_true", help="run even when the results would exceed 1 GB"
+    )
     run.add_argument(
         "--set",
         dest="overrides",
@@ -272,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     previous = _stop_on_signals()
+    warnings.simplefilter("ignore", UserWarning)  # the run's warnings reach stderr as progress
     try:
         args.handler(args)
     except (ParameterError, ScenarioError, OSError) as exc:

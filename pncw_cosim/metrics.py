@@ -73,6 +73,18 @@ def experiment_stop_time(p) -> float:
     return paper_motion(p).stop_time
 
 
+def experiment_warnings(p) -> list[str]:
+    """What a user should know about the experiment's motion before the run."""
+    for move in paper_motion(p).moves:
+        if move.v_peak < p.v_max * (1.0 - 1e-9):
+            distance = abs(move.z_end - move.z_start)
+            return [
+                f"motion.v_max = {p.v_max:g} m/s is above what the profile reaches: "
+                f"{move.v_peak:.3g} m/s over {distance:g} m at a_max = {p.a_max:g} m/s2"
+            ]
+    return []
+
+
 def run_summary(t, signals: dict, p, motion: MotionProfile | None = None) -> dict:
     """Per-stroke metrics of a run for summary.json (units in the key names).
 

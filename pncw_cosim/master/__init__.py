@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import time
 import tomllib
+import warnings
 from pathlib import Path
 
 from .runner import STOP, Interrupted, RunError, RunResult, run_scenario_object
@@ -30,8 +32,22 @@ def _fmu_names(path: Path) -> list[str]:
     return [n for n in names if isinstance(n, str) and not n.endswith(".fmu")]
 
 
+#: the largest results a run writes unless forced (the paper's runs: about 1 MB each)
+MAX_RESULTS_BYTES = 1e9
+#: the largest record a run keeps in memory, forced or not
+MAX_RECORD_BYTES = 4e9
+
+
 def run_scenario(
-    path, *, out=None, fmu_dir=None, overrides=None, build=True, progress=None, plots=True
+    path,
+    *,
+    out=None,
+    fmu_dir=None,
+    overrides=None,
+    build=True,
+    progress=None,
+    plots=True,
+    force=False,
 ) -> RunResult:
     """Run a scenario file; returns a RunResult (signals as arrays, units, metrics).
 
@@ -40,12 +56,14 @@ def run_scenario(
     with build=True the FMUs the scenario names are built there when missing or older than
     their sources. overrides: {"instance.parameter": value, "motion.v_max": value}.
     On failure a RunError carries the partial result, which is written to out first.
-    progress: ``progress(text: str) -> None``, called with the FMU build's messages and,
+    force: run even when the estimated results.csv exceeds MAX_RESULTS_BYTES.
+    progress: ``progress(text: str) -> None``, called with the FMU build's messages, warnings
+    and,
     about twice a second while stepping, with the simulated time, the share done, the speed
     and the time left (the CLI prints the same lines).
     """
     from ..fmu.build import ensure_built
-    from .experiment import stop_time_of, summary_of
+    from .experiment import stop_time_of, summary_of, warnings_of
     from .results import check_output_folder, write_results
 
     path = Path(path)
@@ -57,6 +75,11 @@ def run_scenario(
     scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
     try:
         stop = stop_time_of(scenario)
+        _check_size(scenario, stop, force)
+        for warning in warnings_of(scenario):
+            warnings.warn(warning, stacklevel=2)
+            if progress is not None:
+                progress(f"warning: {warning}")
         result = run_scenario_object(scenario, stop, _stepping(progress, stop))
     except RunError as exc:
         if exc.result is not None:  # the strokes that finished keep their metrics
@@ -91,3 +114,37 @@ def _stepping(progress, stop: float):
         )
 
     return report
+
+
+def _check_size(scenario, stop: float, force: bool) -> None:
+    """ScenarioError before a run whose record would not fit in memory, or whose results.csv
+    would exceed MAX_RESULTS_BYTES unless forced (each with its estimate)."""
+    rows = math.ceil(stop / scenario.base_step - 1e-9) + 1
+    outputs = sum(
+        1
+        for inst in scenario.instances.values()
+        for v in inst.variables.values()
+        if v.causality == "output"
+    )
+    record = rows * outputs * 8
+    csv = rows * (len(scenario.record) + 1) * 19  # '%.12g' and a comma per value
+    key, value = "stop_time", stop
+    if record > MAX_RECORD_BYTES:
+        raise ScenarioError(
+            scenario.path,
+            key,
+            value,
+            f"a run whose record fits in memory: "
+            f"{rows} samples of {outputs} outputs need {record / 1e9:.3g} GB, "
+            f"at most {MAX_RECORD_BYTES / 1e9:g} GB",
+        )
+    if csv > MAX_RESULTS_BYTES and not force:
+        raise ScenarioError(
+            scenario.path,
+            key,
+            value,
+            f"results of at most "
+            f"{MAX_RESULTS_BYTES / 1e9:g} GB: {rows} samples of "
+            f"{len(scenario.record)} signals make about {csv / 1e9:.3g} GB of "
+            "results.csv (record fewer variables, or --force)",
+        )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..metrics import experiment_stop_time, run_summary
+from ..metrics import experiment_stop_time, experiment_warnings, run_summary
 from ..params import PARAMETERS_BY_NAME, default_parameters
 
 
@@ -19,6 +19,11 @@ def stop_time_of(scenario) -> float:
     if scenario.stop_time is not None:
         return scenario.stop_time
     return experiment_stop_time(physical_parameters(scenario))
+
+
+def warnings_of(scenario) -> list[str]:
+    """Warnings about the scenario's experiment (e.g. a velocity limit it never reaches)."""
+    return experiment_warnings(physical_parameters(scenario))
 
 
 def summary_of(result) -> dict:

@@ -16,18 +16,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-TOP_KEYS = {
-    "description",
-    "base_step",
-    "coupling",
-    "order",
-    "connections",
-    "stop_time",
-    "motion",
-    "instances",
-    "record",
-    "metrics",
-}
+from .schema import check, scenario_schema
+
 INSTANCE_KEYS = {"fmu", "step", "parameters"}
 COUPLINGS = ("gauss-seidel", "jacobi")
 MOTION_KEYS = ("z_top", "z_bottom", "v_max", "a_max", "t_dwell")
@@ -39,6 +29,7 @@ DEFAULT_METRICS = {
     "vented_mass": "valve.m_vented",
 }
 DEFAULT_BASE_STEP = 1e-3  # s
+SCHEMA = scenario_schema(COUPLINGS, MOTION_KEYS, METRIC_ROLES)
 
 
 class ScenarioError(ValueError):
@@ -59,6 +50,8 @@ class Variable:
     unit: str | None
     start: str | None
     dependencies: tuple[str, ...] = ()  # outputs: the variables they depend on directly
+    minimum: float = -math.inf  # the declared range (model description)
+    maximum: float = math.inf
 
 
 @dataclass
@@ -180,6 +173,8 @@ def _load_variables(fmu_path: Path):
             v.unit,
             v.start,
             deps.get(v.name, ()),
+            -math.inf if v.min is None else float(v.min),
+            math.inf if v.max is None else float(v.max),
         )
         for v in md.modelVariables
     }
@@ -236,6 +231,9 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
             raise ScenarioError(path, full, value, f"a finite number in {var.unit or '1'}")
         if var.type == "Integer" and value != int(value):
             raise ScenarioError(path, full, value, "an integer option value")
+        if not var.minimum <= value <= var.maximum:
+            span = f"[{var.minimum:g}, {var.maximum:g}] {var.unit or '1'}"
+            raise ScenarioError(path, full, value, f"a value in {span} (the FMU's declared range)")
         parameters[key] = int(value) if var.type == "Integer" else float(value)
     return Instance(
         name,
@@ -300,24 +298,22 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, "(syntax)", str(exc), "valid TOML") from None
-    for key in data:
-        if key not in TOP_KEYS:
-            raise ScenarioError(path, key, data[key], f"one of the keys {sorted(TOP_KEYS)}")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(path, "(file)", str(exc), "a readable UTF-8 scenario file") from None
+
+    def fail(key, value, expected) -> ScenarioError:
+        return ScenarioError(path, key, value, expected)
+
+    check(data, SCHEMA, fail)  # every key's type and bounds, before any value is used
+    if "instances" not in data:
+        raise fail("instances", None, "a table of at least one FMU instance")
     data = _apply_overrides(path, data, overrides or {})
+    check(data, SCHEMA, fail)  # the overrides too
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     base = data.get("base_step", DEFAULT_BASE_STEP)
-    if not _is_number(base) or base <= 0:
-        raise ScenarioError(path, "base_step", base, "a positive step in s")
     coupling = data.get("coupling", "gauss-seidel")
-    if coupling not in COUPLINGS:
-        raise ScenarioError(path, "coupling", coupling, f"one of {COUPLINGS}")
     motion = data.get("motion", {})
-    for key, value in motion.items():
-        if key not in MOTION_KEYS or not _is_number(value):
-            raise ScenarioError(path, f"motion.{key}", value, f"a number for one of {MOTION_KEYS}")
-    tables = data.get("instances", {})
-    if not tables:
-        raise ScenarioError(path, "instances", tables, "at least one FMU instance")
+    tables = data["instances"]
     instances = {
         name: _instance(path, name, table, base, fmu_dir, motion) for name, table in tables.items()
     }
@@ -331,14 +327,10 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     for c in connections:
         if targets.count((c.target, c.input)) > 1:
             raise ScenarioError(path, "connections", str(c), "each input connected once")
+    _refuse_algebraic_loops(path, connections, instances)
     stop = data.get("stop_time")
-    if stop is not None and (not _is_number(stop) or stop <= 0):
-        raise ScenarioError(path, "stop_time", stop, "a positive time in s")
     record = _record(path, data.get("record", {}), instances)
     metrics = {**DEFAULT_METRICS, **data.get("metrics", {})}
-    for role, name in metrics.items():
-        if role not in METRIC_ROLES:
-            raise ScenarioError(path, f"metrics.{role}", name, f"one of {METRIC_ROLES}")
     metrics = {
         role: name
         for role, name in metrics.items()
@@ -357,6 +349,37 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
         record,
         metrics,
     )
+
+
+def _refuse_algebraic_loops(path, connections, instances) -> None:
+    """ScenarioError naming the cycle when connections close a loop through direct
+    feedthrough (an output that depends on an input it feeds, through other instances)."""
+    edges: dict[tuple[str, str], list[tuple[str, str]]] = {}
+    for c in connections:
+        edges.setdefault((c.source, c.output), []).append((c.target, c.input))
+    for name, inst in instances.items():
+        for var in inst.variables.values():
+            for dependency in var.dependencies:
+                edges.setdefault((name, dependency), []).append((name, var.name))
+    done: set = set()
+
+    def visit(node, trail):
+        if node in trail:
+            cycle = [*trail[trail.index(node) :], node]
+            raise ScenarioError(
+                path,
+                "connections",
+                " -> ".join(f"{i}.{v}" for i, v in cycle),
+                "no algebraic loop through direct feedthrough",
+            )
+        if node in done:
+            return
+        for nxt in edges.get(node, ()):
+            visit(nxt, [*trail, node])
+        done.add(node)
+
+    for node in list(edges):
+        visit(node, [])
 
 
 def _record(path, table, instances) -> list[tuple[str, str]]:
