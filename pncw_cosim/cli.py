@@ -60,13 +60,14 @@ def _velocities(text: str) -> list[float]:
 
 def _scenario_overrides(items: list[str]) -> dict[str, float]:
     overrides = {}
-    for key, text, value in _assignments(items):
+    for item, (key, _, value) in zip(items, _assignments(items), strict=True):
         if value is None:
             raise ScenarioError(
                 "--set",
-                key,
-                text,
-                "instance.parameter=NUMBER, e.g. plant.A_t=1.4e-5 or motion.v_max=0.3",
+                None,
+                None,
+                f"{item!r} is not instance.parameter=NUMBER "
+                "(e.g. plant.A_t=1.4e-5 or motion.v_max=0.3)",
             )
         overrides[key] = value
     return overrides
@@ -101,6 +102,9 @@ class _Progress:
 def cmd_run(args) -> None:
     from .master import run_scenario
 
+    if args.out is None:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        args.out = Path("results") / f"{Path(args.scenario).stem}-{stamp}"
     progress = _Progress()
     try:
         result = run_scenario(
@@ -175,7 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
         "results.csv, units.json, parameters.json, summary.json and PNG plots.",
     )
     run.add_argument("scenario", type=Path, help="scenario file, e.g. scenarios/active.toml")
-    run.add_argument("--out", type=Path, required=True, help="results folder")
+    run.add_argument(
+        "--out", type=Path, help="results folder (default: results/<scenario>-<date and time>)"
+    )
     run.add_argument(
         "--force", action="store_true", help="run even when the results would exceed 1 GB"
     )

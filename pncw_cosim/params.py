@@ -49,8 +49,8 @@ class Parameter:
     exclusive_maximum: bool = False
 
     def range_text(self) -> str:
-        lo = "(" if self.exclusive_minimum else "["
-        hi = ")" if self.exclusive_maximum else "]"
+        lo = "(" if self.exclusive_minimum or self.minimum == -INF else "["
+        hi = ")" if self.exclusive_maximum or self.maximum == INF else "]"  # inf is refused
         return f"{lo}{self.minimum:g}, {self.maximum:g}{hi} {self.unit}"
 
     def admits(self, x: float) -> bool:

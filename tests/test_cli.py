@@ -63,3 +63,28 @@ def test_the_errors_are_importable_from_the_package():
     from pncw_cosim.master.scenario import ScenarioError
 
     assert pncw_cosim.RunError is RunError and pncw_cosim.ScenarioError is ScenarioError
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["run", "scenarios/nope.toml"], "scenarios/nope.toml: no such scenario file"),
+        (["run", "scenarios/active.toml", "--set", "motion.v_max"], "'motion.v_max' is not"),
+        (["reference-sweep", "--set", "A_t=inf"], "expected a finite value in (0, inf) m2"),
+    ],
+)
+def test_small_input_mistakes_get_one_clear_line(args, needle, tmp_path):
+    proc = (
+        run(*args, "--no-plots")
+        if args[0] == "reference-sweep"
+        else run(*args, "--out", str(tmp_path / "o"))
+    )
+    assert proc.returncode == 2 and needle in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_an_output_path_that_is_a_file_is_refused_before_the_run(tmp_path):
+    target = tmp_path / "taken"
+    target.write_text("")
+    proc = run("run", "scenarios/active.toml", "--out", str(target))
+    assert proc.returncode == 2 and "exists and is a file" in proc.stderr

@@ -35,9 +35,12 @@ SCHEMA = scenario_schema(COUPLINGS, MOTION_KEYS, METRIC_ROLES)
 class ScenarioError(ValueError):
     """A scenario file that cannot be run: names the file, the key and the value."""
 
-    def __init__(self, path, key: str, value, expected: str):
+    def __init__(self, path, key: str | None, value, expected: str):
         self.path, self.key, self.value, self.expected = path, key, value, expected
-        super().__init__(f"{path}: key '{key}' = {value!r} is invalid: expected {expected}")
+        if key is None:  # the file as a whole
+            super().__init__(f"{path}: {expected}")
+        else:
+            super().__init__(f"{path}: key '{key}' = {value!r} is invalid: expected {expected}")
 
 
 @dataclass(frozen=True)
@@ -293,13 +296,15 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     """
     path = Path(path)
     if not path.exists():
-        raise ScenarioError(path, "(file)", str(path), "an existing scenario file")
+        raise ScenarioError(path, None, None, "no such scenario file")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, "(syntax)", str(exc), "valid TOML") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(path, "(file)", str(exc), "a readable UTF-8 scenario file") from None
+        raise ScenarioError(
+            path, None, None, f"not a readable UTF-8 scenario file ({exc})"
+        ) from None
 
     def fail(key, value, expected) -> ScenarioError:
         return ScenarioError(path, key, value, expected)

@@ -35,7 +35,9 @@ def experiments(scenarios: Path) -> tuple[list[str], list[float]]:
     """The methods of scenarios/paper.toml and its velocities (default: the project's)."""
     path = scenarios / "paper.toml"
     if not path.exists():
-        raise ScenarioError(path, "(file)", str(path), "scenarios/paper.toml (use --scenarios)")
+        raise ScenarioError(
+            path, None, None, "no such file: the folder given by --scenarios holds paper.toml"
+        )
     data = tomllib.loads(path.read_text())
     methods = data.get("methods")
     velocities = data.get("velocities", list(SETTING_VELOCITIES))
