@@ -832,13 +832,19 @@ static PyObject *view(const void *memory, size_t bytes, int flags) {
     return P.PyMemoryView_FromMemory((char *)memory, (Py_ssize_t)bytes, flags);
 }
 
+/* Whether a call with nvr values lacks its arrays (then an error is queued). */
+static int missing_arrays(Instance *c, size_t nvr, const void *vr, const void *values) {
+    if (nvr == 0 || (vr && values)) return 0;
+    queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
+    return 1;
+}
+
 /* fmi2Get/SetInteger and Boolean: the references and the host's buffer, writable for a get. */
 static fmi2Status int_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                              const void *values, int method, int writable, const char *call) {
     ENTER(component, call)
     fmi2Status status = fmi2OK;
-    if (nvr > 0 && (!vr || !values)) {
-        queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
+    if (missing_arrays(c, nvr, vr, values)) {
         status = fmi2Error;
     } else if (nvr > 0) {
         int flags = writable ? PNCW_PYBUF_WRITE : PNCW_PYBUF_READ;
@@ -853,8 +859,7 @@ static fmi2Status real_values(fmi2Component component, const fmi2ValueReference 
                               const fmi2Real *values, int kind, const char *call) {
     ENTER(component, call)
     fmi2Status status = fmi2OK;
-    if (nvr > 0 && (!vr || !values)) {
-        queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
+    if (missing_arrays(c, nvr, vr, values)) {
         status = fmi2Error;
     } else if (nvr > 0) {
         PyObject *plan = real_plan(c, kind, vr, nvr);
@@ -902,8 +907,7 @@ fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[],
                          fmi2String value[]) {
     ENTER(component, "fmi2GetString")
     fmi2Status status = fmi2OK;
-    if (nvr > 0 && (!vr || !value)) {
-        queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
+    if (missing_arrays(c, nvr, vr, value)) {
         status = fmi2Error;
     } else if (nvr > 0) {
         PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ)};
@@ -936,8 +940,7 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
                          const fmi2String value[]) {
     ENTER(component, "fmi2SetString")
     fmi2Status status = fmi2OK;
-    if (nvr > 0 && (!vr || !value)) {
-        queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
+    if (missing_arrays(c, nvr, vr, value)) {
         status = fmi2Error;
     } else if (nvr > 0) {
         PyObject *list = P.PyList_New((Py_ssize_t)nvr);
