@@ -38,8 +38,11 @@ def _assignments(items: list[str]):
 
 
 def _parse_overrides(items: list[str]) -> dict[str, float]:
+    """The reference's --set: NAME=VALUE, or instance.NAME=VALUE as for run (the reference has
+    one set of parameters, so the instance part, e.g. plant or motion, is dropped)."""
     overrides = {}
-    for name, text, value in _assignments(items):
+    for key, text, value in _assignments(items):
+        name = key.rpartition(".")[2]
         if value is None:
             unit = PARAMETERS_BY_NAME[name].unit if name in PARAMETERS_BY_NAME else ""
             raise ParameterError(name, text, unit, "a real number: NAME=VALUE, e.g. A_t=1.4e-5")
@@ -191,7 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="INSTANCE.PARAM=VALUE",
-        help="override a parameter (SI units); motion.v_max=... for the motion",
+        help="override a parameter (SI units): instance.param=..., motion.v_max=..., or a bare "
+        "name that one instance has",
     )
     _add_fmu_and_plot_options(run)
     run.set_defaults(handler=cmd_run)
@@ -258,8 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
         dest="overrides",
         action="append",
         default=[],
-        metavar="NAME=VALUE",
-        help="override a parameter (SI units)",
+        metavar="INSTANCE.PARAM=VALUE",
+        help="override a parameter (SI units): as for run (plant.A_t=...) or a bare name",
     )
     ref.add_argument("--no-plots", action="store_true", help="write no PNG figure")
     ref.set_defaults(handler=cmd_reference)

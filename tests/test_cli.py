@@ -88,3 +88,12 @@ def test_an_output_path_that_is_a_file_is_refused_before_the_run(tmp_path):
     target.write_text("")
     proc = run("run", "scenarios/active.toml", "--out", str(target))
     assert proc.returncode == 2 and "exists and is a file" in proc.stderr
+
+
+def test_the_reference_sweep_takes_the_run_s_override_syntax():
+    plain = run("reference-sweep", "--velocities", "0.5", "--no-plots", "--set", "A_t=1.5e-5")
+    dotted = run(
+        "reference-sweep", "--velocities", "0.5", "--no-plots", "--set", "plant.A_t=1.5e-5"
+    )
+    assert plain.returncode == dotted.returncode == 0, plain.stderr + dotted.stderr
+    assert plain.stdout == dotted.stdout and "| conventional | 0.5 | 60.0 |" not in plain.stdout

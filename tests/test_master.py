@@ -169,3 +169,16 @@ def test_run_scenario_from_several_processes_at_once(tmp_path):
     with ProcessPoolExecutor(max_workers=2, mp_context=spawn) as pool:
         rises = list(pool.map(_run_in_process, jobs))
     assert rises[0] == rises[1] == pytest.approx(60.0, rel=0.10)
+
+
+def test_one_override_syntax_with_bare_names_where_unambiguous(fmu_dir):
+    conventional = SCENARIOS / "conventional.toml"
+    bare = run_scenario(conventional, fmu_dir=fmu_dir, overrides={"A_t": 1.5e-5})
+    dotted = run_scenario(conventional, fmu_dir=fmu_dir, overrides={"plant.A_t": 1.5e-5})
+    np.testing.assert_array_equal(bare["plant.P_b"], dotted["plant.P_b"])
+    assert bare.parameters["plant"]["A_t"]["value"] == 1.5e-5
+    with pytest.raises(ScenarioError) as info:  # P_d is a parameter of plant and drive
+        load_scenario(conventional, fmu_dir=fmu_dir, overrides={"P_d": 3e5})
+    assert "plant.P_d" in str(info.value) and "drive.P_d" in str(info.value)
+    with pytest.raises(ScenarioError, match="a parameter name that one instance has"):
+        load_scenario(conventional, fmu_dir=fmu_dir, overrides={"no_such": 1.0})

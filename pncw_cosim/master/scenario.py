@@ -184,6 +184,13 @@ def _load_variables(fmu_path: Path):
     return md, variables
 
 
+def _fmu_path(path: Path, fmu: str, fmu_dir: Path) -> Path:
+    """An instance's FMU file: a name in the FMU folder, or a path (relative to the file)."""
+    if not fmu.endswith(".fmu"):
+        return fmu_dir / f"{fmu}.fmu"
+    return Path(fmu) if Path(fmu).is_absolute() else path.parent / fmu
+
+
 def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
     if not isinstance(table, dict):
         raise ScenarioError(path, f"instances.{name}", table, 'a table with fmu = "..."')
@@ -198,9 +205,7 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
     fmu = table.get("fmu")
     if not isinstance(fmu, str) or not fmu:
         raise ScenarioError(path, f"instances.{name}.fmu", fmu, "an FMU name or .fmu path")
-    fmu_path = Path(fmu) if fmu.endswith(".fmu") else fmu_dir / f"{fmu}.fmu"
-    if not fmu_path.is_absolute() and fmu.endswith(".fmu"):
-        fmu_path = path.parent / fmu_path
+    fmu_path = _fmu_path(path, fmu, fmu_dir)
     if not fmu_path.exists():
         raise ScenarioError(
             path,
@@ -312,9 +317,10 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     check(data, SCHEMA, fail)  # every key's type and bounds, before any value is used
     if "instances" not in data:
         raise fail("instances", None, "a table of at least one FMU instance")
-    data = _apply_overrides(path, data, overrides or {})
-    check(data, SCHEMA, fail)  # the overrides too
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
+    overrides = _qualified(path, data, overrides or {}, fmu_dir)
+    data = _apply_overrides(path, data, overrides)
+    check(data, SCHEMA, fail)  # the overrides too
     base = data.get("base_step", DEFAULT_BASE_STEP)
     coupling = data.get("coupling", "gauss-seidel")
     motion = data.get("motion", {})
@@ -405,6 +411,37 @@ def _record(path, table, instances) -> list[tuple[str, str]]:
             )
         pairs.append((inst, var))
     return pairs
+
+
+def _qualified(path, data, overrides: dict, fmu_dir: Path) -> dict:
+    """Overrides with every bare parameter name (``A_t``) made ``instance.A_t``: accepted
+    where exactly one instance has that parameter, else one error listing the choices."""
+    qualified = {}
+    for key, value in overrides.items():
+        if "." in key:
+            qualified[key] = value
+            continue
+        owners = []
+        for name, table in data["instances"].items():
+            fmu_file = _fmu_path(path, table["fmu"], fmu_dir)
+            if not fmu_file.exists():
+                continue  # reported when the instance is loaded
+            try:
+                md = check_fmu_file(fmu_file)
+            except FmuFileError:
+                continue  # likewise
+            if any(v.name == key and v.causality == "parameter" for v in md.modelVariables):
+                owners.append(f"{name}.{key}")
+        if len(owners) != 1:
+            expected = (
+                f"one of {owners} (the parameter is in several instances)"
+                if owners
+                else "'instance.parameter' or 'motion.name', or a parameter name that "
+                "one instance has"
+            )
+            raise ScenarioError(path, key, value, expected)
+        qualified[owners[0]] = value
+    return qualified
 
 
 def _apply_overrides(path, data, overrides) -> dict:
