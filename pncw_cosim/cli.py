@@ -131,8 +131,10 @@ def cmd_run(args) -> None:
 
 
 def cmd_paper(args) -> None:
+    from .master.scenario import shipped_scenarios
     from .studies.paper import run_paper
 
+    args.scenarios = args.scenarios or shipped_scenarios() or Path("scenarios")
     progress = _Progress()
     try:
         rows = run_paper(
@@ -181,7 +183,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Co-simulate a scenario file (scenarios/*.toml) and write "
         "results.csv, units.json, parameters.json, summary.json and PNG plots.",
     )
-    run.add_argument("scenario", type=Path, help="scenario file, e.g. scenarios/active.toml")
+    run.add_argument(
+        "scenario",
+        type=Path,
+        help="scenario file, or the name of a shipped one: active, conventional",
+    )
     run.add_argument(
         "--out", type=Path, help="results folder (default: results/<scenario>-<date and time>)"
     )
@@ -209,8 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument(
         "--scenarios",
         type=Path,
-        default=Path("scenarios"),
-        help="folder with conventional.toml and active.toml (default ./scenarios)",
+        help="folder with paper.toml, conventional.toml and active.toml (default: the shipped "
+        "scenarios)",
     )
     _add_fmu_and_plot_options(paper)
     paper.set_defaults(handler=cmd_paper)

@@ -138,6 +138,14 @@ def source_hash(name: str, passthrough: bool = False, runtime: str | None = None
     return digest.hexdigest()
 
 
+def library_hash() -> str:
+    """SHA-256 of the library files every FMU embeds (names a per-user FMU cache)."""
+    digest = hashlib.sha256(__version__.encode())
+    for relative in embedded_files():
+        digest.update(relative.as_posix().encode() + b"\0" + (LIBRARY / relative).read_bytes())
+    return digest.hexdigest()
+
+
 def guid_of(content_hash: str) -> str:
     """The FMU's GUID: the first 128 bits of its content hash."""
     return "{" + str(uuid.UUID(hex=content_hash[:32])) + "}"

@@ -9,7 +9,7 @@ import warnings
 from pathlib import Path
 
 from .runner import STOP, Interrupted, RunError, RunResult, run_scenario_object
-from .scenario import ScenarioError, default_fmu_dir, load_scenario
+from .scenario import ScenarioError, default_fmu_dir, load_scenario, resolve_scenario
 
 __all__ = [
     "STOP",
@@ -66,7 +66,7 @@ def run_scenario(
     from .experiment import stop_time_of, summary_of, warnings_of
     from .results import check_output_folder, write_results
 
-    path = Path(path)
+    path = resolve_scenario(path)
     if out is not None:
         check_output_folder(Path(out))  # before the run, not after it
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)

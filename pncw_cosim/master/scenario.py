@@ -8,6 +8,7 @@ the offending value, and says what was expected.
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 import zipfile
 import zlib
@@ -287,10 +288,36 @@ def _connection(path, index, text, instances) -> Connection:
     return Connection(src, out, dst, inp)
 
 
+PACKAGE = Path(__file__).resolve().parents[1]
+#: where the shipped scenarios are: the checkout's scenarios/, an installed package's own copy
+SHIPPED = (PACKAGE.parent / "scenarios", PACKAGE / "scenarios")
+
+
+def shipped_scenarios() -> Path | None:
+    """The folder of the shipped scenarios (a checkout's or the installed package's)."""
+    return next((folder for folder in SHIPPED if (folder / "active.toml").is_file()), None)
+
+
+def resolve_scenario(path) -> Path:
+    """A scenario file: a path, or the name of a shipped scenario ("active", "conventional")."""
+    given = Path(path)
+    folder = shipped_scenarios()
+    if given.exists() or len(given.parts) > 1 or folder is None:
+        return given
+    named = folder / (given.name if given.suffix == ".toml" else f"{given.name}.toml")
+    return named if named.exists() else given
+
+
 def default_fmu_dir(path: Path) -> Path:
-    """fmus/ beside the scenarios/ folder (the repository layout), else ./fmus."""
+    """fmus/ beside the scenarios/ folder (the repository layout), else a per-user cache
+    folder named after the FMUs' sources (versions never collide)."""
     beside = path.resolve().parent.parent / "fmus"
-    return beside if beside.is_dir() else Path("fmus").resolve()
+    if beside.is_dir():
+        return beside
+    from ..fmu.build import library_hash
+
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "pncw-cosim" / f"fmus-{library_hash()[:12]}"
 
 
 def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
@@ -299,9 +326,9 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     overrides: {"instance.parameter": value} or {"motion.v_max": value}, applied on top of
     the file (the CLI's --set).
     """
-    path = Path(path)
+    path = resolve_scenario(path)
     if not path.exists():
-        raise ScenarioError(path, None, None, "no such scenario file")
+        raise ScenarioError(path, None, None, "no such scenario file (nor a shipped one)")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
