@@ -160,7 +160,7 @@ def cmd_build(args) -> None:
     from .fmu.build import main as build_main
 
     runtime = ["--runtime", args.runtime] if args.runtime else []
-    build_main(["--dest", str(args.dest), *runtime, *args.names])
+    build_main(["--dest", str(args.out), *runtime, *args.names])
 
 
 def _add_fmu_and_plot_options(parser) -> None:
@@ -227,7 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
         "and a bundled CPython, no Python needed on the host) wherever a C compiler is "
         "found, else pythonfmu's binaries.",
     )
-    build.add_argument("--dest", type=Path, default=Path("fmus"), help="output folder (./fmus)")
+    build.add_argument(
+        "--out", "--dest", type=Path, default=Path("fmus"), help="output folder (./fmus)"
+    )
     build.add_argument(
         "--runtime",
         choices=("native", "pythonfmu"),

@@ -97,3 +97,20 @@ def test_the_reference_sweep_takes_the_run_s_override_syntax():
     )
     assert plain.returncode == dotted.returncode == 0, plain.stderr + dotted.stderr
     assert plain.stdout == dotted.stdout and "| conventional | 0.5 | 60.0 |" not in plain.stdout
+
+
+def test_a_velocity_the_motion_never_reaches_is_warned_about(tmp_path):
+    proc = run(
+        "run",
+        "conventional",
+        "--out",
+        str(tmp_path / "o"),
+        "--no-plots",
+        "--set",
+        "motion.v_max=1e9",
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (
+        "warning: motion.v_max = 1e+09 m/s is above what the profile reaches: 0.949 m/s"
+        in proc.stderr
+    )

@@ -75,8 +75,7 @@ def run_scenario(
     scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
     try:
         stop = stop_time_of(scenario)
-        _check_size(scenario, stop, force)
-        for warning in warnings_of(scenario):
+        for warning in [*_check_size(scenario, stop, force), *warnings_of(scenario)]:
             warnings.warn(warning, stacklevel=2)
             if progress is not None:
                 progress(f"warning: {warning}")
@@ -116,9 +115,14 @@ def _stepping(progress, stop: float):
     return report
 
 
-def _check_size(scenario, stop: float, force: bool) -> None:
+#: the paper's runs: 2.4-5.1 s of simulated time, about 1 MB of results.csv
+LARGE_STOP_TIME, LARGE_RESULTS_BYTES = 60.0, 50e6
+
+
+def _check_size(scenario, stop: float, force: bool) -> list[str]:
     """ScenarioError before a run whose record would not fit in memory, or whose results.csv
-    would exceed MAX_RESULTS_BYTES unless forced (each with its estimate)."""
+    would exceed MAX_RESULTS_BYTES unless forced (each with its estimate); warnings for a run
+    far larger than the paper's."""
     rows = math.ceil(stop / scenario.base_step - 1e-9) + 1
     outputs = sum(
         1
@@ -148,3 +152,9 @@ def _check_size(scenario, stop: float, force: bool) -> None:
             f"{len(scenario.record)} signals make about {csv / 1e9:.3g} GB of "
             "results.csv (record fewer variables, or --force)",
         )
+    if stop > LARGE_STOP_TIME or csv > LARGE_RESULTS_BYTES:
+        return [
+            f"a long run: {stop:g} s simulated in {rows - 1} steps, about {csv / 1e6:.3g} MB "
+            "of results.csv (the paper's runs: 2.4-5.1 s, about 1 MB)"
+        ]
+    return []
