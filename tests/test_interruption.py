@@ -79,3 +79,29 @@ def test_the_cli_stops_on_a_signal_with_one_line(fmu_dir, tmp_path, signum, code
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False
     assert not _leftovers(out, f"pncw-run-{proc.pid}-")
+
+
+@pytest.mark.skipif(shutil.which("pncw-cosim") is None, reason="console script not installed")
+def test_a_killed_rerun_leaves_the_older_run_whole_and_not_looking_current(fmu_dir, tmp_path):
+    out = tmp_path / "run"
+    run_scenario(ROOT / "scenarios" / "conventional.toml", out=out, fmu_dir=fmu_dir, plots=False)
+    assert "superseded" not in json.loads((out / "summary.json").read_text())
+    args = [
+        "pncw-cosim",
+        "run",
+        str(SCENARIO),
+        "--out",
+        str(out),
+        "--fmu-dir",
+        str(fmu_dir),
+        "--set",
+        "motion.v_max=0.01",
+        "--no-plots",
+    ]
+    proc = subprocess.Popen(args, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr.readline().startswith("t = ")
+    proc.kill()  # SIGKILL: nothing can be written any more
+    proc.wait(timeout=60)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] and "a newer run into this folder started" in summary["superseded"]
+    assert (out / "results.csv").stat().st_size > 0  # the older results are whole

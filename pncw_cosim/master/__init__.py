@@ -64,11 +64,12 @@ def run_scenario(
     """
     from ..fmu.build import ensure_built
     from .experiment import stop_time_of, summary_of, warnings_of
-    from .results import check_output_folder, write_results
+    from .results import check_output_folder, mark_superseded, write_results
 
     path = resolve_scenario(path)
     if out is not None:
         check_output_folder(Path(out))  # before the run, not after it
+        mark_superseded(Path(out))
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:
         ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))

@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 from ..report.tables import write_signals
@@ -26,6 +27,21 @@ def check_output_folder(out: Path) -> None:
     parent.mkdir(parents=True, exist_ok=True)
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OSError(f"--out {out}: the folder {parent} is not writable")
+
+
+def mark_superseded(out: Path) -> None:
+    """Before a new run into out: an older run there says that a newer one started, so that
+    if the new run is killed (nothing can be written then) the old one does not look current."""
+    summary = Path(out) / "summary.json"
+    try:
+        document = json.loads(summary.read_text())
+    except (OSError, ValueError):
+        return
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
+    document["superseded"] = f"a newer run into this folder started at {stamp}"
+    staged = summary.with_name(f".summary.json.{os.getpid()}")
+    staged.write_text(json.dumps(document, indent=2) + "\n")
+    os.replace(staged, summary)
 
 
 def write_results(
