@@ -50,10 +50,9 @@ def test_a_run_stopped_at_a_macro_step_keeps_what_it_computed(fmu_dir, tmp_path)
     assert not _leftovers(out)
 
 
-@pytest.mark.skipif(shutil.which("pncw-cosim") is None, reason="console script not installed")
-@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_the_cli_stops_on_a_signal_with_one_line(fmu_dir, tmp_path, signum, code):
-    out = tmp_path / "run"
+def _slow_cli_run(out: Path, fmu_dir: Path) -> subprocess.Popen:
+    """`pncw-cosim run` of the slow active scenario, returned once its loop is running (its
+    first progress line has come)."""
     args = [
         "pncw-cosim",
         "run",
@@ -67,8 +66,16 @@ def test_the_cli_stops_on_a_signal_with_one_line(fmu_dir, tmp_path, signum, code
         "--no-plots",
     ]
     proc = subprocess.Popen(args, stderr=subprocess.PIPE, text=True)
-    first = proc.stderr.readline()  # the first progress line: the loop is running
+    first = proc.stderr.readline()
     assert first.startswith("t = "), first
+    return proc
+
+
+@pytest.mark.skipif(shutil.which("pncw-cosim") is None, reason="console script not installed")
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_the_cli_stops_on_a_signal_with_one_line(fmu_dir, tmp_path, signum, code):
+    out = tmp_path / "run"
+    proc = _slow_cli_run(out, fmu_dir)
     proc.send_signal(signum)
     time.sleep(0.05)
     proc.send_signal(signum)  # a second one changes nothing
@@ -86,20 +93,7 @@ def test_a_killed_rerun_leaves_the_older_run_whole_and_not_looking_current(fmu_d
     out = tmp_path / "run"
     run_scenario(ROOT / "scenarios" / "conventional.toml", out=out, fmu_dir=fmu_dir, plots=False)
     assert "superseded" not in json.loads((out / "summary.json").read_text())
-    args = [
-        "pncw-cosim",
-        "run",
-        str(SCENARIO),
-        "--out",
-        str(out),
-        "--fmu-dir",
-        str(fmu_dir),
-        "--set",
-        "motion.v_max=0.01",
-        "--no-plots",
-    ]
-    proc = subprocess.Popen(args, stderr=subprocess.PIPE, text=True)
-    assert proc.stderr.readline().startswith("t = ")
+    proc = _slow_cli_run(out, fmu_dir)
     proc.kill()  # SIGKILL: nothing can be written any more
     proc.wait(timeout=60)
     summary = json.loads((out / "summary.json").read_text())
