@@ -134,7 +134,9 @@ def cmd_paper(args) -> None:
     from .master.scenario import shipped_scenarios
     from .studies.paper import run_paper
 
-    args.scenarios = args.scenarios or shipped_scenarios() or Path("scenarios")
+    here = Path("scenarios")  # a checkout's own, where one runs from its root
+    args.scenarios = args.scenarios or (here if (here / "paper.toml").exists() else None)
+    args.scenarios = args.scenarios or shipped_scenarios() or here
     progress = _Progress()
     try:
         rows = run_paper(
@@ -215,8 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument(
         "--scenarios",
         type=Path,
-        help="folder with paper.toml, conventional.toml and active.toml (default: the shipped "
-        "scenarios)",
+        help="folder with paper.toml, conventional.toml and active.toml (default: ./scenarios "
+        "when it has them, else the shipped scenarios)",
     )
     _add_fmu_and_plot_options(paper)
     paper.set_defaults(handler=cmd_paper)

@@ -299,13 +299,16 @@ def shipped_scenarios() -> Path | None:
 
 
 def resolve_scenario(path) -> Path:
-    """A scenario file: a path, or the name of a shipped scenario ("active", "conventional")."""
+    """A scenario file: a path, or a name ("active", "conventional") looked up in
+    ./scenarios, then among the shipped scenarios."""
     given = Path(path)
-    folder = shipped_scenarios()
-    if given.exists() or len(given.parts) > 1 or folder is None:
+    if given.exists() or len(given.parts) > 1:
         return given
-    named = folder / (given.name if given.suffix == ".toml" else f"{given.name}.toml")
-    return named if named.exists() else given
+    file_name = given.name if given.suffix == ".toml" else f"{given.name}.toml"
+    for folder in (Path("scenarios"), shipped_scenarios()):
+        if folder is not None and (folder / file_name).is_file():
+            return folder / file_name
+    return given
 
 
 def default_fmu_dir(path: Path) -> Path:
