@@ -70,6 +70,12 @@ class Variable:
     depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
     choices: tuple[str, ...] = ()  # Integer options: the meaning of 0, 1, ...
 
+    def admits(self, value: object) -> bool:
+        """True when value is a finite number inside the declared range."""
+        lo = -math.inf if self.minimum is None else self.minimum
+        hi = math.inf if self.maximum is None else self.maximum
+        return isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi
+
     def range_text(self) -> str:
         if self.choices:
             return ", ".join(f"{i} = {c}" for i, c in enumerate(self.choices))

@@ -164,14 +164,19 @@ def _normalise_archive(fmu: Path, entries: dict[str, bytes]) -> None:
     os.replace(staged, fmu)
 
 
+def _pythonfmu_folder() -> Path:
+    """The installed pythonfmu package (found without importing it: no builder loaded)."""
+    return Path(importlib.util.find_spec("pythonfmu").origin).parent
+
+
 def _pythonfmu_files() -> dict[str, bytes]:
     """pythonfmu's Python package, as every pythonfmu FMU carries it in resources/."""
-    folder = Path(importlib.util.find_spec("pythonfmu").origin).parent
+    folder = _pythonfmu_folder()
     return {f"resources/pythonfmu/{m.name}": m.read_bytes() for m in sorted(folder.glob("*.py"))}
 
 
 def _pythonfmu_binaries(name: str) -> dict[str, bytes]:
-    folder = Path(importlib.util.find_spec("pythonfmu").origin).parent / "resources" / "binaries"
+    folder = _pythonfmu_folder() / "resources" / "binaries"
     found = sorted([*folder.rglob("*.so"), *folder.rglob("*.dll"), *folder.rglob("*.dylib")])
     if not found:
         raise RuntimeError(

@@ -287,9 +287,7 @@ class PncwSlave(Fmi2Slave):
     def _check_input(self, var: Variable, value) -> None:
         if var.type != "Real":
             return
-        lo = -math.inf if var.minimum is None else var.minimum
-        hi = math.inf if var.maximum is None else var.maximum
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+        if not var.admits(value):
             raise FmuUsageError(
                 f"input '{var.name}' = {value!r} {var.unit} was refused: expected a "
                 f"finite value in {var.range_text()}; the previous value stays"
@@ -320,9 +318,7 @@ class PncwSlave(Fmi2Slave):
                 expected = f"a finite value in {library.range_text()}"
                 raise FmuUsageError(str(ParameterError(var.name, value, library.unit, expected)))
             return
-        lo = -math.inf if var.minimum is None else var.minimum
-        hi = math.inf if var.maximum is None else var.maximum
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+        if not var.admits(value):
             expected = f"a finite value in {var.range_text()}"
             raise FmuUsageError(str(ParameterError(var.name, value, var.unit, expected)))
 

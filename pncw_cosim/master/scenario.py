@@ -17,7 +17,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .schema import check, scenario_schema
+from .schema import check, is_number, scenario_schema
 
 INSTANCE_KEYS = {"fmu", "step", "parameters"}
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -102,10 +102,6 @@ class Scenario:
 
     def unit(self, instance: str, variable: str) -> str:
         return self.instances[instance].variables[variable].unit or "1"
-
-
-def _is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def _split(path, key, text) -> tuple[str, str]:
@@ -216,7 +212,7 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
             "'pncw-cosim build' (or python build_fmus.py)",
         )
     step = table.get("step", base_step)
-    ratio = step / base_step if _is_number(step) and step > 0 else -1.0
+    ratio = step / base_step if is_number(step) and step > 0 else -1.0
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
         expected = f"a positive integer multiple of base_step = {base_step:g} s"
         raise ScenarioError(path, f"instances.{name}.step", step, expected)
@@ -236,7 +232,7 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
         if var is None or var.causality != "parameter":
             names = sorted(n for n, v in variables.items() if v.causality == "parameter")
             raise ScenarioError(path, full, value, f"a parameter of {md.modelName}: {names}")
-        if not _is_number(value):
+        if not is_number(value):
             raise ScenarioError(path, full, value, f"a finite number in {var.unit or '1'}")
         if var.type == "Integer" and value != int(value):
             raise ScenarioError(path, full, value, "an integer option value")

@@ -30,7 +30,8 @@ class Field:
     required: bool = False
 
 
-def _number(value) -> bool:
+def is_number(value) -> bool:
+    """A finite TOML number (not a boolean; a 400-digit integer is not finite here)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return False
     try:
@@ -40,7 +41,7 @@ def _number(value) -> bool:
 
 
 _KINDS = {
-    "number": _number,
+    "number": is_number,
     "string": lambda v: isinstance(v, str),
     "list": lambda v: isinstance(v, list),
     "table": lambda v: isinstance(v, dict),
