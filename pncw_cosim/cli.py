@@ -61,18 +61,20 @@ def _velocities(text: str) -> list[float]:
     return values
 
 
-def _scenario_overrides(items: list[str]) -> dict[str, float]:
-    overrides = {}
-    for item, (key, _, value) in zip(items, _assignments(items), strict=True):
-        if value is None:
+def _scenario_overrides(items: list[str]) -> dict[str, float | str]:
+    """--set of run and export-ssp: numbers, or a text for a String parameter (the scenario
+    loader checks each against its variable)."""
+    overrides: dict[str, float | str] = {}
+    for item, (key, text, value) in zip(items, _assignments(items), strict=True):
+        if "=" not in item or not key:
             raise ScenarioError(
                 "--set",
                 None,
                 None,
-                f"{item!r} is not instance.parameter=NUMBER "
+                f"{item!r} is not instance.parameter=VALUE "
                 "(e.g. plant.A_t=1.4e-5 or motion.v_max=0.3)",
             )
-        overrides[key] = value
+        overrides[key] = text if value is None else value
     return overrides
 
 
@@ -130,6 +132,19 @@ def cmd_run(args) -> None:
     _stderr(f"results written to {args.out}/")
 
 
+def cmd_export_ssp(args) -> None:
+    from .master import export_ssp
+
+    written = export_ssp(
+        args.scenario,
+        args.out,
+        fmu_dir=args.fmu_dir,
+        overrides=_scenario_overrides(args.overrides),
+        progress=_stderr,
+    )
+    _stderr(f"SSP archive written to {written} ({written.stat().st_size / 1e6:.1f} MB)")
+
+
 def cmd_paper(args) -> None:
     from .master.scenario import shipped_scenarios
     from .studies.paper import run_paper
@@ -165,6 +180,18 @@ def cmd_build(args) -> None:
     build_main(["--dest", str(args.out), *runtime, *args.names])
 
 
+def _add_set_option(parser) -> None:
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="INSTANCE.PARAM=VALUE",
+        help="override a parameter (SI units): instance.param=..., motion.v_max=..., or a bare "
+        "name that one instance has",
+    )
+
+
 def _add_fmu_and_plot_options(parser) -> None:
     parser.add_argument(
         "--fmu-dir", type=Path, help="FMU folder (default: fmus/ beside scenarios/)"
@@ -188,7 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario",
         type=Path,
-        help="scenario file, or the name of a shipped one: active, conventional",
+        help="scenario file or SSP archive, or the name of a shipped scenario: active, "
+        "conventional",
     )
     run.add_argument(
         "--out", type=Path, help="results folder (default: results/<scenario>-<date and time>)"
@@ -196,17 +224,23 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--force", action="store_true", help="run even when the results would exceed 1 GB"
     )
-    run.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="INSTANCE.PARAM=VALUE",
-        help="override a parameter (SI units): instance.param=..., motion.v_max=..., or a bare "
-        "name that one instance has",
-    )
+    _add_set_option(run)
     _add_fmu_and_plot_options(run)
     run.set_defaults(handler=cmd_run)
+    export = sub.add_parser(
+        "export-ssp",
+        help="write a scenario as an SSP 1.0 archive",
+        description="Write a scenario (with --set overrides) as an SSP 1.0 archive: "
+        "SystemStructure.ssd, the FMUs, one .ssv of parameters per instance, every FMU "
+        "at the base step. OMSimulator, libcosim, ecos, FMPy and 'pncw-cosim run' read it.",
+    )
+    export.add_argument("scenario", type=Path, help="scenario file, or a shipped one's name")
+    export.add_argument("--out", type=Path, required=True, help="the archive to write (.ssp)")
+    _add_set_option(export)
+    export.add_argument(
+        "--fmu-dir", type=Path, help="FMU folder (default: fmus/ beside scenarios/)"
+    )
+    export.set_defaults(handler=cmd_export_ssp)
     paper = sub.add_parser(
         "paper",
         help="both methods at the paper's velocities",

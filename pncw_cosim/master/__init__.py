@@ -17,12 +17,17 @@ __all__ = [
     "RunError",
     "RunResult",
     "ScenarioError",
+    "export_ssp",
     "load_scenario",
     "run_scenario",
 ]
 
 
 def _fmu_names(path: Path) -> list[str]:
+    """The FMUs a scenario file names by model name (built when missing); an SSP archive
+    carries its own."""
+    if Path(path).suffix == ".ssp":
+        return []
     try:
         data = tomllib.loads(Path(path).read_text())
     except (OSError, tomllib.TOMLDecodeError):
@@ -91,6 +96,26 @@ def run_scenario(
     if out is not None:
         write_results(result, Path(out), plots=plots, overrides=overrides)
     return result
+
+
+def export_ssp(path, out, *, fmu_dir=None, overrides=None, build=True, progress=None) -> Path:
+    """Write a scenario (with overrides) as an SSP 1.0 archive at out; returns its path.
+
+    The FMUs are built first when missing or stale (build=True), as for a run; the archive
+    runs in our master (``run_scenario("rig.ssp")``) bit for bit as the scenario does.
+    """
+    from ..fmu.build import ensure_built
+    from .experiment import stop_time_of
+    from .ssp.writer import write_ssp
+
+    path = resolve_scenario(path)
+    if Path(path).suffix == ".ssp":
+        raise ScenarioError(path, None, None, "a scenario file (.toml) to export, not an archive")
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
+    if build:
+        ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))
+    scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
+    return write_ssp(scenario, stop_time_of(scenario), Path(out))
 
 
 def _stepping(progress, stop: float):

@@ -1,4 +1,5 @@
-"""OspSystemStructure.xml for libcosim (Open Simulation Platform) from a rig's wiring."""
+"""libcosim (Open Simulation Platform): an OspSystemStructure.xml from a rig's wiring, and
+runs of it or of an SSP archive."""
 
 from __future__ import annotations
 
@@ -55,8 +56,9 @@ def osp_from_scenario(scenario_path: Path, fmu_dir: Path, folder: Path) -> Path:
     return write_osp_system_structure(folder, simulators, connections, scenario.base_step)
 
 
-def run_libcosim(folder: Path, stop_time: float, instance: str, variable: str):
-    """Run an OSP folder with libcosim; (wall seconds, samples of instance.variable)."""
+def run_libcosim(source: Path, stop_time: float, instance: str, variable: str):
+    """Run an OSP folder or an SSP archive (.ssp) with libcosim; (wall seconds, samples of
+    instance.variable)."""
     import time
 
     from libcosimpy.CosimEnums import CosimVariableType
@@ -65,7 +67,10 @@ def run_libcosim(folder: Path, stop_time: float, instance: str, variable: str):
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.WARNING)
-    execution = CosimExecution.from_osp_config_file(str(folder))
+    if Path(source).suffix == ".ssp":  # the archive's own algorithm annotation: 1 ms
+        execution = CosimExecution.from_ssp_file(str(source))
+    else:
+        execution = CosimExecution.from_osp_config_file(str(source))
     observer = CosimObserver.create_time_series()
     execution.add_observer(observer)
     index = execution.slave_index_from_instance_name(instance)

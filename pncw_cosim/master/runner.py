@@ -232,6 +232,8 @@ def _set_parameters(slave: _Slave) -> None:
         var = slave.inst.variables[name]
         if var.type == "Integer":
             slave.fmu.setInteger([var.value_reference], [int(value)])
+        elif var.type == "String":
+            slave.fmu.setString([var.value_reference], [str(value)])
         else:
             slave.fmu.setReal([var.value_reference], [float(value)])
 
@@ -242,8 +244,12 @@ def _parameters_used(slave: _Slave) -> dict[str, dict]:
     for name, var in slave.inst.variables.items():
         if var.causality != "parameter":
             continue
-        getter = slave.fmu.getInteger if var.type == "Integer" else slave.fmu.getReal
-        used[name] = {"value": getter([var.value_reference])[0], "unit": var.unit or "1"}
+        if var.type == "String":
+            value = slave.fmu.getString([var.value_reference])[0].decode()
+        else:
+            getter = slave.fmu.getInteger if var.type == "Integer" else slave.fmu.getReal
+            value = getter([var.value_reference])[0]
+        used[name] = {"value": value, "unit": var.unit or "1"}
     return used
 
 

@@ -65,7 +65,7 @@ class Instance:
     path: Path
     step: float
     decimation: int  # step / base_step
-    parameters: dict[str, float | int]
+    parameters: dict[str, float | int | str]
     variables: dict[str, Variable]
     guid: str
     model_identifier: str
@@ -232,6 +232,11 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
         if var is None or var.causality != "parameter":
             names = sorted(n for n, v in variables.items() if v.causality == "parameter")
             raise ScenarioError(path, full, value, f"a parameter of {md.modelName}: {names}")
+        if var.type == "String":
+            if not isinstance(value, str):
+                raise ScenarioError(path, full, value, "a text (a String parameter)")
+            parameters[key] = _beside(path, value)
+            continue
         if not is_number(value):
             raise ScenarioError(path, full, value, f"a finite number in {var.unit or '1'}")
         if var.type == "Integer" and value != int(value):
@@ -251,6 +256,16 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
         md.guid,
         md.coSimulation.modelIdentifier,
     )
+
+
+def _beside(path: Path, value: str) -> str:
+    """A String parameter that names a file beside the scenario file, as its absolute path
+    (a trajectory kept with its scenario); any other text unchanged (an FMU resolves it in
+    its own resources)."""
+    if not value or Path(value).is_absolute() or path.suffix != ".toml":
+        return value
+    candidate = path.parent / value
+    return str(candidate.resolve()) if candidate.is_file() else value
 
 
 def _connection(path, index, text, instances) -> Connection:
@@ -328,14 +343,30 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     path = resolve_scenario(path)
     if not path.exists():
         raise ScenarioError(path, None, None, "no such scenario file (nor a shipped one)")
+    if path.suffix == ".ssp":
+        from .ssp.reader import scenario_data
+
+        data = scenario_data(path)
+    else:
+        data = read_toml(path)
+    return scenario_from_data(path, data, fmu_dir=fmu_dir, overrides=overrides)
+
+
+def read_toml(path: Path) -> dict:
+    """A scenario file's table (ScenarioError for a file that is not readable TOML)."""
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, "(syntax)", str(exc), "valid TOML") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(
             path, None, None, f"not a readable UTF-8 scenario file ({exc})"
         ) from None
+
+
+def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) -> Scenario:
+    """The Scenario of a scenario table (a TOML file's, or an SSP archive's translation),
+    every key checked; ``path`` is the file the errors name."""
 
     def fail(key, value, expected) -> ScenarioError:
         return ScenarioError(path, key, value, expected)

@@ -20,7 +20,8 @@ MAX_STOP_TIME = 1e5  # s
 
 @dataclass(frozen=True)
 class Field:
-    """One key: its type ("number", "string", "list", "table"), what it means, its bounds."""
+    """One key: its type ("number", "string", "value" (either), "list", "table"), what it
+    means, its bounds."""
 
     kind: str
     expected: str
@@ -44,6 +45,7 @@ _KINDS = {
     "number": is_number,
     "string": lambda v: isinstance(v, str),
     "list": lambda v: isinstance(v, list),
+    "value": lambda v: is_number(v) or isinstance(v, str),  # a parameter: Real, Integer, String
     "table": lambda v: isinstance(v, dict),
 }
 
@@ -97,8 +99,8 @@ def scenario_schema(couplings, motion_keys, metric_roles) -> Field:
             "fmu": Field("string", "an FMU name or .fmu path", lambda v: bool(v), required=True),
             "step": number("a step in s, a whole multiple of base_step", MIN_BASE_STEP, 1e3),
             "parameters": table(
-                "a table of parameter = number",
-                item=number("a finite number in the parameter's unit"),
+                "a table of parameter = value",
+                item=Field("value", "a finite number in the parameter's unit, or a text"),
             ),
         },
     )

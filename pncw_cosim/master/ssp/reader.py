@@ -1,0 +1,306 @@
+"""Read an SSP 1.0 archive into a scenario table (the one a scenario file gives).
+
+Supported (docs/cosim.md): one System of FMU co-simulation Components; their Connectors;
+Connections between Components without transformations; ParameterBindings to .ssv
+ParameterSets (a file in the archive, or inline ParameterValues) on the Components or on
+the System (names then "component.parameter"), Real, Integer and String values; the
+DefaultExperiment (start time 0, stop time); libcosim's fixed-step base step and step-size
+hints; our own scenario annotation. Geometry and unknown annotations are ignored. Anything
+else is refused with a ScenarioError naming the element.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path, PurePosixPath
+from xml.etree.ElementTree import Element, ParseError, fromstring
+
+from ..scenario import ScenarioError
+from . import FMU_TYPE, NAMESPACES, OSP_TYPE, PARAMETER_SET_TYPE, SCENARIO_TYPE, SSD_NAME
+
+_NS = {uri: prefix for prefix, uri in NAMESPACES.items()}
+IGNORED = {"ssd:ElementGeometry", "ssd:SystemGeometry", "ssd:GraphicalElements"}
+IGNORED_IN_CONNECTION = {"ssd:ConnectionGeometry", "ssd:Annotations"}
+
+
+def _name(element: Element) -> str:
+    """``ssd:System`` for a tag ``{uri}System``."""
+    uri, _, local = element.tag[1:].partition("}")
+    return f"{_NS.get(uri, uri)}:{local}"
+
+
+class _Archive:
+    """An open SSP archive and the errors that name its file."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        try:
+            self.zip = zipfile.ZipFile(path)
+        except (OSError, zipfile.BadZipFile) as exc:
+            raise ScenarioError(path, None, None, f"not a readable SSP archive ({exc})") from None
+        self.names = set(self.zip.namelist())
+
+    def refuse(self, where: str, value, expected: str) -> ScenarioError:
+        """The error naming the element (and its value, when it has one)."""
+        if value is None:
+            return ScenarioError(self.path, None, None, f"{where} is not supported: {expected}")
+        return ScenarioError(self.path, where, value, expected)
+
+    def xml(self, member: str, where: str) -> Element:
+        if member not in self.names:
+            raise self.refuse(where, member, "a file inside the archive")
+        try:
+            return fromstring(self.zip.read(member))
+        except (ParseError, zipfile.BadZipFile, OSError) as exc:
+            raise self.refuse(where, member, f"well-formed XML ({exc})") from None
+
+
+def scenario_data(path: Path) -> dict:
+    """The scenario table of an SSP archive: instances (their FMUs unpacked into a folder
+    named after the archive's hash), parameters, connections, experiment, and what our
+    annotation adds (coupling, order, steps, record, metrics)."""
+    archive = _Archive(Path(path))
+    root = archive.xml(SSD_NAME, SSD_NAME)
+    if _name(root) != "ssd:SystemStructureDescription":
+        raise archive.refuse(SSD_NAME, _name(root), "an ssd:SystemStructureDescription")
+    if root.get("version") != "1.0":
+        raise archive.refuse(SSD_NAME, root.get("version"), "SSP version 1.0")
+    data: dict = {"instances": {}, "connections": []}
+    systems, annotation = [], None
+    for child in root:
+        kind = _name(child)
+        if kind == "ssd:System":
+            systems.append(child)
+        elif kind == "ssd:DefaultExperiment":
+            _experiment(archive, child, data)
+        elif kind == "ssd:Annotations":
+            annotation = _ours(child) or annotation
+        elif kind != "ssd:Units":  # the FMUs' own unit definitions are the ones used
+            expected = "an SSD holds System, Units, DefaultExperiment and Annotations here"
+            raise archive.refuse(kind, None, expected)
+    if len(systems) != 1:
+        raise archive.refuse("ssd:System", len(systems), "exactly one System")
+    folder = _unpack_folder(archive)
+    _system(archive, systems[0], data, folder)
+    if annotation is not None:
+        _apply_annotation(archive, annotation, data)
+    return data
+
+
+def _experiment(archive: _Archive, element: Element, data: dict) -> None:
+    start = float(element.get("startTime", "0"))
+    if start != 0.0:
+        raise archive.refuse("ssd:DefaultExperiment/@startTime", start, "0 (runs start at 0 s)")
+    if element.get("stopTime") is not None:
+        data["stop_time"] = _number(archive, "ssd:DefaultExperiment/@stopTime", element)
+    for annotation in _annotations(element, OSP_TYPE):
+        for fixed in annotation.iter(f"{{{NAMESPACES['osp']}}}FixedStepAlgorithm"):
+            data["base_step"] = _number(archive, "osp:FixedStepAlgorithm/@baseStepSize", fixed)
+
+
+def _number(archive: _Archive, where: str, element: Element) -> float:
+    attribute = where.rpartition("@")[2]
+    text = element.get(attribute)
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not math.isfinite(value):
+        raise archive.refuse(where, text, "a finite number")
+    return value
+
+
+def _annotations(element: Element, kind: str) -> list[Element]:
+    return [
+        a
+        for group in element
+        if _name(group) == "ssd:Annotations"
+        for a in group
+        if _name(a) == "ssc:Annotation" and a.get("type") == kind
+    ]
+
+
+def _ours(annotations: Element) -> Element | None:
+    for annotation in annotations:
+        if annotation.get("type") == SCENARIO_TYPE:
+            return next((e for e in annotation if _name(e) == "pncw:Scenario"), None)
+    return None
+
+
+def _system(archive: _Archive, system: Element, data: dict, folder: Path) -> None:
+    if system.get("description"):
+        data["description"] = system.get("description")
+    bindings = []
+    for child in system:
+        kind = _name(child)
+        if kind == "ssd:Elements":
+            for element in child:
+                _component(archive, element, data, folder)
+        elif kind == "ssd:Connections":
+            data["connections"] = [_connection(archive, c) for c in child]
+        elif kind == "ssd:ParameterBindings":
+            bindings = list(child)
+        elif kind == "ssd:Connectors" and len(child) == 0:
+            continue
+        elif kind not in IGNORED and kind != "ssd:Annotations":
+            expected = "a System holds Elements, Connections and ParameterBindings here"
+            raise archive.refuse(f"ssd:System/{kind}", None, expected)
+    for binding in bindings:  # names "component.parameter", after the components' own
+        for name, value in _parameter_values(archive, binding, "ssd:System").items():
+            instance, _, parameter = name.partition(".")
+            if instance not in data["instances"] or not parameter:
+                expected = f"'component.parameter' with component in {sorted(data['instances'])}"
+                raise archive.refuse("ssd:System/ssd:ParameterBindings", name, expected)
+            data["instances"][instance]["parameters"][parameter] = value
+
+
+def _component(archive: _Archive, element: Element, data: dict, folder: Path) -> None:
+    kind, name = _name(element), element.get("name")
+    where = f"ssd:Elements/{kind}[@name={name!r}]"
+    if kind != "ssd:Component":
+        raise archive.refuse(where, name, "an FMU Component (nested systems: not supported)")
+    if element.get("type", FMU_TYPE) != FMU_TYPE:
+        raise archive.refuse(f"{where}/@type", element.get("type"), f"{FMU_TYPE!r}")
+    if element.get("implementation", "any") not in ("any", "CoSimulation"):
+        expected = "implementation 'any' or 'CoSimulation'"
+        raise archive.refuse(f"{where}/@implementation", element.get("implementation"), expected)
+    source = _member(archive, f"{where}/@source", element.get("source"))
+    table: dict = {"fmu": str(_unpack(archive, source, folder)), "parameters": {}}
+    for child in element:
+        child_kind = _name(child)
+        if child_kind == "ssd:ParameterBindings":
+            for binding in child:
+                table["parameters"].update(_parameter_values(archive, binding, where))
+        elif child_kind == "ssd:Annotations":
+            for hint in _annotations(element, OSP_TYPE):
+                for step in hint.iter(f"{{{NAMESPACES['osp']}}}StepSizeHint"):
+                    table["step"] = _number(archive, f"{where}/osp:StepSizeHint/@value", step)
+        elif child_kind not in IGNORED and child_kind != "ssd:Connectors":
+            expected = "a Component holds Connectors, ParameterBindings and Annotations here"
+            raise archive.refuse(f"{where}/{child_kind}", None, expected)
+    data["instances"][name] = table
+
+
+def _member(archive: _Archive, where: str, source: str | None) -> str:
+    """A relative URI of a file inside the archive (relative to SystemStructure.ssd)."""
+    if not source or ":" in source or source.startswith("/"):
+        raise archive.refuse(where, source, "a relative path to a file inside the archive")
+    member = str(PurePosixPath(source))
+    if member not in archive.names:
+        raise archive.refuse(where, source, "a file inside the archive")
+    return member
+
+
+def _parameter_values(archive: _Archive, binding: Element, where: str) -> dict:
+    where = f"{where}/ssd:ParameterBinding"
+    if binding.get("type", PARAMETER_SET_TYPE) != PARAMETER_SET_TYPE:
+        raise archive.refuse(f"{where}/@type", binding.get("type"), f"{PARAMETER_SET_TYPE!r}")
+    if binding.get("sourceBase", "SSD") != "SSD":
+        raise archive.refuse(f"{where}/@sourceBase", binding.get("sourceBase"), "'SSD'")
+    sets = []
+    if binding.get("source") is not None:
+        member = _member(archive, f"{where}/@source", binding.get("source"))
+        sets.append(archive.xml(member, f"{where}/@source"))
+    for child in binding:
+        kind = _name(child)
+        if kind == "ssd:ParameterValues":
+            sets.extend(c for c in child if _name(c) == "ssv:ParameterSet")
+        elif kind != "ssd:Annotations":
+            raise archive.refuse(
+                f"{where}/{kind}", None, "a binding gives ParameterValues or a source (no mappings)"
+            )
+    prefix, values = binding.get("prefix", ""), {}
+    for parameter_set in sets:
+        if _name(parameter_set) != "ssv:ParameterSet":
+            raise archive.refuse(where, _name(parameter_set), "an ssv:ParameterSet")
+        for parameters in parameter_set:
+            if _name(parameters) != "ssv:Parameters":
+                continue  # ssv:Units, annotations
+            for parameter in parameters:
+                name = parameter.get("name", "")
+                if not name.startswith(prefix):
+                    continue
+                values[name[len(prefix) :]] = _value(archive, where, parameter)
+    return values
+
+
+def _value(archive: _Archive, where: str, parameter: Element):
+    name = parameter.get("name")
+    typed = next(iter(parameter), None)
+    kind = _name(typed) if typed is not None else None
+    at = f"{where}/ssv:Parameter[@name={name!r}]"
+    if kind == "ssv:Real":
+        return _number(archive, f"{at}/ssv:Real/@value", typed)
+    if kind == "ssv:Integer":
+        text = typed.get("value", "")
+        if not text.strip().lstrip("+-").isdigit():
+            raise archive.refuse(f"{at}/ssv:Integer/@value", text, "an integer")
+        return int(text)
+    if kind == "ssv:String":
+        return typed.get("value", "")
+    raise archive.refuse(at, kind, "a Real, Integer or String value")
+
+
+def _connection(archive: _Archive, element: Element) -> str:
+    where = "ssd:Connections/ssd:Connection"
+    ends = [
+        element.get(k) for k in ("startElement", "startConnector", "endElement", "endConnector")
+    ]
+    if _name(element) != "ssd:Connection" or None in ends:
+        expected = "a Connection between two Components (system connectors: not supported)"
+        raise archive.refuse(where, element.attrib, expected)
+    for child in element:
+        if _name(child) not in IGNORED_IN_CONNECTION:
+            raise archive.refuse(
+                f"{where}/{_name(child)}",
+                None,
+                "connections pass values unchanged here (no transformations)",
+            )
+    return f"{ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}"
+
+
+def _apply_annotation(archive: _Archive, ours: Element, data: dict) -> None:
+    """Coupling, base step, order and steps, record and metrics from our annotation."""
+    if ours.get("version") != "1":
+        raise archive.refuse("pncw:Scenario/@version", ours.get("version"), "1")
+    data["coupling"] = ours.get("coupling", "gauss-seidel")
+    data["base_step"] = _number(archive, "pncw:Scenario/@baseStep", ours)
+    order, record, metrics = [], [], {}
+    for child in ours:
+        kind = _name(child)
+        if kind == "pncw:Instance":
+            name = child.get("name")
+            if name not in data["instances"]:
+                raise archive.refuse("pncw:Instance/@name", name, "a Component of the System")
+            order.append(name)
+            data["instances"][name]["step"] = _number(archive, "pncw:Instance/@step", child)
+        elif kind == "pncw:Record":
+            record.append(child.get("variable"))
+        elif kind == "pncw:Metric":
+            metrics[child.get("role")] = child.get("variable")
+    data["order"], data["record"], data["metrics"] = order, {"variables": record}, metrics
+
+
+def _unpack_folder(archive: _Archive) -> Path:
+    """The folder the archive's FMUs are unpacked into: named after the archive's content,
+    so a rerun of the same archive reuses it (the system's temporary folder)."""
+    digest = hashlib.sha256(Path(archive.path).read_bytes()).hexdigest()[:16]
+    return Path(tempfile.gettempdir()) / f"pncw-cosim-ssp-{digest}"
+
+
+def _unpack(archive: _Archive, member: str, folder: Path) -> Path:
+    """The FMU member as a file in folder (written once, atomically)."""
+    target = folder / member
+    if target.is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staged = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    with archive.zip.open(member) as source, open(staged, "wb") as out:
+        shutil.copyfileobj(source, out)
+    os.replace(staged, target)
+    return target
