@@ -1,6 +1,7 @@
-"""The shipped scenarios travel in the wheel: scenarios/*.toml (which stay at the top of the
-repository) are copied into pncw_cosim/scenarios/ of the build, where an installed
-pncw-cosim finds them by name (``pncw-cosim run active``). Everything else is pyproject.toml."""
+"""The shipped scenarios travel in the wheel: scenarios/*.toml and their trajectories *.csv
+(which stay at the top of the repository) are copied into pncw_cosim/scenarios/ of the
+build, where an installed pncw-cosim finds them by name (``pncw-cosim run active``).
+Everything else is pyproject.toml."""
 
 import shutil
 from pathlib import Path
@@ -14,8 +15,9 @@ class BuildWithScenarios(build_py):
         super().run()
         target = Path(self.build_lib) / "pncw_cosim" / "scenarios"
         target.mkdir(parents=True, exist_ok=True)
-        for scenario in sorted(Path(__file__).resolve().parent.glob("scenarios/*.toml")):
-            shutil.copyfile(scenario, target / scenario.name)
+        folder = Path(__file__).resolve().parent / "scenarios"
+        for shipped in sorted([*folder.glob("*.toml"), *folder.glob("*.csv")]):
+            shutil.copyfile(shipped, target / shipped.name)
 
 
 setup(cmdclass={"build_py": BuildWithScenarios})

@@ -327,14 +327,14 @@ def cmd_reference(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .master import Interrupted, RunError
+    from .master import Interrupted, RunError, SetupError
 
     args = build_parser().parse_args(argv)
     previous = _stop_on_signals()
     warnings.simplefilter("ignore", UserWarning)  # the run's warnings reach stderr as progress
     try:
         args.handler(args)
-    except (ParameterError, ScenarioError, OSError) as exc:
+    except (ParameterError, ScenarioError, SetupError, OSError) as exc:
         print(f"pncw-cosim: error: {exc}", file=sys.stderr)
         return 2
     except Interrupted as exc:

@@ -34,23 +34,35 @@ class StrokeMetrics:
         return asdict(self)
 
 
-def finished_windows(t, motion: MotionProfile) -> list[tuple[str, float, float]]:
+Window = tuple[str, float, float]  # (name, from [s], to [s])
+
+
+def finished_windows(t, motion: MotionProfile) -> list[Window]:
     """The stroke windows the samples at times t [s] cover to their end (all of them for a
     complete run; those that finished for a run that stopped early)."""
+    return _covered(t, motion.stroke_windows())
+
+
+def _covered(t, windows) -> list[Window]:
     last = float(np.asarray(t)[-1]) + 1e-9
-    return [w for w in motion.stroke_windows() if w[2] <= last]
+    return [w for w in windows if w[2] <= last]
 
 
 def stroke_metrics(t, P_b, F_m, p, motion) -> dict[str, StrokeMetrics]:
     """Per-stroke metrics ("down", "up") of signals sampled at times t [s], for every stroke
     the samples cover to its end."""
+    return window_metrics(t, P_b, F_m, p, finished_windows(t, motion))
+
+
+def window_metrics(t, P_b, F_m, p, windows) -> dict[str, StrokeMetrics]:
+    """Metrics of signals sampled at times t [s] over each (name, from, to) window."""
     t, P_b, F_m = np.asarray(t), np.asarray(P_b), np.asarray(F_m)
     A_b = annulus_area(p.D_bore, p.d_rod)
     result = {}
-    for name, t_from, t_to in finished_windows(t, motion):
+    for name, t_from, t_to in windows:
         window = (t >= t_from) & (t <= t_to)
         if not window.any():
-            raise ValueError(f"no samples in the {name} stroke window [{t_from:g}, {t_to:g}] s")
+            raise ValueError(f"no samples in the {name} window [{t_from:g}, {t_to:g}] s")
         dev = P_b[window] - p.P_d
         force = F_m[window]
         result[name] = StrokeMetrics(
@@ -85,18 +97,21 @@ def experiment_warnings(p) -> list[str]:
     return []
 
 
-def run_summary(t, signals: dict, p, motion: MotionProfile | None = None) -> dict:
-    """Per-stroke metrics of a run for summary.json (units in the key names).
+def run_summary(t, signals: dict, p, motion: MotionProfile | None = None, windows=None) -> dict:
+    """Per-stroke metrics of a run for summary.json (units in the key names); per window
+    when windows [(name, from, to)] are given (a scenario's segments).
 
     signals: "pressure" (chamber B, Pa) and "motor_force" (N) are required;
-    "supply_mass" and "vented_mass" (cumulative kg) give the compressed-air use.
+    "supply_mass" and "vented_mass" (cumulative kg) give the compressed-air use, "position"
+    and "reference" (m) the following error.
     """
     t = np.asarray(t)
-    motion = motion if motion is not None else paper_motion(p)
-    strokes = stroke_metrics(t, signals["pressure"], signals["motor_force"], p, motion)
+    if windows is None:
+        windows = (motion if motion is not None else paper_motion(p)).stroke_windows()
+    windows = _covered(t, windows)
+    metrics = window_metrics(t, signals["pressure"], signals["motor_force"], p, windows)
     summary = {}
-    windows = finished_windows(t, motion)
-    for (name, t_from, t_to), m in zip(windows, strokes.values(), strict=True):
+    for (name, t_from, t_to), m in zip(windows, metrics.values(), strict=True):
         entry = {
             "pressure_rise_kPa": m.pressure_rise / 1e3,
             "pressure_drop_kPa": m.pressure_drop / 1e3,
@@ -105,11 +120,16 @@ def run_summary(t, signals: dict, p, motion: MotionProfile | None = None) -> dic
             "motor_force_rms_N": m.motor_force_rms,
             "window_s": [t_from, t_to],
         }
+        window = (t >= t_from) & (t <= t_to)
+        if "position" in signals and "reference" in signals:
+            error = (
+                np.asarray(signals["reference"])[window] - np.asarray(signals["position"])[window]
+            )
+            entry["following_error_mm"] = float(np.abs(error).max() * 1e3)
         for role, key in (("supply_mass", "air_supplied_NL"), ("vented_mass", "air_vented_NL")):
             if role in signals:
-                mass = np.asarray(signals[role])
-                window = (t >= t_from) & (t <= t_to)
-                entry[key] = normal_litres(float(mass[window][-1] - mass[window][0]), p.R)
+                mass = np.asarray(signals[role])[window]
+                entry[key] = normal_litres(float(mass[-1] - mass[0]), p.R)
         summary[name] = entry
     return summary
 

@@ -13,7 +13,7 @@ from fmpy.fmi2 import FMU2Slave
 from pncw_cosim.master.runner import Logs
 
 ROOT = Path(__file__).resolve().parents[1]
-NAMES = ("CylinderTank", "ServoValve", "FuzzySMC", "LinearMotor")
+NAMES = ("CylinderTank", "ServoValve", "FuzzySMC", "LinearMotor", "Trajectory")
 LOGS = Logs()  # the master's logger callback, collecting every instance's messages
 
 

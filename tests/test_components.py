@@ -6,10 +6,11 @@ from __future__ import annotations
 import pytest
 
 from pncw_cosim.components import COMPONENTS, component
-from pncw_cosim.components.base import DEFAULT_STOP_TIME
+from pncw_cosim.components.base import DEFAULT_STOP_TIME, RESOURCES
 from pncw_cosim.metrics import experiment_stop_time
 from pncw_cosim.params import PARAMETERS_BY_NAME, default_parameters
 from pncw_cosim.physics.drive import balance_force
+from pncw_cosim.shipped import shipped_scenarios
 
 P = default_parameters()
 
@@ -21,6 +22,7 @@ def _declared(module, causality: str) -> dict:
 def _model(module):
     parameters = _declared(module, "parameter")
     options = {n: v.start for n, v in parameters.items() if n not in PARAMETERS_BY_NAME}
+    options[RESOURCES] = str(shipped_scenarios())  # where an FMU's shipped files are
     inputs = {n: v.start for n, v in _declared(module, "input").items()}
     model = module.MODEL(P, options)
     model.reset(inputs)

@@ -61,8 +61,8 @@ def test_fmu_reproduces_the_library_reference_result(fmus, name):
     signal = np.zeros(len(inputs["time"]), dtype=[(k, float) for k in inputs])
     for key, values in inputs.items():
         signal[key] = values
-    stop = CASES[name][2]
-    options = dict(CASES[name][1])
+    stop = CASES[name][1]
+    options = dict(CASES[name][0])
     result = simulate_fmu(
         str(fmus[name]),
         stop_time=stop,

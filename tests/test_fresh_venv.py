@@ -3,6 +3,7 @@ need nothing of the host's Python but the interpreter."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import textwrap
@@ -10,8 +11,10 @@ import textwrap
 import pytest
 from fmi_host import NAMES, ROOT
 
+from pncw_cosim.studies.reference_results import CASES
+
 CHECK = textwrap.dedent("""
-    import csv, sys
+    import csv, json, sys
     import numpy as np
     from fmpy import simulate_fmu
 
@@ -19,15 +22,14 @@ CHECK = textwrap.dedent("""
         rows = list(csv.reader(open(path)))
         return {n: np.array([float(r[j]) for r in rows[1:]]) for j, n in enumerate(rows[0])}
 
-    fmu_dir, ref_dir = sys.argv[1], sys.argv[2]
-    for name, stop in [("CylinderTank", 0.6), ("ServoValve", 0.5), ("FuzzySMC", 1.0),
-                       ("LinearMotor", 1.5)]:
+    fmu_dir, ref_dir, cases = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+    for name, stop in cases.items():
         inp, out = table(f"{ref_dir}/{name}/in.csv"), table(f"{ref_dir}/{name}/out.csv")
         signal = np.zeros(len(inp["time"]), dtype=[(k, float) for k in inp])
         for k, v in inp.items():
             signal[k] = v
         res = simulate_fmu(f"{fmu_dir}/{name}.fmu", stop_time=stop, output_interval=1e-3,
-                           input=signal, output=list(out)[1:])
+                           input=signal if len(inp) > 1 else None, output=list(out)[1:])
         for k in list(out)[1:]:
             scale = max(np.abs(out[k]).max(), 1.0)
             assert np.allclose(res[k].astype(float), out[k], rtol=1e-9, atol=1e-6 * scale), k
@@ -50,9 +52,10 @@ def venv(tmp_path_factory):
     return python
 
 
-def test_fresh_venv_runs_the_four_fmus_with_fmpy_alone(venv, fmus):
+def test_fresh_venv_runs_the_fmus_with_fmpy_alone(venv, fmus):
     listing = run(venv, "-m", "pip", "list", "--format=freeze").stdout.lower()
     assert "pncw" not in listing and "pythonfmu" not in listing and "scipy" not in listing
-    proc = run(venv, "-c", CHECK, str(fmus["CylinderTank"].parent), str(ROOT / "fmus"))
+    cases = json.dumps({name: CASES[name][1] for name in NAMES})
+    proc = run(venv, "-c", CHECK, str(fmus["CylinderTank"].parent), str(ROOT / "fmus"), cases)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stdout.count("ok ") == len(NAMES)
+    assert proc.stdout.count("ok ") == len(NAMES) and "Warning" not in proc.stdout

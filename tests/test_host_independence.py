@@ -83,7 +83,7 @@ def _trace(fmus, name: str, arithmetic: str) -> list[list[float]]:
     keys = [k for k in inputs if k != "time"]
     outputs = [k for k in expected if k != "time"]
     inst = load(fmus[name], f"arith-{name}-{arithmetic}")
-    inst.initialise(**CASES[name][1])
+    inst.initialise(**CASES[name][0])
     t, ns, rows = 0.0, 0, []
     for k in range(len(inputs["time"]) - 1):
         inst.set(**{key: inputs[key][k] for key in keys})

@@ -99,7 +99,7 @@ def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
     out_names = [k for k in expected if k != "time" and variables[k].type == "Real"]
     options = [
         f"{variables[k].valueReference}={v}"
-        for k, v in CASES[name][1].items()
+        for k, v in CASES[name][0].items()
         if variables[k].type == "Integer"
     ]
     out_csv = tmp_path / "out.csv"
@@ -111,7 +111,7 @@ def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
         str(ROOT / "fmus" / name / "in.csv"),
         str(out_csv),
         "0.001",
-        str(CASES[name][2]),
+        str(CASES[name][1]),
         ",".join(str(variables[k].valueReference) for k in in_names),
         ",".join(str(variables[k].valueReference) for k in out_names),
         *options,
@@ -147,7 +147,7 @@ from pathlib import Path
 
 folder, root, out = map(Path, sys.argv[1:4])
 results = {}
-for name, (_, options, stop) in CASES.items():
+for name, (options, stop) in CASES.items():
     inputs = read_csv(root / "fmus" / name / "in.csv")
     signal = np.zeros(len(inputs["time"]), dtype=[(k, float) for k in inputs])
     for key, values in inputs.items():

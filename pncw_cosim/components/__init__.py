@@ -15,6 +15,7 @@ COMPONENTS = {
     "ServoValve": "servo_valve",
     "FuzzySMC": "fuzzy_smc",
     "LinearMotor": "linear_motor",
+    "Trajectory": "trajectory",
 }
 
 

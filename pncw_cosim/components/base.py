@@ -35,6 +35,17 @@ FORCE_LIMIT = PARAMETERS_BY_NAME["F_m_max"].maximum  # N: the largest motor forc
 VOLTAGE_LIMIT = PARAMETERS_BY_NAME["u_max"].maximum  # V: the largest valve command range
 
 
+ACCELERATION_RANGE = (-1e3, 1e3)  # m/s2: a hundred g
+#: the option holding the FMU's resources folder (None outside an FMU): files named by
+#: String parameters are looked up there
+RESOURCES = "resources"
+
+
+class ComponentError(ValueError):
+    """A component's refusal of its parameters, whose message says everything (which
+    parameter, its value, what was expected): the FMU reports it as it is."""
+
+
 Inputs = Mapping[str, float]  # input name -> value (SI), held over a step
 Options = Mapping[str, Any]  # the FMU's non-physical parameters: option indices, h_max
 Outputs = dict[str, Any]  # output name -> value (SI; Booleans for flags)
@@ -63,20 +74,25 @@ class Variable:
     causality: str  # "parameter", "input" or "output"
     unit: str = "1"
     description: str = ""
-    start: float | int | bool | None = None
+    start: float | int | bool | str | None = None
     minimum: float | None = None
     maximum: float | None = None
-    type: str = "Real"  # "Real", "Integer" or "Boolean"
+    type: str = "Real"  # "Real", "Integer", "Boolean" or "String"
     depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
     choices: tuple[str, ...] = ()  # Integer options: the meaning of 0, 1, ...
 
     def admits(self, value: object) -> bool:
-        """True when value is a finite number inside the declared range."""
+        """True when value is a finite number inside the declared range (for a String
+        variable: a text)."""
+        if self.type == "String":
+            return isinstance(value, str)
         lo = -math.inf if self.minimum is None else self.minimum
         hi = math.inf if self.maximum is None else self.maximum
         return isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi
 
     def range_text(self) -> str:
+        if self.type == "String":
+            return "a text"
         if self.choices:
             return ", ".join(f"{i} = {c}" for i, c in enumerate(self.choices))
         lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
@@ -106,6 +122,11 @@ def option(name: str, choices: Choices, start: str) -> Variable:
         maximum=len(choices.items) - 1,
         choices=choices.keys,
     )
+
+
+def text_parameter(name: str, description: str, start: str) -> Variable:
+    """A String parameter (a file name, say)."""
+    return Variable(name, "parameter", description=description, start=start, type="String")
 
 
 class StatelessModel:

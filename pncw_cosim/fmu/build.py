@@ -34,7 +34,8 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import tostring
 
-from ..components import COMPONENTS
+from ..components import COMPONENTS, component
+from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
 
@@ -135,7 +136,15 @@ def source_hash(name: str, passthrough: bool = False, runtime: str | None = None
     for relative in embedded_files():
         digest.update(relative.as_posix().encode() + b"\0")
         digest.update((LIBRARY / relative).read_bytes() + b"\0")
+    for arcname, data in sorted(_shipped_resources(name).items()):
+        digest.update(arcname.encode() + b"\0" + data + b"\0")
     return digest.hexdigest()
+
+
+def _shipped_resources(name: str) -> dict[str, bytes]:
+    """The shipped files (trajectories) the component carries in its resources."""
+    names = getattr(component(name), "RESOURCE_FILES", ())
+    return {f"resources/{n}": shipped_file(n).read_bytes() for n in names}
 
 
 def library_hash() -> str:
@@ -247,11 +256,15 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
         f"resources/{private}/{rel.as_posix()}": (LIBRARY / rel).read_bytes()
         for rel in embedded_files()
     }
-    resources |= _pythonfmu_files() | {
-        f"resources/{private}/build_info.json": (json.dumps(info, indent=2) + "\n").encode(),
-        f"resources/{module}.py": script.encode(),
-        "resources/slavemodule.txt": module.encode(),
-    }
+    resources |= (
+        _shipped_resources(name)
+        | _pythonfmu_files()
+        | {
+            f"resources/{private}/build_info.json": (json.dumps(info, indent=2) + "\n").encode(),
+            f"resources/{module}.py": script.encode(),
+            "resources/slavemodule.txt": module.encode(),
+        }
+    )
     binaries = _native_files(name) if native else _pythonfmu_binaries(name)
     entries = resources | binaries
     entries["modelDescription.xml"] = _model_description(resources, module, name, native)

@@ -29,7 +29,7 @@ from types import ModuleType
 from xml.etree.ElementTree import Element, SubElement
 
 from ..components import component, timing
-from ..components.base import DEFAULT_STEP, DEFAULT_STOP_TIME, Variable
+from ..components.base import DEFAULT_STEP, DEFAULT_STOP_TIME, RESOURCES, ComponentError, Variable
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
 from ..units import UNITS
 from ..version import BUILD_INFO, __version__
@@ -48,6 +48,7 @@ _fmi2slave, _enums, _variables = (_pythonfmu(m) for m in ("fmi2slave", "enums", 
 Fmi2Slave = _fmi2slave.Fmi2Slave
 DefaultExperiment = _pythonfmu("default_experiment").DefaultExperiment
 Boolean, Integer, Real = _variables.Boolean, _variables.Integer, _variables.Real
+String = _variables.String
 Fmi2Causality, Fmi2Initial = _enums.Fmi2Causality, _enums.Fmi2Initial
 Fmi2Status, Fmi2Variability = _enums.Fmi2Status, _enums.Fmi2Variability
 _OK, _WARNING = int(Fmi2Status.ok), int(Fmi2Status.warning)  # converted once
@@ -77,7 +78,7 @@ _CAUSALITY = {
     "input": Fmi2Causality.input,
     "output": Fmi2Causality.output,
 }
-_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 
 
 def _variability(var: Variable) -> Fmi2Variability:
@@ -233,6 +234,9 @@ class PncwSlave(Fmi2Slave):
     def get_boolean(self, vrs):
         return [bool(g()) for g in self._refs(self._getters["Boolean"], vrs, "Boolean")]
 
+    def get_string(self, vrs):
+        return [str(g()) for g in self._refs(self._getters["String"], vrs, "String")]
+
     def set_real(self, vrs, values):
         writer = self._writers.get(key := tuple(vrs))
         if writer is None:
@@ -259,6 +263,12 @@ class PncwSlave(Fmi2Slave):
     def set_boolean(self, vrs, values):
         for setter, value in zip(
             self._refs(self._setters["Boolean"], vrs, "Boolean"), values, strict=True
+        ):
+            setter(value)
+
+    def set_string(self, vrs, values):
+        for setter, value in zip(
+            self._refs(self._setters["String"], vrs, "String"), values, strict=True
         ):
             setter(value)
 
@@ -331,8 +341,11 @@ class PncwSlave(Fmi2Slave):
         except ParameterError as exc:
             raise FmuUsageError(f"{self.modelName}: {exc}") from None
         options = {n: x for n, x in values.items() if n not in PARAMETERS_BY_NAME}
+        options[RESOURCES] = self.resources
         try:
             return self.MODEL(p, options)
+        except ComponentError as exc:  # its message names the parameter and what is wrong
+            raise FmuUsageError(f"{self.modelName}: {exc}") from None
         except (OverflowError, ZeroDivisionError, ValueError) as exc:
             defaults = {v.name: v.start for v in self.VARIABLES if v.causality == "parameter"}
             changed = [f"{n} = {x!r}" for n, x in values.items() if x != defaults.get(n)]
@@ -580,6 +593,12 @@ class PythonfmuGuard:
 
     def set_boolean(self, vrs, values):
         self._guarded(super().set_boolean, vrs, values)
+
+    def get_string(self, vrs):
+        return self._guarded(super().get_string, vrs, default=[""] * len(vrs))
+
+    def set_string(self, vrs, values):
+        self._guarded(super().set_string, vrs, values)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._guarded(super().setup_experiment, start_time, stop_time, tolerance)

@@ -8,7 +8,7 @@ import tomllib
 import warnings
 from pathlib import Path
 
-from .runner import STOP, Interrupted, RunError, RunResult, run_scenario_object
+from .runner import STOP, Interrupted, RunError, RunResult, SetupError, run_scenario_object
 from .scenario import ScenarioError, default_fmu_dir, load_scenario, resolve_scenario
 
 __all__ = [
@@ -17,6 +17,7 @@ __all__ = [
     "RunError",
     "RunResult",
     "ScenarioError",
+    "SetupError",
     "export_ssp",
     "load_scenario",
     "run_scenario",

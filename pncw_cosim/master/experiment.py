@@ -36,4 +36,5 @@ def summary_of(result) -> dict:
     }
     if "pressure" not in signals or "motor_force" not in signals:
         return {}
-    return run_summary(result.t, signals, physical_parameters(scenario))
+    windows = scenario.segments or None  # the scenario's segments, else the strokes
+    return run_summary(result.t, signals, physical_parameters(scenario), windows=windows)

@@ -70,6 +70,11 @@ class RunError(RuntimeError):
         super().__init__(f"instance '{instance}' at t = {time:.6g} s: {what}{tail}")
 
 
+class SetupError(RunError):
+    """An FMU refused the scenario before the first step (its parameters, a file they name):
+    bad input, not a failed run; the FMU's message says what and why."""
+
+
 class Interrupted(RunError):
     """A run stopped at a macro step by SIGINT or SIGTERM; carries the partial result."""
 
@@ -311,7 +316,8 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         for slave in order:
             current = slave.name
             result.parameters[slave.name] = _parameters_used(slave)
-        recording = _Recording(block, recorded, n + 1)
+        early = set() if scenario.coupling == "jacobi" else {s for s in order if s.feedthrough}
+        recording = _Recording(block, recorded, n + 1, early)
         recording.record(0)
         loop_start = time.perf_counter()
         step = _jacobi_step if scenario.coupling == "jacobi" else _gauss_seidel_step
@@ -330,6 +336,8 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         if progress is not None:
             progress(n, n)
         k = n
+        _read_feedthrough_at_stop(order, early, n * h)
+        record(n + 1)
         loop = time.perf_counter() - loop_start
         result.timing = {"setup_s": loop_start - started, "loop_s": loop, "macro_steps": n}
     except FMICallException as exc:
@@ -408,20 +416,39 @@ def _read_after_step(slave: _Slave, k: int, steps: int, h: float) -> None:
     _check_finite(slave, slave.pending_mv, t)
 
 
+def _read_feedthrough_at_stop(order: list[_Slave], early: set, t: float) -> None:
+    """The outputs at the stop time of the instances read before they step (Gauss-Seidel
+    feedthrough): their inputs set from the final outputs, then read."""
+    for slave in order:
+        if slave in early:
+            slave.write_inputs(t)
+            slave.read(t)
+            _check_finite(slave, slave.out_mv, t)
+
+
 class _Recording:
     """Every instance's outputs at every base step: the output block copied into a row of a
-    preallocated log by one memmove per step; the recorded columns are cut out at the end."""
+    preallocated log by one memmove per step; the recorded columns are cut out at the end.
 
-    def __init__(self, block, recorded: list[tuple[_Slave, int]], rows: int):
-        self.block, self.recorded = block, recorded
-        self.log = np.full((rows, len(block)), np.nan)
+    ``early``: instances whose outputs of t_k reach the block during macro step k (Gauss-Seidel
+    feedthrough: read before they step), so row k+1 of the log holds them; their columns are
+    taken one row later, and one extra row holds them at the stop time. Every recorded value
+    is then the output at its row's time.
+    """
+
+    def __init__(self, block, recorded: list[tuple[_Slave, int]], rows: int, early=frozenset()):
+        self.block, self.recorded, self.early = block, recorded, early
+        self.log = np.full((rows + 1, len(block)), np.nan)
         self.address, self.row_bytes = self.log.ctypes.data, self.log.strides[0]
 
     def record(self, k: int) -> None:
         ctypes.memmove(self.address + k * self.row_bytes, self.block, self.row_bytes)
 
     def columns(self, rows: int) -> list[np.ndarray]:
-        return [self.log[:rows, slave.offset + index].copy() for slave, index in self.recorded]
+        return [
+            self.log[int(slave in self.early) :][:rows, slave.offset + index].copy()
+            for slave, index in self.recorded
+        ]
 
 
 def _check_finite(slave: _Slave, values: memoryview, t: float) -> None:
@@ -449,7 +476,8 @@ def _fail(result, recording, rows, columns, instance, h, what, logs) -> RunError
     _fill(result, recording, max(rows, 1), columns)
     result.complete = False
     messages = logs.by_instance.get(instance, [])
-    return RunError(instance, (rows - 1) * h if rows else 0.0, what, messages, result)
+    kind = SetupError if recording is None else RunError  # no record yet: before the 1st step
+    return kind(instance, (rows - 1) * h if rows else 0.0, what, messages, result)
 
 
 def _close(slave: _Slave) -> None:

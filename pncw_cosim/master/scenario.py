@@ -17,17 +17,20 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from ..shipped import shipped_scenarios
 from .schema import check, is_number, scenario_schema
 
 INSTANCE_KEYS = {"fmu", "step", "parameters"}
 COUPLINGS = ("gauss-seidel", "jacobi")
 MOTION_KEYS = ("z_top", "z_bottom", "v_max", "a_max", "t_dwell")
-METRIC_ROLES = ("pressure", "motor_force", "supply_mass", "vented_mass")
+METRIC_ROLES = ("pressure", "motor_force", "supply_mass", "vented_mass", "position", "reference")
 DEFAULT_METRICS = {
     "pressure": "plant.P_b",
     "motor_force": "drive.F_m",
     "supply_mass": "valve.m_supply",
     "vented_mass": "valve.m_vented",
+    "position": "plant.z",
+    "reference": "drive.z_ref",
 }
 DEFAULT_BASE_STEP = 1e-3  # s
 SCHEMA = scenario_schema(COUPLINGS, MOTION_KEYS, METRIC_ROLES)
@@ -95,6 +98,7 @@ class Scenario:
     motion: dict[str, float]
     record: list[tuple[str, str]]
     metrics: dict[str, str] = field(default_factory=dict)
+    segments: list[tuple[str, float, float]] = field(default_factory=list)  # metric windows
 
     def feeds_through(self, instance: str, variable: str) -> bool:
         """Whether the output depends directly on the instance's inputs (ModelStructure)."""
@@ -299,16 +303,6 @@ def _connection(path, index, text, instances) -> Connection:
     return Connection(src, out, dst, inp)
 
 
-PACKAGE = Path(__file__).resolve().parents[1]
-#: where the shipped scenarios are: the checkout's scenarios/, an installed package's own copy
-SHIPPED = (PACKAGE.parent / "scenarios", PACKAGE / "scenarios")
-
-
-def shipped_scenarios() -> Path | None:
-    """The folder of the shipped scenarios (a checkout's or the installed package's)."""
-    return next((folder for folder in SHIPPED if (folder / "active.toml").is_file()), None)
-
-
 def resolve_scenario(path) -> Path:
     """A scenario file: a path, or a name ("active", "conventional") looked up in
     ./scenarios, then among the shipped scenarios."""
@@ -404,6 +398,7 @@ def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) 
         for role, name in metrics.items()
         if _split(path, f"metrics.{role}", name)[0] in instances
     }
+    segments = _segments(path, data.get("segments", []))
     return Scenario(
         path,
         data.get("description", ""),
@@ -416,7 +411,21 @@ def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) 
         motion,
         record,
         metrics,
+        segments,
     )
+
+
+def _segments(path, tables) -> list[tuple[str, float, float]]:
+    """The metric windows (name, from, to) of [[segments]]: each from < to, names unique."""
+    segments = []
+    for index, table in enumerate(tables):
+        name, start, end = table["name"], table["from"], table["to"]
+        if not start < end:
+            raise ScenarioError(path, f"segments[{index}].to", end, f"a time after from = {start}")
+        if any(name == s[0] for s in segments):
+            raise ScenarioError(path, f"segments[{index}].name", name, "a name not used before")
+        segments.append((name, float(start), float(end)))
+    return segments
 
 
 def _refuse_algebraic_loops(path, connections, instances) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 #: limits that keep a run's work and its results bounded (the paper's runs: 2420 steps)
 MIN_BASE_STEP = 1e-6  # s: the FMUs' clock tick
@@ -93,6 +93,7 @@ def check(data, schema: Field, fail: Callable[[str, object, str], Exception], ke
 def scenario_schema(couplings, motion_keys, metric_roles) -> Field:
     """The scenario file: every key, its type and bounds."""
     reference = text("'instance.variable'")
+    seconds = number(f"a time in s in [0, {MAX_STOP_TIME:g}]", 0.0, MAX_STOP_TIME)
     instance = table(
         'a table with fmu = "..." (and optionally step, parameters)',
         keys={
@@ -129,6 +130,18 @@ def scenario_schema(couplings, motion_keys, metric_roles) -> Field:
             "record": table(
                 "a table with variables = [...]",
                 keys={"variables": Field("list", "a list of 'instance.variable'", item=reference)},
+            ),
+            "segments": Field(
+                "list",
+                "a list of tables {name, from, to}: the windows metrics are taken over",
+                item=table(
+                    "a table with name, from and to (s)",
+                    keys={
+                        "name": Field("string", "a segment name", lambda v: bool(v), required=True),
+                        "from": replace(seconds, required=True),
+                        "to": replace(seconds, required=True),
+                    },
+                ),
             ),
             "metrics": table(
                 f"a table of {', '.join(metric_roles)} = 'instance.variable'",

@@ -75,3 +75,11 @@ VELOCITY_SOURCES = Choices(
         ("true", "the true velocity (ideal-loop studies)"),
     ),
 )
+REFERENCE_SOURCES = Choices(
+    "reference source",
+    (
+        ("profile", "the built-in trapezoidal motion profile of the experiments"),
+        ("inputs", "inputs z_cmd, v_cmd, a_cmd from another FMU (e.g. Trajectory)"),
+        ("file", "a CSV of time and position named by trajectory_file, spline-interpolated"),
+    ),
+)

@@ -1,4 +1,4 @@
-"""Reference results of the four components, in the manner of the Modelica Reference-FMUs.
+"""Reference results of the five components, in the manner of the Modelica Reference-FMUs.
 
 For each FMU an input signal (``in.csv``) and the outputs the library computes for it
 (``out.csv``), stepped as ``fmpy.simulate_fmu`` steps a co-simulation FMU: inputs applied at
@@ -15,15 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..components import component
 from ..components.base import DEFAULT_STEP as STEP
-from ..components.cylinder_tank import CylinderTankModel
-from ..components.fuzzy_smc import FuzzySMCModel
-from ..components.linear_motor import LinearMotorModel
-from ..components.servo_valve import ServoValveModel
+from ..components.base import RESOURCES
 from ..components.timing import TICKS_PER_SECOND
-from ..params import default_parameters
+from ..params import PARAMETERS_BY_NAME, default_parameters
 from ..physics.drive import balance_force
 from ..report.tables import write_csv
+from ..shipped import shipped_scenarios
 
 
 def _signals(name: str, t: np.ndarray, p) -> dict[str, np.ndarray]:
@@ -44,26 +43,49 @@ def _signals(name: str, t: np.ndarray, p) -> dict[str, np.ndarray]:
             "z": p.z_top - 0.05 * (1.0 - np.cos(2 * math.pi * t)),
         }
     if name == "LinearMotor":
-        return {"z": p.z_top - 0.02 * t, "z_dot": np.full_like(t, -0.02)}
+        # the profile (the default reference); the commands at their start values, unused
+        return {
+            "z": p.z_top - 0.02 * t,
+            "z_dot": np.full_like(t, -0.02),
+            "z_cmd": np.full_like(t, p.z_top),
+            "v_cmd": np.zeros_like(t),
+            "a_cmd": np.zeros_like(t),
+        }
+    if name == "Trajectory":
+        return {}  # it has no inputs: it plays the shipped drilling cycle
     raise ValueError(f"unknown component {name!r}")
 
 
+#: name -> (options other than the FMU's defaults, stop time [s])
 CASES = {
-    "CylinderTank": (CylinderTankModel, {"tank_model": 0, "h_max": 1e-3}, 0.6),
-    "ServoValve": (ServoValveModel, {"spool_dynamics": 1}, 0.5),
-    "FuzzySMC": (FuzzySMCModel, {"law": 0}, 1.0),
-    "LinearMotor": (LinearMotorModel, {}, 1.5),
+    "CylinderTank": ({"tank_model": 0, "h_max": 1e-3}, 0.6),
+    "ServoValve": ({"spool_dynamics": 1}, 0.5),
+    "FuzzySMC": ({"law": 0}, 1.0),
+    "LinearMotor": ({}, 1.5),
+    "Trajectory": ({}, 2.824),
 }
+
+
+def _options(name: str, changed: dict) -> dict:
+    """The options the FMU's slave gives its model: its declared defaults, the changes, and
+    the shipped files as its resources folder."""
+    declared = component(name).VARIABLES
+    defaults = {
+        v.name: v.start
+        for v in declared
+        if v.causality == "parameter" and v.name not in PARAMETERS_BY_NAME
+    }
+    return {**defaults, **changed, RESOURCES: str(shipped_scenarios())}
 
 
 def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """(inputs, outputs) of one component on its reference signal, time included."""
-    model_class, options, stop = CASES[name]
+    changed, stop = CASES[name]
     p = default_parameters()
     ticks = round(STEP * TICKS_PER_SECOND)  # the times the FMUs' own clocks give
     t = np.arange(round(stop / STEP) + 1) * ticks / TICKS_PER_SECOND
     inputs = {"time": t, **_signals(name, t, p)}
-    model = model_class(p, options)
+    model = component(name).MODEL(p, _options(name, changed))
     at = [{k: float(v[i]) for k, v in inputs.items() if k != "time"} for i in range(t.size)]
     model.reset(at[0])
     rows = [model.outputs(t[0], at[0])]
