@@ -123,11 +123,19 @@ def cmd_run(args) -> None:
         )
     finally:
         progress.done()
-    for stroke, m in result.metrics.items():
+    for window, m in result.metrics.items():
+        extra = "".join(
+            f", {label} {m[key]:{spec}} {unit}"
+            for key, label, spec, unit in (
+                ("following_error_mm", "following error", ".3f", "mm"),
+                ("air_supplied_NL", "air supplied", ".2f", "NL"),
+            )
+            if key in m
+        )
         print(
-            f"{stroke:>4}: rise {m['pressure_rise_kPa']:.2f} kPa, "
+            f"{window:>4}: rise {m['pressure_rise_kPa']:.2f} kPa, "
             f"drop {m['pressure_drop_kPa']:.2f} kPa, "
-            f"force variation {m['force_variation_N']:.1f} N"
+            f"force variation {m['force_variation_N']:.1f} N{extra}"
         )
     _stderr(f"results written to {args.out}/")
 

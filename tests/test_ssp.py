@@ -170,3 +170,31 @@ def test_a_file_that_is_not_an_archive_is_refused(tmp_path):
     bad.write_text("not a zip")
     with pytest.raises(ScenarioError, match="not a readable SSP archive"):
         load_scenario(bad)
+
+
+def test_a_scenario_s_trajectory_travels_inside_the_archive(tmp_path, fmu_dir):
+    """The drilling cycle with its own trajectory file beside it: the archive embeds the file
+    into the drive's FMU, runs without it, bit for bit as the scenario, and in libcosim."""
+    pytest.importorskip("libcosimpy.CosimExecution")
+    from pncw_cosim.master.osp import run_libcosim
+
+    cycle = ROOT / "scenarios" / "cnc_cycle.toml"
+    own = tmp_path / "my_cycle.csv"
+    own.write_bytes((ROOT / "scenarios" / "cnc_cycle.csv").read_bytes())
+    scenario = tmp_path / "my_cycle.toml"
+    text = cycle.read_text().replace('"cnc_cycle.csv"', '"my_cycle.csv"')
+    scenario.write_text(text.replace('"gauss-seidel"', '"jacobi"', 1))
+    ours = run_scenario(scenario, fmu_dir=fmu_dir)
+    ssp = export_ssp(scenario, tmp_path / "cycle.ssp", fmu_dir=fmu_dir)
+    own.unlink()
+    with zipfile.ZipFile(ssp) as archive:
+        assert (
+            "resources/my_cycle.csv"
+            in zipfile.ZipFile(archive.open("resources/drive.fmu")).namelist()
+        )
+        assert 'value="my_cycle.csv"' in archive.read("resources/drive.ssv").decode()
+    again = run_scenario(ssp)
+    for key, values in ours.columns.items():
+        np.testing.assert_array_equal(again[key], values, err_msg=key)
+    _, theirs = run_libcosim(ssp, float(ours.t[-1]), "plant", "P_b")
+    np.testing.assert_array_equal(theirs, ours["plant.P_b"][1:])

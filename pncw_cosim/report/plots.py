@@ -93,13 +93,34 @@ def run_figures(result, out: Path, overrides: dict | None = None) -> list[Path]:
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
+        _shade_segments(axes[:, 0], result.scenario.segments)
         axes[-1, 0].set_xlabel("time t [s]")
         title = result.scenario.description or result.scenario.path.name
         if overrides:
-            title += "\n" + ", ".join(f"{k} = {v:g}" for k, v in overrides.items())
-        axes[0, 0].set_title(title, fontsize=10)
+            title += "\n" + ", ".join(f"{k} = {_value(v)}" for k, v in overrides.items())
+        axes[0, 0].set_title(title, fontsize=10, pad=14 if result.scenario.segments else 6)
         fig.tight_layout()
         fig.savefig(out / filename, dpi=110)
         plt.close(fig)
         written.append(out / filename)
     return written
+
+
+def _value(value) -> str:
+    return f"{value:g}" if isinstance(value, (int, float)) else str(value)
+
+
+def _shade_segments(axes, segments) -> None:
+    """The scenario's segments as alternating bands, named along the top panel."""
+    for i, (name, start, end) in enumerate(segments):
+        for ax in axes:
+            ax.axvspan(start, end, color="0.85" if i % 2 == 0 else "0.93", zorder=0)
+        axes[0].text(
+            (start + end) / 2,
+            1.0,
+            name,
+            transform=axes[0].get_xaxis_transform(),
+            ha="center",
+            va="bottom",
+            fontsize=7,
+        )
