@@ -3,6 +3,7 @@ run by libcosim, and foreign archives refused element by element where we do not
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -198,3 +199,35 @@ def test_a_scenario_s_trajectory_travels_inside_the_archive(tmp_path, fmu_dir):
         np.testing.assert_array_equal(again[key], values, err_msg=key)
     _, theirs = run_libcosim(ssp, float(ours.t[-1]), "plant", "P_b")
     np.testing.assert_array_equal(theirs, ours["plant.P_b"][1:])
+
+
+ECOS = """
+import json, sys
+from ecospy import EcosSimulation
+
+sim = EcosSimulation(step_size=1e-3, ssp_path=sys.argv[1])  # ecos's own fixed-step master
+sim.init()
+values = [sim.get_real("plant::P_b")]
+for _ in range(int(sys.argv[2])):
+    sim.step(1)
+    values.append(sim.get_real("plant::P_b"))
+sim.terminate()
+print(json.dumps(values))
+"""
+
+
+def test_ecos_runs_the_archive_as_our_jacobi_master(tmp_path, fmu_dir):
+    """ecos (ecospy), a third master, steps the archive with float time t += h."""
+    try:
+        import ecospy  # noqa: F401  (loads libecosc, which needs libtbb)
+    except (ImportError, OSError) as exc:
+        pytest.skip(f"ecospy unavailable here: {exc}")
+    jacobi = tmp_path / "active_jacobi.toml"
+    jacobi.write_text(ACTIVE.read_text().replace('"gauss-seidel"', '"jacobi"', 1))
+    ssp = export_ssp(jacobi, tmp_path / "jacobi.ssp", fmu_dir=fmu_dir)
+    ours = run_scenario(jacobi, fmu_dir=fmu_dir)["plant.P_b"]
+    command = [sys.executable, "-c", ECOS, str(ssp), str(ours.size - 1)]
+    done = subprocess.run(command, capture_output=True, text=True, check=False, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    theirs = np.array(json.loads(done.stdout.splitlines()[-1]))
+    np.testing.assert_array_equal(theirs, ours)
