@@ -253,6 +253,9 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("q_p", 1e6 / 4096, "Pa", "-", "pressure-measurement resolution",
               "assumed", "because the paper names no sensor: 0-10 bar on a 12-bit converter, "
               "244 Pa", 0, INF),
+    Parameter("sigma_p", 0.0, "Pa", "-", "pressure-sensor noise, standard deviation",
+              "assumed", "because the paper names no sensor noise: none; the robustness study "
+              "varies it", 0, 1e5),
     Parameter("K_pi_p", _CAL["K_pi_p"], "V/Pa", "-", "PI baseline: proportional gain", "calibrated",
               _TUNED, 0, INF),
     Parameter("K_pi_i", _CAL["K_pi_i"], "V/(Pa.s)", "-", "PI baseline: integral gain", "calibrated",

@@ -66,10 +66,14 @@ def test_the_input_start_values_are_the_rig_s_equilibrium(name):
 @pytest.mark.parametrize("name", COMPONENTS)
 def test_options_are_the_enumerations_keys(name):
     for v in component(name).VARIABLES:
-        if v.type == "Integer":
-            assert v.choices and v.maximum == len(v.choices) - 1 and v.minimum == 0
-            for i, key in enumerate(v.choices):
-                assert f"{i} = {key} (" in v.description
+        if v.type != "Integer":
+            continue
+        if not v.choices:  # a whole number, not a choice (a seed): its declared range
+            assert v.minimum is not None and v.maximum is not None and v.minimum <= v.start
+            continue
+        assert v.maximum == len(v.choices) - 1 and v.minimum == 0
+        for i, key in enumerate(v.choices):
+            assert f"{i} = {key} (" in v.description
 
 
 def test_the_proposed_stop_time_is_the_default_motion_s_end():

@@ -56,11 +56,14 @@ PARAMETERS = (
     "K_pi_i",
     "K_smc",
     "Phi_smc",
+    "sigma_p",
 )
 
 VARIABLES = (
     *(parameter(n) for n in PARAMETERS),
     option("law", CONTROL_LAWS, "fsmc"),
+    Variable("noise_seed", "parameter", "1", "seed of the pressure-sensor noise (sigma_p)", 0, 0,
+             2**31 - 1, "Integer"),
     Variable("P_b", "input", "Pa", "chamber-B pressure as measured, absolute", _P.P_d,
              *PRESSURE_RANGE),
     Variable("z", "input", "m", "mass position as measured", _P.z_top, *POSITION_RANGE),
@@ -76,7 +79,8 @@ VARIABLES = (
 
 class FuzzySMCModel:
     def __init__(self, p: Parameters, options: Options):
-        self.ctrl = PressureController(p, CONTROL_LAWS.key(options["law"]), delay_samples=1)
+        law = CONTROL_LAWS.key(options["law"])
+        self.ctrl = PressureController(p, law, delay_samples=1, noise_seed=options["noise_seed"])
         self.period = round(TICKS_PER_SECOND / p.f_s)  # in ticks: whole (params checks it)
         self.k = 0  # index of the next sampling instant
         self.u = 0.0
@@ -132,6 +136,7 @@ class FuzzySMCModel:
             "pending_u": list(st.pending_u),
             "integral": st.integral,
             "last": dict(st.last),
+            "samples": st.samples,
         }
 
     def set_state(self, state: State) -> None:
@@ -143,6 +148,7 @@ class FuzzySMCModel:
                 state["pending_u"],
                 state["integral"],
                 state["last"],
+                state["samples"],
             )
         )
 

@@ -12,7 +12,8 @@ Laws (same inputs and outputs):
 - ``smc``: classic SMC with a boundary layer on the same nominal law, u = u_hat - K*sat(S/Phi);
 - ``pi``: PI on the pressure error with anti-windup (conditional integration).
 
-S = P_b - P_d (eq. 10), both as the pressure sensor reads them (quantised); dS/dt by
+S = P_b - P_d (eq. 10), both as the pressure sensor reads them (with its noise, sigma_p,
+Gaussian and counter-based (:mod:`.noise`), then quantised); dS/dt by
 backward difference of the sampled S (eq. 11); z_dot by a least-squares straight-line fit
 over the last N sampled positions (Brown, Schneider & Mulligan 1992). The nominal law
 (eq. 15), with b_hat = sqrt(b_min*b_max) and P_U2, P_D2 chosen by the sign of z_dot:
@@ -30,6 +31,7 @@ from dataclasses import dataclass, field
 
 from .choices import CONTROL_LAWS, VELOCITY_SOURCES
 from .fuzzy import FuzzyInference
+from .noise import gaussian
 from .orifice import FlowFunction
 from .parameters import Parameters
 from .valve import saturate_command
@@ -59,6 +61,7 @@ class ControllerState:
     pending_u: list[float]
     integral: float = 0.0
     last: dict[str, float] = field(default_factory=dict)
+    samples: int = 0  # samples taken: the counter of the sensor noise
 
 
 class PressureController:
@@ -71,12 +74,14 @@ class PressureController:
         *,
         delay_samples: int = 1,
         velocity: str = "estimated",
+        noise_seed: int = 0,
     ):
         CONTROL_LAWS.check(law)
         VELOCITY_SOURCES.check(velocity)
         if delay_samples not in (0, 1):
             raise ValueError(f"delay_samples = {delay_samples} is invalid: expected 0 or 1")
         self.p, self.law, self.delay, self.velocity = p, law, delay_samples, velocity
+        self.noise_seed = noise_seed
         self.T_s = 1.0 / p.f_s
         self.flow = FlowFunction(p.k, p.R, p.r_lam)
         self.fuzzy = FuzzyInference()
@@ -119,10 +124,14 @@ class PressureController:
     def sample(self, P_b: float, z: float, z_dot_true: float = 0.0) -> float:
         """Take the samples of one instant t_k; return the command [V] to hold from t_k on.
 
-        P_b [Pa] and z [m] are the sensor readings (quantised here); z_dot_true [m/s] is used
-        only with ``velocity="true"`` (the ideal-loop studies).
+        P_b [Pa] and z [m] are the true values; the sensors add their noise (sigma_p, the
+        draw numbered by the samples taken, of noise_seed) and quantise; z_dot_true [m/s] is
+        used only with ``velocity="true"`` (the ideal-loop studies).
         """
         p, st = self.p, self.state
+        if p.sigma_p > 0.0:  # the sensor's noise, then its converter
+            P_b += p.sigma_p * gaussian(self.noise_seed, st.samples)
+        st.samples += 1
         P_meas = quantise(P_b, p.q_p)
         st.z_window = [*st.z_window[1:], quantise(z, p.q_z)]
         S = P_meas - self.P_d_counts
