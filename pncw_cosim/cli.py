@@ -90,18 +90,23 @@ class _Progress:
         self.tty, self.every, self.last = sys.stderr.isatty(), every, 0.0
 
     def __call__(self, text: str) -> None:
-        if not text.startswith("t = "):  # not a stepping update: a message of its own
+        if not text.startswith(("t = ", "[")):  # not a run's or a sweep's progress: a message
             self.done()
             _stderr(text)
         elif self.tty:
             print(f"\r{text}\033[K", end="", file=sys.stderr, flush=True)
-        elif time.monotonic() - self.last >= self.every or "(100 %)" in text:
+        elif time.monotonic() - self.last >= self.every or _finished(text):
             self.last = time.monotonic()
             _stderr(text)
 
     def done(self) -> None:
         if self.tty:
             print("\r\033[K", end="", file=sys.stderr, flush=True)
+
+
+def _finished(text: str) -> bool:
+    """The last progress line of a run ("(100 %)") or a sweep (a full bar)."""
+    return "(100 %)" in text or text.startswith("[" + "#" * 20 + "]")
 
 
 def cmd_run(args) -> None:
@@ -151,6 +156,32 @@ def cmd_export_ssp(args) -> None:
         progress=_stderr,
     )
     _stderr(f"SSP archive written to {written} ({written.stat().st_size / 1e6:.1f} MB)")
+
+
+def cmd_sweep(args) -> None:
+    from .sweep import run_sweep
+
+    progress = _Progress()
+    try:
+        run = run_sweep(
+            args.study,
+            args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            fmu_dir=args.fmu_dir,
+            retry_failed=args.retry_failed,
+            progress=progress,
+            chart=not args.no_plots,
+        )
+    finally:
+        progress.done()
+    rate = (
+        f", {run.ran / run.wall_s * 60:.0f} cases/min on {run.workers} workers" if run.ran else ""
+    )
+    _stderr(
+        f"{run.ran} cases run ({run.failed} failed), {run.skipped} finished before{rate}; "
+        f"results in {args.out}/cases.parquet and cases.csv"
+    )
 
 
 def cmd_paper(args) -> None:
@@ -249,6 +280,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--fmu-dir", type=Path, help="FMU folder (default: fmus/ beside scenarios/)"
     )
     export.set_defaults(handler=cmd_export_ssp)
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a design study (sweep or Monte Carlo) on Dask",
+        description="Run a study file's cases (grid and random axes over a scenario's "
+        "parameters) on a Dask LocalCluster of processes or an existing scheduler; one row "
+        "per case in OUT/cases.parquet and cases.csv, the study's chart in OUT/. Rerun to "
+        "go on: finished cases are skipped. Needs the [sweep] extra.",
+    )
+    sweep.add_argument("study", type=Path, help="study file (scenarios/studies/*.toml)")
+    sweep.add_argument("--out", type=Path, required=True, help="results folder")
+    sweep.add_argument("--scheduler", help="address of a Dask scheduler, e.g. tcp://host:8786")
+    sweep.add_argument(
+        "--workers", type=int, help="worker processes of the local cluster (default: cores)"
+    )
+    sweep.add_argument(
+        "--retry-failed", action="store_true", help="run the cases that failed before again"
+    )
+    _add_fmu_and_plot_options(sweep)
+    sweep.set_defaults(handler=cmd_sweep)
     paper = sub.add_parser(
         "paper",
         help="both methods at the paper's velocities",
@@ -350,7 +400,7 @@ def main(argv: list[str] | None = None) -> int:
         kept = f"; the results so far are in {where}/ (complete: false)" if where else ""
         print(f"pncw-cosim: {exc.what} at t = {exc.time:.6g} s{kept}", file=sys.stderr)
         return 128 + exc.signal
-    except (RunError, RuntimeError) as exc:
+    except (RunError, RuntimeError) as exc:  # SweepError too
         print(f"pncw-cosim: run failed: {exc}", file=sys.stderr)
         return 1
     finally:

@@ -134,6 +134,16 @@ def run_summary(t, signals: dict, p, motion: MotionProfile | None = None, window
     return summary
 
 
+def rest_ripple(t, P_b, p) -> float:
+    """Peak-to-peak chamber pressure [Pa] over the experiment's last dwell, the mass at rest
+    after its last stroke: the amplitude of a limit cycle the controller keeps up."""
+    t, P_b = np.asarray(t), np.asarray(P_b)
+    window = t >= paper_motion(p).moves[-1].t_end
+    if not window.any():
+        raise ValueError("no samples in the last dwell")
+    return float(P_b[window].max() - P_b[window].min())
+
+
 def experiment_row(strokes: dict, **labels) -> dict:
     """One row of a table of experiments (paper.json, reference_sweep.json): the labels
     (method, velocity, ...), the largest of each metric over the strokes, and the strokes.

@@ -23,6 +23,7 @@ LAYERS = (
     ("report",),
     ("master",),
     ("studies",),
+    ("sweep",),
     ("cli", "__init__"),
 )
 LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}

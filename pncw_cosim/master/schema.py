@@ -46,6 +46,7 @@ _KINDS = {
     "string": lambda v: isinstance(v, str),
     "list": lambda v: isinstance(v, list),
     "value": lambda v: is_number(v) or isinstance(v, str),  # a parameter: Real, Integer, String
+    "boolean": lambda v: isinstance(v, bool),
     "table": lambda v: isinstance(v, dict),
 }
 

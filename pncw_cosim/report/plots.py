@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 
-def _pyplot():
+def pyplot():
     try:
         import matplotlib
 
@@ -34,7 +34,7 @@ def pressure_by_velocity(
 
     ``runs`` is a sequence of (velocity [m/s], t [s], P_b [Pa], z [m]).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax_p, ax_z) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     for v, t, P_b, z in runs:
         ax_p.plot(t, P_b / 1e3, label=f"{v:g} m/s")
@@ -73,7 +73,7 @@ def _column(result, suffix: str):
 def run_figures(result, out: Path, overrides: dict | None = None) -> list[Path]:
     """pressure.png, motion.png and motor_force.png of one run (what is recorded of them),
     titled with the scenario and its overrides."""
-    plt = _pyplot()
+    plt = pyplot()
     t, written = result.t, []
     specs = [
         ("pressure.png", [(".P_b", 1e-3, "chamber-B pressure P_b [kPa abs]")]),

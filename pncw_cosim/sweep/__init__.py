@@ -1,0 +1,73 @@
+"""Design studies at scale: sweeps and Monte Carlo over a scenario's parameters, on Dask.
+
+``pncw-cosim sweep STUDY.toml --out DIR`` (or :func:`run_sweep`): the study file
+(:mod:`.study`) names a scenario and its axes; the cases run on a Dask LocalCluster of
+processes, or on an existing scheduler (:mod:`.engine`), each a co-simulation or the
+monolithic reference (:mod:`.cases`); one row per case goes to DIR/cases.parquet and
+cases.csv (:mod:`.table`), resumable; the study's chart to DIR/<study>.png (:mod:`.charts`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .engine import SweepError, SweepRun, fmu_bundle, run_cases
+from .study import Study, load_study, scenario_path
+
+__all__ = ["Study", "SweepError", "SweepRun", "load_study", "run_sweep"]
+
+
+def run_sweep(
+    path,
+    out,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    fmu_dir=None,
+    retry_failed: bool = False,
+    progress=None,
+    chart: bool = True,
+) -> SweepRun:
+    """Run a study file into the folder out: the cases not finished there, then the chart.
+
+    Everything is checked first (the study, its scenario, every case's values against the
+    FMUs' declared ranges): a ScenarioError names the file, the key and the value before any
+    case runs. The FMUs are built when missing or stale, as for a run.
+    """
+    from ..fmu.build import ensure_built
+    from ..master import _fmu_names
+    from ..master.scenario import default_fmu_dir
+    from .charts import study_rows, write_chart
+
+    path = Path(path)
+    study_probe = load_study_scenario(path)
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(study_probe)
+    ensure_built(fmu_dir, _fmu_names(study_probe), log=lambda m: progress and progress(m))
+    study = load_study(path, fmu_dir=fmu_dir)
+    fmus, fmu_hash = fmu_bundle(study, fmu_dir)
+    out = Path(out)
+    run = run_cases(
+        study,
+        out,
+        fmus,
+        fmu_hash,
+        scheduler=scheduler,
+        workers=workers,
+        retry_failed=retry_failed,
+        progress=progress,
+    )
+    if chart:
+        write_chart(study, study_rows(study, run.table, fmu_hash), out)
+    return run
+
+
+def load_study_scenario(path: Path) -> Path:
+    """The scenario file a study names (before its FMUs are known)."""
+    from ..master.scenario import ScenarioError, read_toml
+
+    if not Path(path).is_file():
+        raise ScenarioError(path, None, None, "no such study file")
+    given = read_toml(Path(path)).get("scenario")
+    if not isinstance(given, str) or not given:
+        raise ScenarioError(path, "scenario", given, "a scenario name or path")
+    return scenario_path(Path(path), given)

@@ -1,0 +1,112 @@
+"""One case of a study, as a worker runs it: FMUs from bytes (cached by their hash), the
+scenario with the case's overrides, one row of metrics. Never raises: a failing case is a
+row with status "failed" and its error."""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from ..master import load_scenario, run_scenario
+from ..master.experiment import physical_parameters
+from ..metrics import experiment_row, rest_ripple, run_summary
+from ..physics.choices import CONTROL_LAWS, SPOOL_MODELS, TANK_MODELS
+
+#: the metric columns every row has (besides the per-window ones)
+SUMMARY = ("peak_kPa", "limit_cycle_kPa")
+
+
+def worker_folder(fmu_hash: str, fmus: dict[str, bytes], scenario: tuple[str, str]) -> Path:
+    """The worker's copy of the FMUs and the scenario file, written once per content hash
+    (no shared file system assumed): ``$TMPDIR/pncw-cosim-sweep-<hash>/``."""
+    folder = Path(tempfile.gettempdir()) / f"pncw-cosim-sweep-{fmu_hash}"
+    folder.mkdir(exist_ok=True)
+    name, text = scenario
+    for file_name, data in [*((f"{n}.fmu", b) for n, b in fmus.items()), (name, text.encode())]:
+        target = folder / file_name
+        if not target.is_file() or target.stat().st_size != len(data):
+            staged = target.with_name(f".{file_name}.{os.getpid()}.tmp")
+            staged.write_bytes(data)
+            os.replace(staged, target)
+    return folder
+
+
+def run_case(spec: dict, fmus: dict[str, bytes]) -> dict:
+    """The row of one case: its number, key, axis values, status, error, wall time, metrics
+    (and, with keep_traces, its recorded signals as compressed CSV under "_trace")."""
+    row = {"case": spec["index"], "key": spec["key"], **spec["values"]}
+    started = time.perf_counter()
+    try:
+        folder = worker_folder(spec["fmu_hash"], fmus, spec["scenario"])
+        scenario = folder / spec["scenario"][0]
+        run = _reference if spec["engine"] == "reference" else _cosim
+        metrics, trace = run(scenario, folder, spec["overrides"])
+        row |= {"status": "done", "error": "", **metrics}
+        if spec.get("keep_traces"):
+            row["_trace"] = _csv(*trace)
+    except Exception as exc:  # a case that fails is recorded; the study goes on
+        row |= {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        partial = getattr(getattr(exc, "result", None), "metrics", None)
+        if partial:
+            row |= _flatten(partial)
+    row["wall_s"] = time.perf_counter() - started
+    row["worker_pid"] = os.getpid()
+    return row
+
+
+def _flatten(summary: dict) -> dict:
+    """Per-window metrics as columns "<window>.<metric>", and the largest over windows."""
+    columns = {
+        f"{window}.{key}": value
+        for window, entry in summary.items()
+        for key, value in entry.items()
+        if key != "window_s"
+    }
+    largest = {k: v for k, v in experiment_row(summary).items() if k != "strokes"}
+    peak = max(largest["max_pressure_rise_kPa"], largest["max_pressure_drop_kPa"])
+    return {**columns, **largest, "peak_kPa": peak}
+
+
+def _cosim(scenario: Path, folder: Path, overrides: dict):
+    result = run_scenario(scenario, fmu_dir=folder, overrides=overrides, build=False, plots=False)
+    metrics = _flatten(result.metrics)
+    pressure = result.scenario.metrics.get("pressure")
+    if pressure in result.columns:
+        p = physical_parameters(result.scenario)
+        metrics["limit_cycle_kPa"] = rest_ripple(result.t, result[pressure], p) / 1e3
+    return metrics, (result.t, result.columns)
+
+
+def _reference(scenario_path: Path, folder: Path, overrides: dict):
+    """The monolithic scipy reference for the scenario's parameters and options."""
+    from ..studies.reference import simulate
+
+    scenario = load_scenario(scenario_path, fmu_dir=folder, overrides=overrides)
+    p = physical_parameters(scenario)
+    options = {n: v for inst in scenario.instances.values() for n, v in inst.parameters.items()}
+    fmus = {inst.fmu for inst in scenario.instances.values()}
+    result = simulate(
+        p,
+        "active" if "ServoValve" in fmus else "conventional",
+        tank=TANK_MODELS.key(int(options.get("tank_model", 0))),
+        valve=SPOOL_MODELS.key(int(options.get("spool_dynamics", 1))),
+        law=CONTROL_LAWS.key(int(options.get("law", 0))),
+    )
+    signals = {"pressure": result.signals["P_b"], "motor_force": result.signals["F_m"]}
+    metrics = _flatten(run_summary(result.t, signals, p))
+    metrics["limit_cycle_kPa"] = rest_ripple(result.t, result.signals["P_b"], p) / 1e3
+    return metrics, (result.t, result.signals)
+
+
+def _csv(t, columns: dict) -> bytes:
+    """time and the signals as CSV, deflated (a trace travels back to the client)."""
+    names = ["time", *columns]
+    buffer = io.StringIO()
+    np.savetxt(buffer, np.column_stack([t, *columns.values()]), delimiter=",", fmt="%.12g")
+    return zlib.compress((",".join(names) + "\n" + buffer.getvalue()).encode())

@@ -1,0 +1,171 @@
+"""Run a study's cases on Dask distributed: a LocalCluster of processes, or a scheduler.
+
+The FMUs travel to the workers once, as bytes (scattered to every worker); a worker writes
+them to its own folder named after their hash (:func:`.cases.worker_folder`). Results come
+back as rows; the table is rewritten every few seconds and at the end, so that what finished
+is kept however the study stops. SIGINT/SIGTERM (the CLI's stop flag) cancel what has not
+finished.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..master import STOP, Interrupted
+from .cases import run_case
+from .study import Study
+from .table import ResultTable
+
+FLUSH_SECONDS = 5.0  # s: how often the table is rewritten while cases finish
+POLL_SECONDS = 0.5  # s: how often the loop looks at the stop flag
+
+
+class SweepError(RuntimeError):
+    """A study that cannot start (no Dask, no scheduler): says what to do."""
+
+
+@dataclass
+class SweepRun:
+    """What a study run did: the table, the counts, the wall time and the workers."""
+
+    table: ResultTable
+    ran: int
+    skipped: int
+    failed: int
+    wall_s: float
+    workers: int
+
+
+def fmu_bundle(study: Study, fmu_dir: Path) -> tuple[dict[str, bytes], str]:
+    """The FMU files the study's scenario uses, as bytes, and their joint hash."""
+    from ..master import load_scenario
+
+    scenario = load_scenario(study.scenario, fmu_dir=fmu_dir, overrides=study.overrides)
+    files = {inst.fmu: inst.path for inst in scenario.instances.values()}
+    fmus = {name: Path(path).read_bytes() for name, path in sorted(files.items())}
+    digest = hashlib.sha256()
+    for name, data in fmus.items():
+        digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    return fmus, digest.hexdigest()[:16]
+
+
+def _client(scheduler: str | None, workers: int | None):
+    """A Dask client: of the scheduler at ``scheduler``, or of a new LocalCluster of
+    ``workers`` single-threaded processes (default: one per core)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise SweepError(
+            "pncw-cosim sweep needs Dask distributed: pip install 'pncw-cosim[sweep]'"
+        ) from None
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except OSError as exc:
+            raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    count = workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=count,
+        threads_per_worker=1,  # an FMU's Python runs one case at a time per process
+        processes=True,
+        dashboard_address=None,
+        silence_logs=40,  # logging.ERROR
+    )
+    return Client(cluster), cluster
+
+
+def run_cases(
+    study: Study,
+    out: Path,
+    fmus: dict[str, bytes],
+    fmu_hash: str,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    retry_failed: bool = False,
+    progress=None,
+) -> SweepRun:
+    """Run the study's cases that are not finished in out/cases.parquet; returns the run.
+    Raises Interrupted (the table written) when the stop flag is set."""
+    from distributed import wait
+
+    table = ResultTable(out)
+    finished = table.finished(retry_failed)
+    todo = [c for c in study.cases if study.case_key(c, fmu_hash) not in finished]
+    skipped = len(study.cases) - len(todo)
+    started = time.perf_counter()
+    if not todo:
+        table.write()
+        return SweepRun(table, 0, skipped, 0, 0.0, 0)
+    client, cluster = _client(scheduler, workers)
+    try:
+        worker_count = len(client.scheduler_info()["workers"])
+        bundle = client.scatter([fmus], broadcast=True)[0]
+        scenario = (study.scenario.name, study.scenario.read_text())
+        pending = {
+            client.submit(run_case, _spec(study, case, fmu_hash, scenario), bundle, pure=False)
+            for case in todo
+        }
+        ran = failed = 0
+        last_flush = time.perf_counter()
+        while pending:
+            if STOP.signal is not None:
+                client.cancel(list(pending))
+                table.write()
+                raise Interrupted(STOP.signal, 0.0)
+            try:
+                done, pending = wait(pending, timeout=POLL_SECONDS, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # none finished within the poll: look at the stop flag again
+                continue
+            for future in done:
+                row = future.result()
+                _keep_trace(row, out)
+                table.add(row)
+                ran += 1
+                failed += row["status"] != "done"
+            if progress is not None and done:
+                progress(_progress_text(ran, failed, len(todo), time.perf_counter() - started))
+            if time.perf_counter() - last_flush > FLUSH_SECONDS:
+                table.write()
+                last_flush = time.perf_counter()
+        table.write()
+        wall = time.perf_counter() - started
+        return SweepRun(table, ran, skipped, failed, wall, worker_count)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _spec(study: Study, case, fmu_hash: str, scenario: tuple[str, str]) -> dict:
+    return {
+        "index": case.index,
+        "key": study.case_key(case, fmu_hash),
+        "values": case.values,
+        "overrides": case.overrides,
+        "fmu_hash": fmu_hash,
+        "scenario": scenario,
+        "engine": study.engine,
+        "keep_traces": study.keep_traces,
+    }
+
+
+def _keep_trace(row: dict, out: Path) -> None:
+    trace = row.pop("_trace", None)
+    if trace is not None:
+        folder = out / "traces"
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / f"case-{row['case']:06d}.csv").write_bytes(zlib.decompress(trace))
+
+
+def _progress_text(ran: int, failed: int, total: int, wall: float) -> str:
+    rate = ran / wall if wall > 0 else 0.0
+    left = (total - ran) / rate if rate > 0 else float("inf")
+    eta = f"{left / 60:.0f} min {left % 60:02.0f} s" if left < 1e7 else "?"
+    bar = "#" * round(20 * ran / total)
+    return f"[{bar:<20}] {ran}/{total} cases, {failed} failed, {rate * 60:.0f} cases/min, ETA {eta}"
