@@ -1,7 +1,8 @@
-"""The shipped scenarios travel in the wheel: scenarios/*.toml and their trajectories *.csv
-(which stay at the top of the repository) are copied into pncw_cosim/scenarios/ of the
-build, where an installed pncw-cosim finds them by name (``pncw-cosim run active``).
-Everything else is pyproject.toml."""
+"""The shipped scenarios travel in the wheel: scenarios/*.toml, their trajectories *.csv and
+the studies scenarios/studies/*.toml (which stay at the top of the repository) are copied
+into pncw_cosim/scenarios/ of the build, where an installed pncw-cosim finds them by name
+(``pncw-cosim run active``, ``pncw-cosim sweep gain_map``). Everything else is
+pyproject.toml."""
 
 import shutil
 from pathlib import Path
@@ -18,6 +19,9 @@ class BuildWithScenarios(build_py):
         folder = Path(__file__).resolve().parent / "scenarios"
         for shipped in sorted([*folder.glob("*.toml"), *folder.glob("*.csv")]):
             shutil.copyfile(shipped, target / shipped.name)
+        (target / "studies").mkdir(exist_ok=True)
+        for study in sorted(folder.glob("studies/*.toml")):
+            shutil.copyfile(study, target / "studies" / study.name)
 
 
 setup(cmdclass={"build_py": BuildWithScenarios})

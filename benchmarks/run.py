@@ -439,7 +439,21 @@ def render(results: dict) -> str:
         "",
         targets(results),
     ]
-    return "\n".join(lines)
+    return "\n".join(lines) + "\n\n" + _sweep_section()
+
+
+def _sweep_section() -> str:
+    """The design-study figures of benchmarks/sweep_throughput.py, kept when this rewrites
+    the document (that script measures them)."""
+    from sweep_throughput import OUT_JSON as SWEEP_JSON
+    from sweep_throughput import render as render_sweep
+
+    text = (
+        render_sweep(json.loads(SWEEP_JSON.read_text()))
+        if SWEEP_JSON.is_file()
+        else "## Design studies on Dask\n\nRun `python benchmarks/sweep_throughput.py`."
+    )
+    return f"<!-- sweep:begin -->\n{text}\n<!-- sweep:end -->\n"
 
 
 def targets(results: dict) -> str:

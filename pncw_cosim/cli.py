@@ -90,23 +90,18 @@ class _Progress:
         self.tty, self.every, self.last = sys.stderr.isatty(), every, 0.0
 
     def __call__(self, text: str) -> None:
-        if not text.startswith(("t = ", "[")):  # not a run's or a sweep's progress: a message
+        if not text.startswith(("t = ", "cases [")):  # not a run's or a sweep's progress
             self.done()
             _stderr(text)
         elif self.tty:
             print(f"\r{text}\033[K", end="", file=sys.stderr, flush=True)
-        elif time.monotonic() - self.last >= self.every or _finished(text):
+        elif time.monotonic() - self.last >= self.every or "(100 %)" in text:
             self.last = time.monotonic()
             _stderr(text)
 
     def done(self) -> None:
         if self.tty:
             print("\r\033[K", end="", file=sys.stderr, flush=True)
-
-
-def _finished(text: str) -> bool:
-    """The last progress line of a run ("(100 %)") or a sweep (a full bar)."""
-    return "(100 %)" in text or text.startswith("[" + "#" * 20 + "]")
 
 
 def cmd_run(args) -> None:
@@ -288,7 +283,12 @@ def build_parser() -> argparse.ArgumentParser:
         "per case in OUT/cases.parquet and cases.csv, the study's chart in OUT/. Rerun to "
         "go on: finished cases are skipped. Needs the [sweep] extra.",
     )
-    sweep.add_argument("study", type=Path, help="study file (scenarios/studies/*.toml)")
+    sweep.add_argument(
+        "study",
+        type=Path,
+        help="study file, or a shipped one's name: conventional_sizing, active_robustness, "
+        "gain_map",
+    )
     sweep.add_argument("--out", type=Path, required=True, help="results folder")
     sweep.add_argument("--scheduler", help="address of a Dask scheduler, e.g. tcp://host:8786")
     sweep.add_argument(

@@ -34,20 +34,46 @@ def installed(tmp_path_factory):
     return venv, folder
 
 
-def test_the_installed_package_runs_a_shipped_scenario_by_name(installed):
+def _elsewhere(installed, name: str):
+    """A working folder outside the checkout and the installed command's runner there."""
     venv, folder = installed
-    work = folder / "elsewhere"
+    work = folder / name
     work.mkdir()
     env = {**os.environ, "XDG_CACHE_HOME": str(folder / "cache")}
     env.pop("PYTHONPATH", None)
-    exe = str(venv / "bin" / "pncw-cosim")
-    proc = _run([exe, "run", "conventional", "--out", "run", "--no-plots"], cwd=work, env=env)
+
+    def pncw(*args):
+        return _run([str(venv / "bin" / "pncw-cosim"), *args], cwd=work, env=env)
+
+    return work, pncw
+
+
+def _summary(pncw, work, scenario: str) -> dict:
+    """Run a shipped scenario by name with the installed command; its summary.json."""
+    proc = pncw("run", scenario, "--out", scenario, "--no-plots")
     assert proc.returncode == 0, proc.stderr[-2000:]
-    summary = json.loads((work / "run" / "summary.json").read_text())
+    return json.loads((work / scenario / "summary.json").read_text())
+
+
+def test_the_installed_package_runs_a_shipped_scenario_by_name(installed):
+    folder = installed[1]
+    work, pncw = _elsewhere(installed, "elsewhere")
+    summary = _summary(pncw, work, "conventional")
     assert summary["complete"] and set(summary["strokes"]) == {"down", "up"}
     caches = list((folder / "cache" / "pncw-cosim").glob("fmus-*"))
     assert len(caches) == 1 and (caches[0] / "CylinderTank.fmu").exists()
     assert not (work / "fmus").exists()  # nothing dropped into the working folder
-    proc = _run([exe, "paper", "--out", "paper", "--no-plots"], cwd=work, env=env)
+    proc = pncw("paper", "--out", "paper", "--no-plots")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert json.loads((work / "paper" / "paper.json").read_text())["complete"]
+
+
+def test_the_installed_package_carries_the_trajectory_and_the_studies(installed):
+    venv = installed[0]
+    work, pncw = _elsewhere(installed, "cycle")
+    summary = _summary(pncw, work, "cnc_cycle")
+    assert list(summary["strokes"]) == ["rapid down", "feed", "dwell", "rapid up", "settle"]
+    shipped = list(venv.glob("lib/python*/site-packages/pncw_cosim/scenarios/studies/*.toml"))
+    assert {p.name for p in shipped} == {
+        p.name for p in (ROOT / "scenarios" / "studies").glob("*.toml")
+    }

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .engine import SweepError, SweepRun, fmu_bundle, run_cases
-from .study import Study, load_study, scenario_path
+from .study import Study, load_study, resolve_study, scenario_path
 
 __all__ = ["Study", "SweepError", "SweepRun", "load_study", "run_sweep"]
 
@@ -39,7 +39,7 @@ def run_sweep(
     from ..master.scenario import default_fmu_dir
     from .charts import study_rows, write_chart
 
-    path = Path(path)
+    path = resolve_study(path)
     study_probe = load_study_scenario(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(study_probe)
     ensure_built(fmu_dir, _fmu_names(study_probe), log=lambda m: progress and progress(m))

@@ -31,7 +31,8 @@ class SweepError(RuntimeError):
 
 @dataclass
 class SweepRun:
-    """What a study run did: the table, the counts, the wall time and the workers."""
+    """What a study run did: the table, the counts, the wall time (from the first case
+    submitted to the last row) and the cluster's start-up, and the workers."""
 
     table: ResultTable
     ran: int
@@ -39,6 +40,7 @@ class SweepRun:
     failed: int
     wall_s: float
     workers: int
+    setup_s: float = 0.0
 
 
 def fmu_bundle(study: Study, fmu_dir: Path) -> tuple[dict[str, bytes], str]:
@@ -68,14 +70,19 @@ def _client(scheduler: str | None, workers: int | None):
             return Client(scheduler, timeout="20s"), None
         except OSError as exc:
             raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    import dask
+
     count = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=count,
-        threads_per_worker=1,  # an FMU's Python runs one case at a time per process
-        processes=True,
-        dashboard_address=None,
-        silence_logs=40,  # logging.ERROR
-    )
+    # the workers' statistical profiler samples the task thread's stack every 10 ms: it takes
+    # the GIL from a pure-Python co-simulation (cases 25 % slower, benchmarks/sweep.py)
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=count,
+            threads_per_worker=1,  # an FMU's Python runs one case at a time per process
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,  # logging.ERROR
+        )
     return Client(cluster), cluster
 
 
@@ -98,15 +105,16 @@ def run_cases(
     finished = table.finished(retry_failed)
     todo = [c for c in study.cases if study.case_key(c, fmu_hash) not in finished]
     skipped = len(study.cases) - len(todo)
-    started = time.perf_counter()
     if not todo:
         table.write()
         return SweepRun(table, 0, skipped, 0, 0.0, 0)
+    setup = time.perf_counter()
     client, cluster = _client(scheduler, workers)
     try:
         worker_count = len(client.scheduler_info()["workers"])
         bundle = client.scatter([fmus], broadcast=True)[0]
         scenario = (study.scenario.name, study.scenario.read_text())
+        started = time.perf_counter()
         pending = {
             client.submit(run_case, _spec(study, case, fmu_hash, scenario), bundle, pure=False)
             for case in todo
@@ -135,7 +143,7 @@ def run_cases(
                 last_flush = time.perf_counter()
         table.write()
         wall = time.perf_counter() - started
-        return SweepRun(table, ran, skipped, failed, wall, worker_count)
+        return SweepRun(table, ran, skipped, failed, wall, worker_count, started - setup)
     finally:
         client.close()
         if cluster is not None:
@@ -168,4 +176,8 @@ def _progress_text(ran: int, failed: int, total: int, wall: float) -> str:
     left = (total - ran) / rate if rate > 0 else float("inf")
     eta = f"{left / 60:.0f} min {left % 60:02.0f} s" if left < 1e7 else "?"
     bar = "#" * round(20 * ran / total)
-    return f"[{bar:<20}] {ran}/{total} cases, {failed} failed, {rate * 60:.0f} cases/min, ETA {eta}"
+    share = f"{100 * ran / total:.0f} %"
+    return (
+        f"cases [{bar:<20}] {ran}/{total} ({share}), {failed} failed, "
+        f"{rate * 60:.0f} cases/min, ETA {eta}"
+    )

@@ -47,6 +47,7 @@ from pathlib import Path
 
 from ..master.scenario import ScenarioError, load_scenario, read_toml, resolve_scenario
 from ..master.schema import Field, check, is_number, number, table, text
+from ..shipped import shipped_scenarios
 
 ENGINES = ("cosim", "reference")
 SPACINGS = ("linear", "log")
@@ -166,7 +167,7 @@ SCHEMA = table(
 def load_study(path, *, fmu_dir=None) -> Study:
     """Read and check a study file and its scenario; the cases, each value checked against
     the scenario's FMUs. ScenarioError (naming the file and the key) before anything runs."""
-    path = Path(path)
+    path = resolve_study(path)
     if not path.is_file():
         raise ScenarioError(path, None, None, "no such study file")
     data = read_toml(path)
@@ -199,6 +200,20 @@ def load_study(path, *, fmu_dir=None) -> Study:
     study.cases = _checked_cases(study, fail, fmu_dir)
     _check_chart(study, fail)
     return study
+
+
+def resolve_study(path) -> Path:
+    """A study file: a path, or a name ("active_robustness") looked up in ./scenarios/studies,
+    then among the shipped studies."""
+    given = Path(path)
+    if given.exists() or len(given.parts) > 1:
+        return given
+    file_name = given.name if given.suffix == ".toml" else f"{given.name}.toml"
+    shipped = shipped_scenarios()
+    for folder in (Path("scenarios"), shipped):
+        if folder is not None and (folder / "studies" / file_name).is_file():
+            return folder / "studies" / file_name
+    return given
 
 
 def scenario_path(path: Path, given: str) -> Path:
