@@ -121,7 +121,7 @@ def per_fmu_cost(runtime: str, n: int = 2000) -> dict:
     for folder, label in ((FMU_DIRS[runtime], "real"), (PASSTHROUGH_DIRS[runtime], "passthrough")):
         for name in COMPONENTS:
             inst = load(folder / f"{name}.fmu", f"bench-{runtime}-{label}-{name}")
-            inst.initialise(**CASES[name][1])
+            inst.initialise(**CASES[name][0])
             inputs = read_csv(ROOT / "fmus" / name / "in.csv")
             keys = [k for k in inputs if k != "time"]
             vr_in = (ctypes.c_uint * len(keys))(*[inst.vr[k] for k in keys])

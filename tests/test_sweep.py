@@ -56,7 +56,8 @@ def _study(tmp_path, text: str, name: str = "study.toml"):
 
 
 def _metrics(row: dict) -> dict:
-    return {k: v for k, v in row.items() if "." in k}
+    """The per-stroke metrics of a row ("down.pressure_rise_kPa", ...)."""
+    return {k: v for k, v in row.items() if k.partition(".")[0] in ("down", "up")}
 
 
 def test_a_study_on_two_processes_equals_sequential_runs_and_resumes(tmp_path, fmu_dir):
@@ -86,6 +87,7 @@ def test_a_study_on_two_processes_equals_sequential_runs_and_resumes(tmp_path, f
         }
         assert _metrics(row) == expected  # bit for bit: floats compared with ==
         assert (row["V_t"], row["d"]) == (case.values["V_t"], case.values["d"])
+        assert row["plant.A_t"] == case.overrides["plant.A_t"]  # what the axis set
     assert (out / "study.png").is_file() and (out / "cases.csv").is_file()
     again = run_sweep(study_file, out, workers=2, fmu_dir=fmu_dir)
     assert again.ran == 0 and again.skipped == 6
@@ -206,3 +208,13 @@ def test_the_command_line_refuses_a_bad_study_with_exit_code_2(tmp_path, fmu_dir
     done = subprocess.run([*command, "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
     assert done.returncode == 2 and "plant.V_tank" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_motion_axis_sets_every_instance_that_has_the_parameter(tmp_path, fmu_dir):
+    text = SIX.replace('sets = ["plant.V_t"]', 'sets = ["motion.v_max"]\nas = "factor"')
+    text = text.replace("[0.01, 0.04, 0.16]", "[0.2, 1.0]")
+    study = load_study(_study(tmp_path, text), fmu_dir=fmu_dir)
+    assert [c.overrides["motion.v_max"] for c in study.cases[::2]] == pytest.approx([0.1, 0.5])
+    too_fast = _study(tmp_path, text.replace("[0.2, 1.0]", "[-1.0]"), "fast.toml")
+    with pytest.raises(ScenarioError, match=r"motion\.v_max in"):
+        load_study(too_fast, fmu_dir=fmu_dir)

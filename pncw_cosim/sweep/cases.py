@@ -40,7 +40,8 @@ def worker_folder(fmu_hash: str, fmus: dict[str, bytes], scenario: tuple[str, st
 def run_case(spec: dict, fmus: dict[str, bytes]) -> dict:
     """The row of one case: its number, key, axis values, status, error, wall time, metrics
     (and, with keep_traces, its recorded signals as compressed CSV under "_trace")."""
-    row = {"case": spec["index"], "key": spec["key"], **spec["values"]}
+    # the axis values, and the parameter values they set (a diameter's area, a factor's value)
+    row = {"case": spec["index"], "key": spec["key"], **spec["values"], **spec.get("set", {})}
     started = time.perf_counter()
     try:
         folder = worker_folder(spec["fmu_hash"], fmus, spec["scenario"])

@@ -155,6 +155,7 @@ def _spec(study: Study, case, fmu_hash: str, scenario: tuple[str, str]) -> dict:
         "index": case.index,
         "key": study.case_key(case, fmu_hash),
         "values": case.values,
+        "set": {k: case.overrides[k] for axis in study.axes for k in axis.sets},
         "overrides": case.overrides,
         "fmu_hash": fmu_hash,
         "scenario": scenario,

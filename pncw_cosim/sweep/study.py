@@ -45,7 +45,13 @@ import random
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..master.scenario import ScenarioError, load_scenario, read_toml, resolve_scenario
+from ..master.scenario import (
+    MOTION_KEYS,
+    ScenarioError,
+    load_scenario,
+    read_toml,
+    resolve_scenario,
+)
 from ..master.schema import Field, check, is_number, number, table, text
 from ..shipped import shipped_scenarios
 
@@ -299,36 +305,41 @@ def _setting(axis: Axis, value: float, base: float | None) -> float:
     return int(value) if axis.distribution == "seed" else value
 
 
+def _targets(scenario, key: str) -> list:
+    """The (instance, variable) pairs an override sets: instance.parameter, or motion.name on
+    every instance that has that parameter (as the scenario applies [motion])."""
+    head, _, name = key.partition(".")
+    if head == "motion" and name in MOTION_KEYS:
+        found = [(i, i.variables[name]) for i in scenario.instances.values() if name in i.variables]
+    else:
+        inst = scenario.instances.get(head)
+        found = [(inst, inst.variables[name])] if inst and name in inst.variables else []
+    usable = all(v.causality == "parameter" and v.type != "String" for _, v in found)
+    return found if usable else []
+
+
 def _checked_cases(study: Study, fail, fmu_dir) -> list[Case]:
     """The cases, after the scenario is loaded with the study's overrides and every axis
     parameter (unknown parameters, values out of the FMUs' declared ranges refused)."""
-    keys = [k for a in study.axes for k in a.sets]
     scenario = load_scenario(study.scenario, fmu_dir=fmu_dir, overrides=study.overrides)
-    base = {}
+    targets, base = {}, {}
     for index, axis in enumerate(study.axes):
         for key in axis.sets:
-            instance, _, name = key.partition(".")
-            inst = scenario.instances.get(instance)
-            var = inst.variables.get(name) if inst else None
-            if var is None or var.causality != "parameter" or var.type == "String":
-                raise fail(
-                    f"axes[{index}].sets",
-                    key,
-                    f"a numeric parameter of {study.scenario.name}'s instances",
-                )
-            if axis.meaning == "factor":
-                given = inst.parameters.get(name, var.start)
-                base[key] = float(given)
+            targets[key] = _targets(scenario, key)
+            if not targets[key]:
+                expected = f"a numeric parameter of {study.scenario.name}'s instances, or motion.*"
+                raise fail(f"axes[{index}].sets", key, expected)
+            inst, var = targets[key][0]
+            base[key] = float(inst.parameters.get(var.name, var.start))
     cases = _cases(study, base)
     for case in cases:
-        for key in keys:
-            instance, _, name = key.partition(".")
-            var = scenario.instances[instance].variables[name]
+        for key, pairs in targets.items():
             value = case.overrides[key]
-            if not (is_number(value) and var.minimum <= value <= var.maximum):
-                span = f"[{var.minimum:g}, {var.maximum:g}] {var.unit or '1'}"
-                axis = next(a.name for a in study.axes if key in a.sets)
-                raise fail(f"axes '{axis}'", value, f"{key} in {span} (case {case.index})")
+            for _, var in pairs:
+                if not (is_number(value) and var.minimum <= value <= var.maximum):
+                    span = f"[{var.minimum:g}, {var.maximum:g}] {var.unit or '1'}"
+                    axis = next(a.name for a in study.axes if key in a.sets)
+                    raise fail(f"axes '{axis}'", value, f"{key} in {span} (case {case.index})")
     return cases
 
 
