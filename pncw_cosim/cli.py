@@ -398,7 +398,8 @@ def main(argv: list[str] | None = None) -> int:
     except Interrupted as exc:
         where = getattr(args, "out", None)
         kept = f"; the results so far are in {where}/ (complete: false)" if where else ""
-        print(f"pncw-cosim: {exc.what} at t = {exc.time:.6g} s{kept}", file=sys.stderr)
+        text = getattr(exc, "summary", None) or f"{exc.what} at t = {exc.time:.6g} s{kept}"
+        print(f"pncw-cosim: {text}", file=sys.stderr)
         return 128 + exc.signal
     except (RunError, RuntimeError) as exc:  # SweepError too
         print(f"pncw-cosim: run failed: {exc}", file=sys.stderr)

@@ -88,16 +88,26 @@ def test_libcosim_runs_the_archive_as_our_jacobi_master(tmp_path, fmu_dir):
     np.testing.assert_array_equal(theirs, ours[1:])  # and in fact bit for bit
 
 
-def _rewrite(archive, tmp_path, edit, name="edited.ssp"):
-    """A copy of the archive with its SystemStructure.ssd text edited."""
+def _rewrite(archive, tmp_path, edit, name="edited.ssp", member="SystemStructure.ssd"):
+    """A copy of the archive with the text of one member (the SSD) edited."""
     target = tmp_path / name
     with zipfile.ZipFile(archive) as source, zipfile.ZipFile(target, "w") as out:
         for info in source.infolist():
             data = source.read(info)
-            if info.filename == "SystemStructure.ssd":
+            if info.filename == member:
                 data = edit(data.decode()).encode()
             out.writestr(info, data)
     return target
+
+
+def test_a_parameter_in_another_unit_is_refused(archive, tmp_path):
+    def edit(text):
+        assert 'unit="m/s"' in text
+        return text.replace('unit="m/s"', 'unit="km/h"')
+
+    edited = _rewrite(archive, tmp_path, edit, member="resources/drive.ssv")
+    with pytest.raises(ScenarioError, match=r"@unit' = 'km/h' is invalid: expected 'm/s'"):
+        load_scenario(edited)
 
 
 def _without_annotations(text: str) -> str:

@@ -65,8 +65,9 @@ def test_a_study_on_two_processes_equals_sequential_runs_and_resumes(tmp_path, f
     finished = []
 
     def stop_after_first(text: str) -> None:  # Ctrl-C once the first cases have finished
-        finished.append(text)
-        STOP.signal = 2
+        if text.startswith("cases ["):
+            finished.append(text)
+            STOP.signal = 2
 
     try:
         with pytest.raises(Interrupted):
@@ -218,3 +219,27 @@ def test_a_motion_axis_sets_every_instance_that_has_the_parameter(tmp_path, fmu_
     too_fast = _study(tmp_path, text.replace("[0.2, 1.0]", "[-1.0]"), "fast.toml")
     with pytest.raises(ScenarioError, match=r"motion\.v_max in"):
         load_study(too_fast, fmu_dir=fmu_dir)
+
+
+def test_ctrl_c_on_the_command_line_keeps_the_table_of_what_finished(tmp_path, fmu_dir):
+    import signal
+    import subprocess
+    import sys
+
+    many = _study(tmp_path, SIX.replace("count = 2", "count = 8"))  # 24 cases
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "pncw_cosim.cli", "sweep", str(many), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*command, "--fmu-dir", str(fmu_dir), "--workers", "2", "--no-plots"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    for line in proc.stderr:  # the first progress line: some cases have finished
+        if line.startswith("cases ["):
+            break
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=120) == 130, rest
+    assert "the same command goes on" in rest
+    rows = ResultTable(out).rows
+    assert 1 <= len(rows) < 24 and all(r["status"] == "done" for r in rows.values())

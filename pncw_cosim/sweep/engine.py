@@ -109,6 +109,9 @@ def run_cases(
         table.write()
         return SweepRun(table, 0, skipped, 0, 0.0, 0)
     setup = time.perf_counter()
+    if progress is not None:
+        where = scheduler or f"a local cluster of {workers or os.cpu_count() or 1} processes"
+        progress(f"{len(todo)} cases to run ({skipped} finished before) on {where}")
     client, cluster = _client(scheduler, workers)
     try:
         worker_count = len(client.scheduler_info()["workers"])
@@ -125,7 +128,12 @@ def run_cases(
             if STOP.signal is not None:
                 client.cancel(list(pending))
                 table.write()
-                raise Interrupted(STOP.signal, 0.0)
+                stopped = Interrupted(STOP.signal, 0.0)
+                stopped.summary = (  # what the command line says instead of a time
+                    f"{stopped.what} after {ran} of {len(todo)} cases; the table of what "
+                    f"finished is in {out}/cases.parquet, the same command goes on"
+                )
+                raise stopped
             try:
                 done, pending = wait(pending, timeout=POLL_SECONDS, return_when="FIRST_COMPLETED")
             except TimeoutError:  # none finished within the poll: look at the stop flag again

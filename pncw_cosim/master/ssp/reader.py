@@ -20,6 +20,8 @@ import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree.ElementTree import Element, ParseError, fromstring
 
+from fmpy import read_model_description
+
 from ..scenario import ScenarioError
 from . import FMU_TYPE, NAMESPACES, OSP_TYPE, PARAMETER_SET_TYPE, SCENARIO_TYPE, SSD_NAME
 
@@ -44,6 +46,14 @@ class _Archive:
         except (OSError, zipfile.BadZipFile) as exc:
             raise ScenarioError(path, None, None, f"not a readable SSP archive ({exc})") from None
         self.names = set(self.zip.namelist())
+        self.units: dict[tuple[str, str], tuple[str, str]] = {}  # (component, name) -> unit
+
+    def note_units(self, component: str, values: dict, where: str) -> dict:
+        """The values of a parameter set, their declared units kept for the check."""
+        for name, (_, unit) in values.items():
+            if unit is not None:
+                self.units[(component, name)] = (unit, where)
+        return {name: value for name, (value, _) in values.items()}
 
     def refuse(self, where: str, value, expected: str) -> ScenarioError:
         """The error naming the element (and its value, when it has one)."""
@@ -87,6 +97,7 @@ def scenario_data(path: Path) -> dict:
         raise archive.refuse("ssd:System", len(systems), "exactly one System")
     folder = _unpack_folder(archive)
     _system(archive, systems[0], data, folder)
+    _check_units(archive, data)
     if annotation is not None:
         _apply_annotation(archive, annotation, data)
     return data
@@ -151,12 +162,15 @@ def _system(archive: _Archive, system: Element, data: dict, folder: Path) -> Non
             expected = "a System holds Elements, Connections and ParameterBindings here"
             raise archive.refuse(f"ssd:System/{kind}", None, expected)
     for binding in bindings:  # names "component.parameter", after the components' own
-        for name, value in _parameter_values(archive, binding, "ssd:System").items():
+        for name, (value, unit) in _parameter_values(archive, binding, "ssd:System").items():
             instance, _, parameter = name.partition(".")
             if instance not in data["instances"] or not parameter:
                 expected = f"'component.parameter' with component in {sorted(data['instances'])}"
                 raise archive.refuse("ssd:System/ssd:ParameterBindings", name, expected)
-            data["instances"][instance]["parameters"][parameter] = value
+            values = {parameter: (value, unit)}
+            data["instances"][instance]["parameters"] |= archive.note_units(
+                instance, values, "ssd:System/ssd:ParameterBindings"
+            )
 
 
 def _component(archive: _Archive, element: Element, data: dict, folder: Path) -> None:
@@ -175,7 +189,8 @@ def _component(archive: _Archive, element: Element, data: dict, folder: Path) ->
         child_kind = _name(child)
         if child_kind == "ssd:ParameterBindings":
             for binding in child:
-                table["parameters"].update(_parameter_values(archive, binding, where))
+                values = _parameter_values(archive, binding, where)
+                table["parameters"] |= archive.note_units(name, values, where)
         elif child_kind == "ssd:Annotations":
             for hint in _annotations(element, OSP_TYPE):
                 for step in hint.iter(f"{{{NAMESPACES['osp']}}}StepSizeHint"):
@@ -235,15 +250,30 @@ def _value(archive: _Archive, where: str, parameter: Element):
     kind = _name(typed) if typed is not None else None
     at = f"{where}/ssv:Parameter[@name={name!r}]"
     if kind == "ssv:Real":
-        return _number(archive, f"{at}/ssv:Real/@value", typed)
+        return _number(archive, f"{at}/ssv:Real/@value", typed), typed.get("unit")
     if kind == "ssv:Integer":
         text = typed.get("value", "")
         if not text.strip().lstrip("+-").isdigit():
             raise archive.refuse(f"{at}/ssv:Integer/@value", text, "an integer")
-        return int(text)
+        return int(text), None
     if kind == "ssv:String":
-        return typed.get("value", "")
+        return typed.get("value", ""), None
     raise archive.refuse(at, kind, "a Real, Integer or String value")
+
+
+def _check_units(archive: _Archive, data: dict) -> None:
+    """A Real parameter's unit, where a parameter set declares it, is its FMU's: values are
+    not converted (a pressure in bar would be read as Pa)."""
+    by_instance: dict[str, dict] = {}
+    for (instance, name), (unit, where) in archive.units.items():
+        if instance not in by_instance:
+            fmu = data["instances"][instance]["fmu"]
+            md = read_model_description(fmu, validate=False)
+            by_instance[instance] = {v.name: v.unit or "1" for v in md.modelVariables}
+        expected = by_instance[instance].get(name)
+        if expected is not None and unit != expected:
+            at = f"{where}/ssv:Parameter[@name={name!r}]/@unit"
+            raise archive.refuse(at, unit, f"{expected!r}, the FMU's unit (no conversion here)")
 
 
 def _connection(archive: _Archive, element: Element) -> str:
