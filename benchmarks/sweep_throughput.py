@@ -108,7 +108,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         path = _study_file(Path(folder), args.cases)
         study = load_study(path, fmu_dir=FMUS)
-        fmus, fmu_hash = fmu_bundle(study, FMUS)
+        fmus, fmu_hash = fmu_bundle(study)
         print("sequential ...", flush=True)
         per_case = min(sequential(study, fmus, fmu_hash) for _ in range(args.reps))
         runs = {}

@@ -226,10 +226,14 @@ def _add_set_option(parser) -> None:
     )
 
 
-def _add_fmu_and_plot_options(parser) -> None:
+def _add_fmu_option(parser) -> None:
     parser.add_argument(
         "--fmu-dir", type=Path, help="FMU folder (default: fmus/ beside scenarios/)"
     )
+
+
+def _add_fmu_and_plot_options(parser) -> None:
+    _add_fmu_option(parser)
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
 
 
@@ -271,9 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("scenario", type=Path, help="scenario file, or a shipped one's name")
     export.add_argument("--out", type=Path, required=True, help="the archive to write (.ssp)")
     _add_set_option(export)
-    export.add_argument(
-        "--fmu-dir", type=Path, help="FMU folder (default: fmus/ beside scenarios/)"
-    )
+    _add_fmu_option(export)
     export.set_defaults(handler=cmd_export_ssp)
     sweep = sub.add_parser(
         "sweep",

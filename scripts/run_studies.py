@@ -20,9 +20,8 @@ import numpy as np
 from pncw_cosim.params import default_parameters
 from pncw_cosim.report.docgen import replace_section
 from pncw_cosim.report.tables import markdown_table
-from pncw_cosim.sweep import load_study, run_sweep
+from pncw_cosim.sweep import run_sweep
 from pncw_cosim.sweep.charts import exceedance, study_rows
-from pncw_cosim.sweep.engine import fmu_bundle
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "scenarios" / "studies"
@@ -108,8 +107,7 @@ def main() -> None:
         path, out = STUDIES / f"{name}.toml", args.out / name
         run = run_sweep(path, out, workers=args.workers, fmu_dir=FMUS, progress=print)
         print(f"{name}: {run.ran} run, {run.skipped} reused, {run.failed} failed")
-        study = load_study(path, fmu_dir=FMUS)
-        rows = study_rows(study, run.table, fmu_bundle(study, FMUS)[1])
+        rows = study_rows(run.study, run.table, run.fmu_hash)
         shutil.copyfile(out / f"{name}.png", FIGURES / f"study_{name}.png")
         doc = replace_section(doc, name, summarise(rows))
     DOC.write_text(doc)

@@ -173,7 +173,7 @@ def test_a_diameter_axis_sets_the_area(tmp_path, fmu_dir):
 
 def test_the_reference_engine_cross_checks_a_case(tmp_path, fmu_dir):
     study = load_study(_study(tmp_path, SIX), fmu_dir=fmu_dir)
-    fmus, fmu_hash = fmu_bundle(study, fmu_dir)
+    fmus, fmu_hash = fmu_bundle(study)
     case = study.cases[0]
     rows = {}
     for engine in ("cosim", "reference"):

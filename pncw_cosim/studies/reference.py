@@ -125,20 +125,24 @@ def simulate(
     law: str = "fsmc",
     delay_samples: int = 1,
     velocity: str = "estimated",
+    noise_seed: int = 0,
     dt: float = 1e-3,
     solver: str = "LSODA",
     rtol: float = 1e-9,
 ) -> ReferenceResult:
     """One experiment with the paper's motion: ``conventional`` (tank only) or ``active``.
 
-    For the active method ``law``, ``delay_samples`` and ``velocity`` configure the sampled
-    controller and ``valve`` the spool model ("dynamic": 90 Hz first order; "static").
+    For the active method ``law``, ``delay_samples``, ``velocity`` and ``noise_seed`` (of the
+    pressure sensor's noise, p.sigma_p) configure the sampled controller and ``valve`` the
+    spool model ("dynamic": 90 Hz first order; "static").
     """
     p = p if p is not None else default_parameters()
     rig = Rig(p, method, tank=tank, valve=valve)
     controller = None
     if method == "active":
-        controller = PressureController(p, law, delay_samples=delay_samples, velocity=velocity)
+        controller = PressureController(
+            p, law, delay_samples=delay_samples, velocity=velocity, noise_seed=noise_seed
+        )
     t, X, U = integrate(rig, dt, solver, rtol, controller)
     signals = {name: X[i] for i, name in enumerate(rig.state_names)}
     outs = []

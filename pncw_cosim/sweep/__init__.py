@@ -44,7 +44,7 @@ def run_sweep(
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(study_probe)
     ensure_built(fmu_dir, _fmu_names(study_probe), log=lambda m: progress and progress(m))
     study = load_study(path, fmu_dir=fmu_dir)
-    fmus, fmu_hash = fmu_bundle(study, fmu_dir)
+    fmus, fmu_hash = fmu_bundle(study)
     out = Path(out)
     run = run_cases(
         study,
@@ -56,6 +56,7 @@ def run_sweep(
         retry_failed=retry_failed,
         progress=progress,
     )
+    run.study, run.fmu_hash = study, fmu_hash
     if chart:
         write_chart(study, study_rows(study, run.table, fmu_hash), out)
     return run

@@ -98,6 +98,7 @@ def _reference(scenario_path: Path, folder: Path, overrides: dict):
         tank=TANK_MODELS.key(int(options.get("tank_model", 0))),
         valve=SPOOL_MODELS.key(int(options.get("spool_dynamics", 1))),
         law=CONTROL_LAWS.key(int(options.get("law", 0))),
+        noise_seed=int(options.get("noise_seed", 0)),
     )
     signals = {"pressure": result.signals["P_b"], "motor_force": result.signals["F_m"]}
     metrics = _flatten(run_summary(result.t, signals, p))

@@ -41,15 +41,13 @@ class SweepRun:
     wall_s: float
     workers: int
     setup_s: float = 0.0
+    study: Study | None = None  # set by run_sweep, with the FMUs' hash the keys are made of
+    fmu_hash: str = ""
 
 
-def fmu_bundle(study: Study, fmu_dir: Path) -> tuple[dict[str, bytes], str]:
+def fmu_bundle(study: Study) -> tuple[dict[str, bytes], str]:
     """The FMU files the study's scenario uses, as bytes, and their joint hash."""
-    from ..master import load_scenario
-
-    scenario = load_scenario(study.scenario, fmu_dir=fmu_dir, overrides=study.overrides)
-    files = {inst.fmu: inst.path for inst in scenario.instances.values()}
-    fmus = {name: Path(path).read_bytes() for name, path in sorted(files.items())}
+    fmus = {name: Path(path).read_bytes() for name, path in sorted(study.fmus.items())}
     digest = hashlib.sha256()
     for name, data in fmus.items():
         digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())

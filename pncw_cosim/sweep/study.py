@@ -100,6 +100,7 @@ class Study:
     seed: int
     chart: dict = field(default_factory=dict)
     cases: list[Case] = field(default_factory=list)
+    fmus: dict[str, Path] = field(default_factory=dict)  # the scenario's FMU files by name
 
     def case_key(self, case: Case, fmu_hash: str) -> str:
         """The case's identity: its overrides, the scenario, the engine and the FMUs."""
@@ -203,7 +204,7 @@ def load_study(path, *, fmu_dir=None) -> Study:
         int(data.get("seed", 0)),
         data.get("chart", {}),
     )
-    study.cases = _checked_cases(study, fail, fmu_dir)
+    study.cases, study.fmus = _checked_cases(study, fail, fmu_dir)
     _check_chart(study, fail)
     return study
 
@@ -318,9 +319,10 @@ def _targets(scenario, key: str) -> list:
     return found if usable else []
 
 
-def _checked_cases(study: Study, fail, fmu_dir) -> list[Case]:
+def _checked_cases(study: Study, fail, fmu_dir) -> tuple[list[Case], dict[str, Path]]:
     """The cases, after the scenario is loaded with the study's overrides and every axis
-    parameter (unknown parameters, values out of the FMUs' declared ranges refused)."""
+    parameter (unknown parameters, values out of the FMUs' declared ranges refused); and
+    the scenario's FMU files."""
     scenario = load_scenario(study.scenario, fmu_dir=fmu_dir, overrides=study.overrides)
     targets, base = {}, {}
     for index, axis in enumerate(study.axes):
@@ -340,7 +342,7 @@ def _checked_cases(study: Study, fail, fmu_dir) -> list[Case]:
                     span = f"[{var.minimum:g}, {var.maximum:g}] {var.unit or '1'}"
                     axis = next(a.name for a in study.axes if key in a.sets)
                     raise fail(f"axes '{axis}'", value, f"{key} in {span} (case {case.index})")
-    return cases
+    return cases, {inst.fmu: inst.path for inst in scenario.instances.values()}
 
 
 def _check_chart(study: Study, fail) -> None:
