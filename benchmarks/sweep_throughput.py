@@ -51,7 +51,7 @@ def _study_file(folder: Path, cases: int) -> Path:
 
 def sequential(study, fmus, fmu_hash) -> float:
     """Seconds per case in this process, no Dask (the FMUs' folder written beforehand)."""
-    scenario = (study.scenario.name, study.scenario.read_text())
+    scenario = (study.scenario.name, study.scenario_text)
     run_case(_spec(study, study.cases[0], fmu_hash, scenario), fmus)  # warm: folder, imports
     started = time.perf_counter()
     for case in study.cases:

@@ -114,7 +114,7 @@ def run_cases(
     try:
         worker_count = len(client.scheduler_info()["workers"])
         bundle = client.scatter([fmus], broadcast=True)[0]
-        scenario = (study.scenario.name, study.scenario.read_text())
+        scenario = (study.scenario.name, study.scenario_text)
         started = time.perf_counter()
         pending = {
             client.submit(run_case, _spec(study, case, fmu_hash, scenario), bundle, pure=False)

@@ -43,6 +43,7 @@ import json
 import math
 import random
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 from ..master.scenario import (
@@ -102,10 +103,15 @@ class Study:
     cases: list[Case] = field(default_factory=list)
     fmus: dict[str, Path] = field(default_factory=dict)  # the scenario's FMU files by name
 
+    @cached_property
+    def scenario_text(self) -> str:
+        """The scenario file's text (what the workers get, and part of every case's key)."""
+        return self.scenario.read_text()
+
     def case_key(self, case: Case, fmu_hash: str) -> str:
         """The case's identity: its overrides, the scenario, the engine and the FMUs."""
         text = json.dumps(
-            [self.scenario.read_text(), self.engine, case.overrides, fmu_hash], sort_keys=True
+            [self.scenario_text, self.engine, case.overrides, fmu_hash], sort_keys=True
         )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
