@@ -318,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.set_defaults(handler=cmd_paper)
     build = sub.add_parser(
         "build",
-        help="build the four FMUs",
+        help="build the FMUs",
         description="Build the FMI 2.0 co-simulation FMUs: the native runtime (a C binary "
         "and a bundled CPython, no Python needed on the host) wherever a C compiler is "
         "found, else pythonfmu's binaries.",
@@ -336,7 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="*",
         type=_fmu_name,
         metavar="NAME",
-        help=f"FMUs to build (default all four: {', '.join(COMPONENTS)})",
+        help=f"FMUs to build (default all: {', '.join(COMPONENTS)})",
     )
     build.set_defaults(handler=cmd_build)
     ref = sub.add_parser(

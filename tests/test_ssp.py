@@ -54,6 +54,10 @@ def test_the_archive_is_schema_valid_and_holds_the_scenario(archive, fmu_dir):
         }
     names = zipfile.ZipFile(archive).namelist()
     assert "resources/CylinderTank.fmu" in names and "resources/plant.ssv" in names
+    text = zipfile.ZipFile(archive).read("SystemStructure.ssd").decode()
+    hints = re.findall(r'<osp:StepSizeHint value="([^"]+)"', text)
+    assert hints == ["0.001"] * len(scenario.instances)  # other hosts: every FMU at 1 ms
+    assert '<osp:FixedStepAlgorithm baseStepSize="0.001"' in text
 
 
 def test_our_master_runs_the_archive_bit_for_bit_as_the_scenario(archive, fmu_dir):

@@ -1,4 +1,4 @@
-"""Build the four FMI 2.0 co-simulation FMUs of pncw-cosim with pythonfmu.
+"""Build the FMI 2.0 co-simulation FMUs of pncw-cosim with pythonfmu.
 
 ``python build_fmus.py`` and ``pncw-cosim build`` call :func:`main`; the master calls
 :func:`ensure_built` before a run.

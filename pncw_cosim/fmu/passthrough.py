@@ -1,4 +1,4 @@
-"""Pass-through twins of the four FMUs, for benchmarking the cost of the FMI calls alone.
+"""Pass-through twins of the FMUs, for benchmarking the cost of the FMI calls alone.
 
 Same variables (names, types, causalities, dependencies) as the real FMUs, built the same
 way, but no physics: outputs hold the real model's initial outputs (the rig at rest, within

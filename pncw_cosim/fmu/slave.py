@@ -1,4 +1,4 @@
-"""The FMI 2.0 co-simulation slave shared by the four FMUs (pythonfmu), over the components.
+"""The FMI 2.0 co-simulation slave shared by the FMUs (pythonfmu), over the components.
 
 An FMU is a component (:mod:`pncw_cosim.components`: its :class:`Variable` list and a model
 with ``outputs(time, inputs)``, ``step(time, h, inputs)``, ``get_state()`` and
