@@ -77,3 +77,18 @@ def test_a_damaged_fmu_file_is_one_clear_error(fmu_dir, tmp_path, kind):
             text=True,
         )
         assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_a_file_checked_once_is_checked_again_when_its_bytes_change(fmu_dir, tmp_path):
+    """The check is remembered per content: the same path damaged in place (same size, at
+    once) is refused, not taken from the memory of the good file."""
+    from pncw_cosim.master.scenario import FmuFileError, check_fmu_file
+
+    path = tmp_path / "LinearMotor.fmu"
+    shutil.copyfile(fmu_dir / "LinearMotor.fmu", path)
+    assert check_fmu_file(path).modelName == "LinearMotor"
+    size = path.stat().st_size
+    _damaged("CRC error", fmu_dir / "LinearMotor.fmu", path)
+    assert path.stat().st_size == size
+    with pytest.raises(FmuFileError, match="the archive is damaged"):
+        check_fmu_file(path)

@@ -7,6 +7,7 @@ the offending value, and says what was expected.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import tomllib
@@ -125,7 +126,22 @@ REBUILD = "rebuild it with 'pncw-cosim build' (or fetch it again)"
 def check_fmu_file(fmu_path: Path):
     """The model description of an FMU file checked before any use: a readable zip, a
     modelDescription.xml that parses, a GUID, co-simulation, a binary for this platform,
-    resources present; FmuFileError naming the file and the problem otherwise."""
+    resources present; FmuFileError naming the file and the problem otherwise.
+
+    A file's content is checked once per process: the CRC check decompresses the whole
+    archive (40 ms per FMU, which a study's cases or the paper's runs would pay at every
+    run); a CRC of its raw bytes, to know it again, costs a fiftieth of that.
+    """
+    try:
+        data = Path(fmu_path).read_bytes()
+        identity = (len(data), zlib.crc32(data))  # against accident, not against malice
+    except OSError:
+        identity = None  # the check reports the unreadable file
+    return _checked_fmu_file(Path(fmu_path), identity)
+
+
+@functools.lru_cache(maxsize=64)
+def _checked_fmu_file(fmu_path: Path, identity):
     import platform as _platform
 
     def bad(problem: str) -> FmuFileError:
