@@ -134,11 +134,13 @@ def run_summary(t, signals: dict, p, motion: MotionProfile | None = None, window
     return summary
 
 
-def rest_ripple(t, P_b, p) -> float:
+def rest_ripple(t, P_b, p, windows=None) -> float:
     """Peak-to-peak chamber pressure [Pa] over the experiment's last dwell, the mass at rest
-    after its last stroke: the amplitude of a limit cycle the controller keeps up."""
+    after its last stroke: the amplitude of a limit cycle the controller keeps up. With a
+    scenario's windows [(name, from, to)] (its segments), over the last of them."""
     t, P_b = np.asarray(t), np.asarray(P_b)
-    window = t >= paper_motion(p).moves[-1].t_end
+    start = windows[-1][1] if windows else paper_motion(p).moves[-1].t_end
+    window = t >= start
     if not window.any():
         raise ValueError("no samples in the last dwell")
     return float(P_b[window].max() - P_b[window].min())

@@ -214,3 +214,14 @@ def test_an_infeasible_trajectory_is_refused_before_the_run(tmp_path, fmu_dir):
     command += ["--out", str(tmp_path / "out")]
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     assert done.returncode == 2 and "leaves the stroke" in done.stderr
+
+
+def test_the_rest_ripple_is_taken_over_the_last_segment():
+    from pncw_cosim.metrics import rest_ripple
+
+    t = np.arange(0, 3.0, 1e-3)
+    P_b = P.P_d + np.where(t < 2.5, 5e3, 100.0) * np.sin(2 * np.pi * 20 * t)
+    segments = [("move", 0.0, 2.5), ("settle", 2.5, 3.0)]
+    # 2 x 100 Pa, less what 1 ms samples of a 20 Hz sine miss of its crests (0.2 %)
+    assert rest_ripple(t, P_b, P, segments) == pytest.approx(200.0, rel=3e-3)
+    assert rest_ripple(t, P_b, P) > 9e3  # the paper motion's last dwell starts at 1.92 s

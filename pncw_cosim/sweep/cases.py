@@ -80,7 +80,8 @@ def _cosim(scenario: Path, folder: Path, overrides: dict):
     pressure = result.scenario.metrics.get("pressure")
     if pressure in result.columns:
         p = physical_parameters(result.scenario)
-        metrics["limit_cycle_kPa"] = rest_ripple(result.t, result[pressure], p) / 1e3
+        windows = result.scenario.segments  # the last one, if any, is the rest
+        metrics["limit_cycle_kPa"] = rest_ripple(result.t, result[pressure], p, windows) / 1e3
     return metrics, (result.t, result.columns)
 
 
