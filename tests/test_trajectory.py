@@ -4,6 +4,7 @@ trajectory file, and the drilling cycle co-simulated from a file and from the Tr
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 
@@ -85,7 +86,37 @@ def test_leaving_the_stroke_is_refused_at_its_first_time():
     with pytest.raises(TrajectoryError, match=r"leaves the stroke \[0, L\]") as caught:
         check_trajectory(trajectory, P)
     time = float(str(caught.value).split("t = ")[1].split(" s")[0])
-    assert crossing < time <= crossing + 1e-3  # the first grid point past the crossing
+    assert time == pytest.approx(crossing, abs=2e-6)  # the crossing itself, to 6 digits
+    assert trajectory.reference(time + 1e-6)[0] < 0.0 < trajectory.reference(time - 1e-5)[0]
+
+
+def test_an_excursion_between_the_samples_is_found():
+    # every sample within the stroke; the spline overshoots below 0 after t = 1 s
+    trajectory = sampled_trajectory([0.0, 0.5, 1.0, 3.0], [P.z_top, 0.1, 0.002, 0.002])
+    fine = [(trajectory.reference(k * 1e-4)[0], k * 1e-4) for k in range(30001)]
+    lowest, when = min(fine)
+    first = next(time for z, time in fine if z < 0.0)
+    with pytest.raises(TrajectoryError, match=r"leaves the stroke") as caught:
+        check_trajectory(trajectory, P)
+    found = re.search(r"at t = (\S+) s .* \(z = (\S+) m at t = (\S+) s\)", str(caught.value))
+    start, z, at = map(float, found.groups())
+    assert start == pytest.approx(first, abs=1e-4)  # the first time below 0, not a sample's
+    assert z == pytest.approx(lowest, abs=1e-7) and at == pytest.approx(when, abs=1e-4)
+
+
+def test_the_check_s_work_follows_the_samples_not_the_duration(monkeypatch):
+    # a hold at z_top for 10^5 s: two samples (a 1 ms grid would have had 10^8 points)
+    trajectory = sampled_trajectory([0.0, 1e5], [P.z_top, P.z_top])
+    calls = []
+    original = type(trajectory).on_segment
+
+    def counted(self, i, time):
+        calls.append(time)
+        return original(self, i, time)
+
+    monkeypatch.setattr(type(trajectory), "on_segment", counted)
+    check_trajectory(trajectory, P)
+    assert 0 < len(calls) < 20
 
 
 def test_a_force_beyond_the_motor_s_limit_is_refused():
@@ -198,7 +229,7 @@ def test_an_infeasible_trajectory_is_refused_before_the_run(tmp_path, fmu_dir):
     )
     scenario.write_text(text)
     with pytest.raises(
-        SetupError, match=r"at t = 1\.\d+ s the position -?[\d.e-]+ m leaves the stroke"
+        SetupError, match=r"at t = 1\.\d+ s the position leaves the stroke .* \(z = -[\d.e-]+ m"
     ) as caught:
         run_scenario(scenario, fmu_dir=fmu_dir)
     assert caught.value.result.t.size == 1  # not one step made

@@ -19,16 +19,19 @@ The stroke is the cylinder's, [0, L]; z_bottom bounds the built-in profile only.
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NoReturn
 
 from .drive import balance_force
 from .parameters import Parameters
 
-CHECK_STEP = 1e-3  # s: the grid the check evaluates the spline on
 START_TOLERANCE = 1e-4  # m: how far the first sample may be from the rest position z_top
 MIN_SAMPLES = 2
+
+State = tuple[float, float, float]  # (z [m], v [m/s], a [m/s2])
 
 
 class TrajectoryError(ValueError):
@@ -50,12 +53,16 @@ class SampledTrajectory:
 
     def reference(self, time: float) -> tuple[float, float, float]:
         """(z_ref [m], v_ref [m/s], a_ref [m/s2]) at time [s]."""
-        t, z, m = self.t, self.z, self.curvature
+        t, z = self.t, self.z
         if time <= t[0]:
             return z[0], 0.0, 0.0
         if time >= t[-1]:
             return z[-1], 0.0, 0.0
-        i = bisect.bisect_right(t, time) - 1
+        return self.on_segment(bisect.bisect_right(t, time) - 1, time)
+
+    def on_segment(self, i: int, time: float) -> tuple[float, float, float]:
+        """(z, v, a) of the cubic of segment [t_i, t_i+1] at time (also at its ends)."""
+        t, z, m = self.t, self.z, self.curvature
         h = t[i + 1] - t[i]
         a, b = (t[i + 1] - time) / h, (time - t[i]) / h
         position = a * z[i] + b * z[i + 1] + ((a**3 - a) * m[i] + (b**3 - b) * m[i + 1]) * h * h / 6
@@ -105,7 +112,11 @@ def _clamped_curvatures(t: Sequence[float], z: Sequence[float]) -> tuple[float, 
 
 
 def check_trajectory(trajectory: SampledTrajectory, p: Parameters) -> None:
-    """TrajectoryError naming the first time at which the drive cannot follow (module doc)."""
+    """TrajectoryError naming the first time at which the drive cannot follow (module doc).
+
+    Each segment's cubic is checked exactly, at its ends and at the instants where the
+    position or the force turns (between them both are monotone): the work is proportional
+    to the samples, not to the duration, and no excursion between samples is missed."""
     z0 = trajectory.z[0]
     if abs(z0 - p.z_top) > START_TOLERANCE:
         raise TrajectoryError(
@@ -113,19 +124,104 @@ def check_trajectory(trajectory: SampledTrajectory, p: Parameters) -> None:
             f"(within {START_TOLERANCE * 1e3:g} mm): the servo holds the mass there at the start"
         )
     balance = balance_force(p)
-    steps = math.ceil(trajectory.duration / CHECK_STEP)
-    times = sorted({*(k * CHECK_STEP for k in range(steps + 1)), *trajectory.t})
-    for time in times:
-        z, v, a = trajectory.reference(time)
-        if not 0.0 <= z <= p.L:
+    if abs(balance) > p.F_m_max:  # at rest, before the first sample and after the last
+        _refuse_force(0.0, 0.0, balance, 0.0, 0.0, p)
+
+    def stroke_excess(state: State) -> float:
+        return max(-state[0], state[0] - p.L)
+
+    def force(state: State) -> float:
+        return p.M * state[2] + p.beta * state[1] + balance
+
+    def force_excess(state: State) -> float:
+        return abs(force(state)) - p.F_m_max
+
+    for i in range(len(trajectory.t) - 1):
+        turns_z, turns_f = _turning_times(trajectory, i, p)
+        left = _first_violation(trajectory, i, turns_z, stroke_excess)
+        over = _first_violation(trajectory, i, turns_f, force_excess)
+        if left is not None and (over is None or left[0] <= over[0]):
+            first, worst = left
+            z = trajectory.on_segment(i, worst)[0]
             raise TrajectoryError(
-                f"at t = {time:.6g} s the position {z:.6g} m leaves the stroke [0, L] = "
-                f"[0, {p.L:g}] m"
+                f"at t = {first:.6g} s the position leaves the stroke [0, L] = [0, {p.L:g}] m "
+                f"(z = {z:.6g} m at t = {worst:.6g} s)"
             )
-        force = p.M * a + p.beta * v + balance
-        if abs(force) > p.F_m_max:
-            raise TrajectoryError(
-                f"at t = {time:.6g} s the feed-forward force {force:.6g} N "
-                f"(a = {a:.6g} m/s2, v = {v:.6g} m/s) exceeds the motor's limit "
-                f"F_m_max = {p.F_m_max:g} N"
-            )
+        if over is not None:
+            first, worst = over
+            _, v, a = trajectory.on_segment(i, worst)
+            _refuse_force(first, worst, force((0.0, v, a)), a, v, p)
+
+
+def _refuse_force(
+    first: float, worst: float, force: float, a: float, v: float, p: Parameters
+) -> NoReturn:
+    raise TrajectoryError(
+        f"at t = {first:.6g} s the feed-forward force exceeds the motor's limit "
+        f"F_m_max = {p.F_m_max:g} N ({force:.6g} N at t = {worst:.6g} s: a = {a:.6g} m/s2, "
+        f"v = {v:.6g} m/s)"
+    )
+
+
+def _turning_times(
+    trajectory: SampledTrajectory, i: int, p: Parameters
+) -> tuple[list[float], list[float]]:
+    """The ends of segment i with the instants between them where the velocity (for the
+    position) and the force's derivative (for M*a + beta*v) vanish, in order."""
+    t0, t1 = trajectory.t[i], trajectory.t[i + 1]
+    h = t1 - t0
+    m0, m1 = trajectory.curvature[i], trajectory.curvature[i + 1]
+    slope = (trajectory.z[i + 1] - trajectory.z[i]) / h
+    # v(b) = c2*b^2 + c1*b + c0 on b = (time - t0)/h in [0, 1]
+    c2, c1, c0 = h * (m1 - m0) / 2, h * m0, slope - h * (2 * m0 + m1) / 6
+    # dF/db = M*(m1 - m0) + beta*(2*c2*b + c1)
+    f2, f1 = 2 * p.beta * c2, p.M * (m1 - m0) + p.beta * c1
+    force_turns = [-f1 / f2] if f2 != 0.0 else []
+
+    def times(roots: list[float]) -> list[float]:
+        inner = sorted(t0 + b * h for b in roots if 0.0 < b < 1.0)
+        return [t0, *(x for x in inner if t0 < x < t1), t1]
+
+    return times(_quadratic_roots(c2, c1, c0)), times(force_turns)
+
+
+def _quadratic_roots(c2: float, c1: float, c0: float) -> list[float]:
+    """The real roots of c2*x^2 + c1*x + c0 (a linear or constant one when c2 = 0)."""
+    if c2 == 0.0:
+        return [-c0 / c1] if c1 != 0.0 else []
+    disc = c1 * c1 - 4 * c2 * c0
+    if disc < 0.0:
+        return []
+    q = -(c1 + math.copysign(math.sqrt(disc), c1)) / 2
+    return [q / c2, c0 / q] if q != 0.0 else [0.0]
+
+
+def _first_violation(
+    trajectory: SampledTrajectory, i: int, knots: list[float], excess: Callable[[State], float]
+) -> tuple[float, float] | None:
+    """(first time, worst knot) at which excess(state) > 0 on segment i, where the state is
+    monotone between consecutive knots; None when there is none."""
+
+    def value(time: float) -> float:
+        return excess(trajectory.on_segment(i, time))
+
+    for lo, hi in itertools.pairwise(knots):
+        at_lo, at_hi = value(lo), value(hi)
+        if at_lo > 0.0:
+            return lo, lo if at_lo >= at_hi else hi
+        if at_hi > 0.0:
+            return _bisect_first(value, lo, hi), hi
+    return None
+
+
+def _bisect_first(value: Callable[[float], float], lo: float, hi: float) -> float:
+    """The first time in (lo, hi] where value > 0, given value(lo) <= 0 < value(hi) and a
+    monotone excursion between them (to the resolution of the floats)."""
+    while True:
+        mid = (lo + hi) / 2
+        if not lo < mid < hi:
+            return hi
+        if value(mid) > 0.0:
+            hi = mid
+        else:
+            lo = mid
