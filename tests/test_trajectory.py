@@ -105,18 +105,21 @@ def test_an_excursion_between_the_samples_is_found():
 
 
 def test_the_check_s_work_follows_the_samples_not_the_duration(monkeypatch):
-    # a hold at z_top for 10^5 s: two samples (a 1 ms grid would have had 10^8 points)
-    trajectory = sampled_trajectory([0.0, 1e5], [P.z_top, P.z_top])
+    # a 10^5 s move from z_top up past L, through L at half time (a 1 ms grid: 10^8 points)
+    above = 2 * P.L - P.z_top
+    trajectory = sampled_trajectory([0.0, 1e5], [P.z_top, above])
     calls = []
-    original = type(trajectory).on_segment
+    for name in ("reference", "on_segment"):
+        original = getattr(type(trajectory), name)
 
-    def counted(self, i, time):
-        calls.append(time)
-        return original(self, i, time)
+        def counted(self, *args, original=original):
+            calls.append(args)
+            return original(self, *args)
 
-    monkeypatch.setattr(type(trajectory), "on_segment", counted)
-    check_trajectory(trajectory, P)
-    assert 0 < len(calls) < 20
+        monkeypatch.setattr(type(trajectory), name, counted)
+    with pytest.raises(TrajectoryError, match=r"at t = 50000 s the position leaves"):
+        check_trajectory(trajectory, P)
+    assert 0 < len(calls) < 200  # the segments' ends and turns, one bisection
 
 
 def test_a_force_beyond_the_motor_s_limit_is_refused():
@@ -147,7 +150,10 @@ def test_a_file_with_a_header_and_comments_loads(tmp_path):
     [
         ("t,z\n0,0.19\n0.1,abc\n", "line 3"),
         ("t,z\n0,0.19\n", "at least 2 samples"),
-        ("t,z\n0,0.19\n0.1,0.18\n0.1,0.17\n", "sample 3"),
+        ("t,z\n0,0.19\n0.1,0.18\n0.1,0.17\n", "line 4: expected a time after the previous"),
+        ("t,z\n0.1,0.19\n0.2,0.18\n", "line 2: expected the first sample at time 0 s"),
+        ("t,z\n0,0.19\n0.1,nan\n", "line 3: expected finite numbers"),
+        ("t,z\n0,0.19\n0.1\n", "line 3: expected two or more comma-separated numbers"),
     ],
 )
 def test_a_bad_file_is_refused_naming_file_and_line(tmp_path, text, message):
@@ -159,7 +165,7 @@ def test_a_bad_file_is_refused_naming_file_and_line(tmp_path, text, message):
 
 
 def test_a_missing_file_is_named(tmp_path):
-    with pytest.raises(ComponentError, match=r"trajectory_file 'nope\.csv': no such file"):
+    with pytest.raises(ComponentError, match=r"trajectory_file \S+/nope\.csv: no such file"):
         load_trajectory("nope.csv", str(tmp_path))
     with pytest.raises(ComponentError, match="'trajectory_file' is empty"):
         load_trajectory("", str(tmp_path))

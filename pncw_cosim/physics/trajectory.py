@@ -21,7 +21,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import NoReturn
 
@@ -136,7 +136,7 @@ def check_trajectory(trajectory: SampledTrajectory, p: Parameters) -> None:
     def force_excess(state: State) -> float:
         return abs(force(state)) - p.F_m_max
 
-    for i in range(len(trajectory.t) - 1):
+    for i in _segments_to_examine(trajectory, p, balance):
         turns_z, turns_f = _turning_times(trajectory, i, p)
         left = _first_violation(trajectory, i, turns_z, stroke_excess)
         over = _first_violation(trajectory, i, turns_f, force_excess)
@@ -151,6 +151,30 @@ def check_trajectory(trajectory: SampledTrajectory, p: Parameters) -> None:
             first, worst = over
             _, v, a = trajectory.on_segment(i, worst)
             _refuse_force(first, worst, force((0.0, v, a)), a, v, p)
+
+
+def _segments_to_examine(
+    trajectory: SampledTrajectory, p: Parameters, balance: float
+) -> Iterator[int]:
+    """The segments whose cubic a cheap bound does not clear (a few float operations each,
+    so that 10^6 samples are checked in about a second): on [t_i, t_i+1] the position is
+    within 2/(3*sqrt(3))*h^2/6*(|m_i| + |m_i+1|) of the chord, the acceleration between
+    m_i and m_i+1, the velocity within h/3*(|m_i| + |m_i+1|) of the chord's slope."""
+    t, z, m = trajectory.t, trajectory.z, trajectory.curvature
+    stroke, limit, mass, beta = p.L, p.F_m_max - abs(balance), p.M, abs(p.beta)
+    bow = 2 / (3 * math.sqrt(3)) / 6
+    for i in range(len(t) - 1):
+        h, z0, z1, m0, m1 = t[i + 1] - t[i], z[i], z[i + 1], abs(m[i]), abs(m[i + 1])
+        bend = m0 + m1
+        sag = bow * h * h * bend
+        slope = abs(z1 - z0) / h
+        if (
+            min(z0, z1) - sag >= 0.0
+            and max(z0, z1) + sag <= stroke
+            and mass * max(m0, m1) + beta * (slope + h * bend / 3) <= limit
+        ):
+            continue
+        yield i
 
 
 def _refuse_force(
