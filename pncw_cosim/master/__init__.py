@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 import warnings
 from pathlib import Path
 
 from .runner import STOP, Interrupted, RunError, RunResult, SetupError, run_scenario_object
-from .scenario import ScenarioError, default_fmu_dir, load_scenario, resolve_scenario
+from .scenario import (
+    ScenarioError,
+    default_fmu_dir,
+    load_scenario,
+    read_toml,
+    resolve_scenario,
+)
 
 __all__ = [
     "STOP",
@@ -30,8 +35,8 @@ def _fmu_names(path: Path) -> list[str]:
     if Path(path).suffix == ".ssp":
         return []
     try:
-        data = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError):
+        data = read_toml(Path(path))  # bounded: a FIFO or /dev/zero is refused at once
+    except ScenarioError:
         return []  # load_scenario reports it
     tables = data.get("instances", {})
     names = [t.get("fmu") for t in tables.values() if isinstance(t, dict)]

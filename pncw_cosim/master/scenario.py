@@ -10,6 +10,8 @@ from __future__ import annotations
 import functools
 import math
 import os
+import re
+import stat
 import tomllib
 import zipfile
 import zlib
@@ -362,16 +364,104 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     return scenario_from_data(path, data, fmu_dir=fmu_dir, overrides=overrides)
 
 
+MAX_TOML_BYTES = 2**20  # 1 MiB: the shipped scenarios and studies are a few kB
+MAX_TOML_NESTING = 32  # arrays and tables within each other (the shipped files: 3)
+_KEY = r"""(?:[A-Za-z0-9_-]+|"(?:\\.|[^"\\\n])*"|'[^'\n]*')"""  # a bare or quoted key
+_TOML_TOKENS = re.compile(
+    "|".join(
+        (
+            r"#[^\n]*",  # a comment
+            r'"""(?:\\.|[^\\])*?"""',  # multi-line strings
+            r"'''.*?'''",
+            rf"(?P<key>(?<![A-Za-z0-9_-]){_KEY}(?:[ \t]*\.[ \t]*{_KEY}){{{MAX_TOML_NESTING},}})",
+            r'"(?:\\.|[^"\\\n])*"',  # strings
+            r"'[^'\n]*'",
+            r"(?P<open>[\[{])|(?P<close>[\]}])",
+        )
+    ),
+    re.DOTALL,
+)  # strings and comments are skipped whole; a key of more parts than MAX_TOML_NESTING
+
+
 def read_toml(path: Path) -> dict:
-    """A scenario file's table (ScenarioError for a file that is not readable TOML)."""
+    """A scenario or study file's table: ScenarioError naming the file for one that is not
+    a regular file of at most MAX_TOML_BYTES of UTF-8 TOML nested at most MAX_TOML_NESTING
+    deep (checked before the parser recurses)."""
+    text = read_text_file(path)
+    if _nesting(text) > MAX_TOML_NESTING:
+        raise ScenarioError(
+            path, None, None, f"arrays, tables or keys nested deeper than {MAX_TOML_NESTING} levels"
+        )
     try:
-        return tomllib.loads(path.read_text())
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, "(syntax)", str(exc), "valid TOML") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except RecursionError:  # a nesting the bracket count does not see (dotted keys)
+        data = None
+    if data is None or _depth(data) > MAX_TOML_NESTING:
+        raise ScenarioError(path, None, None, f"keys nested deeper than {MAX_TOML_NESTING} levels")
+    return data
+
+
+def read_text_file(path: Path, limit: int = MAX_TOML_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most limit bytes (a leading BOM dropped): a
+    FIFO, device or folder is refused at once, without blocking (ScenarioError)."""
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise ScenarioError(path, None, None, f"not readable ({exc.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(path, None, None, "not a regular file (a FIFO, device or folder)")
+        if info.st_size > limit:
+            raise ScenarioError(
+                path, None, None, f"{info.st_size} bytes: expected at most {limit} bytes"
+            )
+        with os.fdopen(fd, "rb", closefd=False) as handle:
+            data = handle.read(limit + 1)
+    except OSError as exc:
+        raise ScenarioError(path, None, None, f"not readable ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:  # grown since the check
+        raise ScenarioError(path, None, None, f"more than {limit} bytes: expected at most {limit}")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
         raise ScenarioError(
-            path, None, None, f"not a readable UTF-8 scenario file ({exc})"
+            path, None, None, f"byte {exc.start} is not UTF-8: expected a UTF-8 text file"
         ) from None
+
+
+def _nesting(text: str) -> int:
+    """The deepest nesting of [ and { outside strings and comments, or more than
+    MAX_TOML_NESTING for a dotted key of more parts."""
+    depth = deepest = 0
+    for token in _TOML_TOKENS.finditer(text):
+        kind = token.lastgroup
+        if kind == "key":
+            return MAX_TOML_NESTING + 1
+        if kind == "open":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif kind == "close":
+            depth -= 1
+    return deepest
+
+
+def _depth(data) -> int:
+    """The nesting depth of tables and arrays in a parsed file (without recursion)."""
+    deepest, stack = 0, [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1) for v in value)
+    return deepest
 
 
 def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) -> Scenario:

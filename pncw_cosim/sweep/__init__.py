@@ -66,7 +66,7 @@ def load_study_scenario(path: Path) -> Path:
     """The scenario file a study names (before its FMUs are known)."""
     from ..master.scenario import ScenarioError, read_toml
 
-    if not Path(path).is_file():
+    if not Path(path).exists():
         raise ScenarioError(path, None, None, "no such study file")
     given = read_toml(Path(path)).get("scenario")
     if not isinstance(given, str) or not given:

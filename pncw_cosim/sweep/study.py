@@ -50,6 +50,7 @@ from ..master.scenario import (
     MOTION_KEYS,
     ScenarioError,
     load_scenario,
+    read_text_file,
     read_toml,
     resolve_scenario,
 )
@@ -106,7 +107,7 @@ class Study:
     @cached_property
     def scenario_text(self) -> str:
         """The scenario file's text (what the workers get, and part of every case's key)."""
-        return self.scenario.read_text()
+        return read_text_file(self.scenario)
 
     def case_key(self, case: Case, fmu_hash: str) -> str:
         """The case's identity: its overrides, the scenario, the engine and the FMUs."""
@@ -181,9 +182,9 @@ def load_study(path, *, fmu_dir=None) -> Study:
     """Read and check a study file and its scenario; the cases, each value checked against
     the scenario's FMUs. ScenarioError (naming the file and the key) before anything runs."""
     path = resolve_study(path)
-    if not path.is_file():
+    if not path.exists():
         raise ScenarioError(path, None, None, "no such study file")
-    data = read_toml(path)
+    data = read_toml(path)  # a regular file of bounded size and nesting
 
     def fail(key, value, expected) -> ScenarioError:
         return ScenarioError(path, key, value, expected)
