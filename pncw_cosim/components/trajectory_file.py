@@ -146,7 +146,7 @@ def _samples(text: str, where: str) -> tuple[list[float], list[float]]:
             t.append(time)
             z.append(position)
     except csv.Error:
-        raise ComponentError(f"{where} line {rows.line_num}: not readable as CSV") from None
+        raise ComponentError(f"{where} line {rows.line_num}: {EXPECTED_ROW}") from None
     return t, z
 
 
