@@ -191,6 +191,11 @@ def _trajectory(tmp_path: Path, kind: str, too_many: Path) -> tuple[str, str]:
         return str(secret), f"{secret} line 2: {LINE}"
     if kind == "a FIFO":
         return str(_fifo(tmp_path / "fifo.csv")), NOT_REGULAR
+    if kind == "a FIFO beside":
+        fifo = _fifo(tmp_path / "fifo.csv")
+        return "fifo.csv", f"{fifo}: {NOT_REGULAR}"
+    if kind == "a long name":
+        return "x" * 10**5, "trajectory_file /"
     if kind == "/dev/zero":
         return "/dev/zero", NOT_REGULAR
     if kind == "200 MB":
@@ -208,6 +213,8 @@ TRAJECTORIES = [
     "secret number",
     "a 10 MB value",
     "a FIFO",
+    "a FIFO beside",
+    "a long name",
     "/dev/zero",
     "200 MB",
     "10^6 + 1 samples",

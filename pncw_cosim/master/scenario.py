@@ -287,7 +287,11 @@ def _beside(path: Path, value: str) -> str:
     if not value or Path(value).is_absolute() or path.suffix != ".toml":
         return value
     candidate = path.parent / value
-    return str(candidate.resolve()) if candidate.is_file() else value
+    try:
+        beside = candidate.exists()  # a FIFO or folder too: the FMU refuses it, naming it
+    except (OSError, ValueError):  # a name too long for a file, a NUL: not a file name
+        return value
+    return str(candidate.resolve()) if beside else value
 
 
 def _connection(path, index, text, instances) -> Connection:
