@@ -317,3 +317,11 @@ def test_the_fmu_checks_a_long_hold_in_two_samples(tmp_path, fmus):
     (tmp_path / "hold.csv").write_text("0,0.19\n100000,0.19\n")
     status, log = exit_initialisation(tmp_path, fmus["Trajectory"], str(tmp_path / "hold.csv"))
     assert status == STATUS_OK, log
+
+
+def test_the_docs_state_the_bounds():
+    cosim, fmus = ((ROOT / "docs" / name).read_text() for name in ("cosim.md", "fmus.md"))
+    assert MAX_TOML_BYTES == 2**20 and "at most 1 MiB" in cosim
+    assert f"nested at\n  most {MAX_TOML_NESTING} deep" in cosim
+    assert MAX_BYTES == 64 * 2**20 and "At most 64 MiB" in fmus and "at most 64 MiB" in cosim
+    assert MAX_SAMPLES == 10**6 and "10⁶ samples" in fmus and "10⁶ samples" in cosim
