@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..master import RunError, run_scenario
+from ..master.scenario import read_text_file
 from ..params import default_parameters
 from .reference import simulate
 
@@ -18,7 +19,7 @@ BASE_STEPS = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 5e-3, 10e-3)  # s
 def with_base_step(scenario: Path, base_step: float, folder: Path) -> Path:
     """A copy of the scenario file with another base_step (the controller keeps 10 ms)."""
     lines = []
-    for line in scenario.read_text().splitlines():
+    for line in read_text_file(scenario).splitlines():  # bounded, as every scenario file
         if line.startswith("base_step"):
             line = f"base_step = {base_step!r}"
         lines.append(line)

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import json
 import time
-import tomllib
 from pathlib import Path
 
 from ..master import RunError, ScenarioError, run_scenario
+from ..master.scenario import read_toml
 from ..metrics import experiment_row
 from ..params import SETTING_VELOCITIES, default_parameters
 from ..report.tables import markdown_table
@@ -38,7 +38,7 @@ def experiments(scenarios: Path) -> tuple[list[str], list[float]]:
         raise ScenarioError(
             path, None, None, "no such file: the folder given by --scenarios holds paper.toml"
         )
-    data = tomllib.loads(path.read_text())
+    data = read_toml(path)  # bounded, as every scenario file
     methods = data.get("methods")
     velocities = data.get("velocities", list(SETTING_VELOCITIES))
     if not methods or any(m not in PAPER for m in methods):
