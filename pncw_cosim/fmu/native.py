@@ -7,10 +7,17 @@ arrays arrive as memoryviews of the host's own buffers (references as unsigned 3
 integers, reals as doubles, integers and booleans as C ints); results are written into them.
 FMU states live here, in a registry keyed by small integers: the C side hands the host a
 key, never a pointer to dereference, so a foreign or stale state is refused, not followed.
+Each state belongs to the instance that made it (at most :data:`MAX_STATES_PER_INSTANCE`
+live) and is freed with it. A serialized state carries a keyed BLAKE2b digest of its bytes:
+a damaged state (any single bit flipped) is refused before it is parsed. The key is the
+FMU's GUID, which its model description publishes: the digest detects damage, it does not
+authenticate the state's origin.
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import itertools
 import json
 import struct
@@ -21,9 +28,11 @@ from .slave import Fmi2Status, FmuUsageError
 
 OK, WARNING, DISCARD, ERROR, FATAL = (int(s) for s in list(Fmi2Status)[:5])
 LOG_PENDING = 0x100
-STATE_FORMAT = "pncw-cosim FMU state 1"
+STATE_FORMAT = "pncw-cosim FMU state 2"
 _MAX_STATES = 1_000_000  # a host that never frees its states meets a clear error
-_REGISTRY = "pncw_cosim_fmu_states"
+MAX_STATES_PER_INSTANCE = 1024  # live FMU states of one instance (docs/fmus.md)
+_DIGEST = b',"digest":"'  # the serialized state ends with _DIGEST + 64 hex digits + '"}'
+_REGISTRY = "pncw_cosim_fmu_states_2"  # entries: (GUID, owner's keys, state)
 
 
 def _registry() -> ModuleType:
@@ -38,7 +47,7 @@ def _registry() -> ModuleType:
     return registry
 
 
-_STATES: dict[int, tuple[str, dict]] = _registry().states
+_STATES: dict[int, tuple[str, set, dict]] = _registry().states  # key -> GUID, owner's keys, state
 _KEYS = _registry().keys
 
 
@@ -55,6 +64,8 @@ class Adapter:
         # per list of references a host asks for (its raw bytes): the references and the
         # packer of the values, so that a step's calls decode nothing twice
         self._plans: dict[tuple[bytes, str], tuple] = {}
+        self.n_variables = len(slave.vars)  # the C side refuses a larger nvr at once
+        self._state_keys: set[int] = set()  # this instance's live FMU states
 
     # --- statuses and log ---------------------------------------------------------------------
     def _done(self, status: int = OK) -> int:
@@ -144,6 +155,8 @@ class Adapter:
             self.last_successful_time = time + step
             if not self.slave.log_queue:
                 return OK
+        # a warning completed the step; a discard or an error left the FMU where it was
+        self.last_successful_time = time + step if status == WARNING else self.slave._time
         return self._done(status)
 
     # --- values -------------------------------------------------------------------------------
@@ -255,20 +268,38 @@ class Adapter:
     def get_state(self) -> tuple[int, int]:
         """(status, key) of a new saved state."""
         try:
-            if len(_STATES) >= _MAX_STATES:
-                raise FmuUsageError(f"{_MAX_STATES} FMU states are held: free some first")
-            state = json.loads(json.dumps(self.slave._get_fmu_state()))  # a deep, plain copy
-            key = next(_KEYS)
-            _STATES[key] = (self.guid, state)
+            key = self._keep(json.loads(json.dumps(self.slave._get_fmu_state())))  # a deep copy
         except Exception as exc:
             return self._refuse("fmi2GetFMUstate", exc), 0
         return self._done(), key
+
+    def _keep(self, state: dict) -> int:
+        """The key of a new live state of this instance (FmuUsageError beyond the bounds)."""
+        if len(self._state_keys) >= MAX_STATES_PER_INSTANCE:
+            raise FmuUsageError(
+                f"this instance holds {MAX_STATES_PER_INSTANCE} live FMU states, the most it "
+                "keeps: free some with fmi2FreeFMUstate first"
+            )
+        if len(_STATES) >= _MAX_STATES:
+            raise FmuUsageError(f"{_MAX_STATES} FMU states are held: free some first")
+        key = next(_KEYS)
+        _STATES[key] = (self.guid, self._state_keys, state)
+        self._state_keys.add(key)
+        return key
+
+    def free_instance(self) -> int:
+        """fmi2FreeInstance: every live state of this instance goes with it."""
+        for key in self._state_keys:
+            _STATES.pop(key, None)
+        self._state_keys.clear()
+        return OK
 
     def update_state(self, key: int) -> int:
         """fmi2GetFMUstate into an existing state of this FMU."""
         try:
             self._owned(key, "fmi2GetFMUstate")
-            _STATES[key] = (self.guid, json.loads(json.dumps(self.slave._get_fmu_state())))
+            owner = _STATES[key][1]
+            _STATES[key] = (self.guid, owner, json.loads(json.dumps(self.slave._get_fmu_state())))
         except Exception as exc:
             return self._refuse("fmi2GetFMUstate", exc)
         return self._done()
@@ -285,7 +316,7 @@ class Adapter:
     def free_state(self, key: int) -> int:
         try:
             self._owned(key, "fmi2FreeFMUstate")
-            del _STATES[key]
+            _STATES.pop(key)[1].discard(key)
         except Exception as exc:
             return self._refuse("fmi2FreeFMUstate", exc)
         return self._done()
@@ -294,7 +325,8 @@ class Adapter:
         try:
             state = self._owned(key, "fmi2SerializeFMUstate")
             document = {"format": STATE_FORMAT, "guid": self.guid, "state": state}
-            data = json.dumps(document, allow_nan=False).encode()
+            payload = json.dumps(document, allow_nan=False, separators=(",", ":")).encode()
+            data = payload[:-1] + _DIGEST + _digest(payload, self.guid) + b'"}'
         except Exception as exc:
             return self._refuse("fmi2SerializeFMUstate", exc), b""
         return self._done(), data
@@ -303,8 +335,7 @@ class Adapter:
         try:
             document = _parse_state(data, self.guid)
             self.slave._checked_state(document["state"])  # refused now, not at fmi2SetFMUstate
-            key = next(_KEYS)
-            _STATES[key] = (self.guid, document["state"])
+            key = self._keep(document["state"])
         except Exception as exc:
             return self._refuse("fmi2DeSerializeFMUstate", exc), 0
         return self._done(), key
@@ -313,7 +344,7 @@ class Adapter:
         entry = _STATES.get(key)
         if entry is None:
             raise FmuUsageError(f"state {key:#x} is not a live FMU state of this process")
-        guid, state = entry
+        guid, _, state = entry
         if guid != self.guid:
             raise FmuUsageError(f"the state belongs to another FMU (GUID {guid}), not {self.guid}")
         return state
@@ -330,10 +361,34 @@ class Adapter:
         ), 0.0
 
 
+def _digest(payload: bytes, guid: str) -> bytes:
+    """The hex digest a serialized state of the FMU ``guid`` carries over its payload."""
+    key = hashlib.blake2b(guid.encode()).digest()  # a GUID of any length as a 64-byte key
+    return hashlib.blake2b(payload, key=key, digest_size=32).hexdigest().encode()
+
+
+def _payload(data: bytes, guid: str) -> bytes:
+    """The payload of serialized state bytes whose digest matches, else FmuUsageError."""
+    cut = len(data) - len(_DIGEST) - 64 - 2
+    if cut <= 0 or data[cut : cut + len(_DIGEST)] != _DIGEST or not data.endswith(b'"}'):
+        raise FmuUsageError(
+            f"the {len(data)} bytes are not a serialized pncw-cosim FMU state of format "
+            f"{STATE_FORMAT!r} (no digest at their end)"
+        )
+    payload = data[:cut] + b"}"
+    if not hmac.compare_digest(data[cut + len(_DIGEST) : -2], _digest(payload, guid)):
+        raise FmuUsageError(
+            f"the {len(data)} bytes are not a serialized state of this FMU as it wrote it: "
+            "their digest does not match (damaged, edited or another FMU's)"
+        )
+    return payload
+
+
 def _parse_state(data: bytes, guid: str) -> dict:
     """A serialized state of this FMU, or FmuUsageError saying what is wrong with it."""
+    payload = _payload(bytes(data), guid)  # nothing is parsed before the digest matches
     try:
-        document = json.loads(bytes(data).decode("utf-8"))
+        document = json.loads(payload.decode("utf-8"))
     except (UnicodeDecodeError, ValueError):
         raise FmuUsageError(
             f"the {len(data)} bytes are not a serialized pncw-cosim FMU state (not JSON)"

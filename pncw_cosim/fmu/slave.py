@@ -29,7 +29,14 @@ from types import ModuleType
 from xml.etree.ElementTree import Element, SubElement
 
 from ..components import component, timing
-from ..components.base import DEFAULT_STEP, DEFAULT_STOP_TIME, RESOURCES, ComponentError, Variable
+from ..components.base import (
+    DEFAULT_STEP,
+    DEFAULT_STOP_TIME,
+    RESOURCES,
+    ComponentError,
+    StatelessModel,
+    Variable,
+)
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
 from ..units import UNITS
 from ..version import BUILD_INFO, __version__
@@ -87,6 +94,38 @@ def _variability(var: Variable) -> Fmi2Variability:
     return Fmi2Variability.continuous if var.type == "Real" else Fmi2Variability.discrete
 
 
+class OutputCheck:
+    """The check of a component's Real outputs, made once per FMU: every value finite, each
+    declared range held. :meth:`passes` is the per-step fast path, one expression generated
+    from the declarations (a sum for finiteness, a comparison per declared bound: 0.2-0.4 us,
+    a third of a loop over the variables); :meth:`violation` explains a failure."""
+
+    def __init__(self, variables: tuple[Variable, ...], stateful: bool):
+        self.stateful = stateful  # a step changes more than the clock: check after each step
+        self.variables = [v for v in variables if v.causality == "output" and v.type == "Real"]
+        terms = [f"({' + '.join(f'o[{v.name!r}]' for v in self.variables) or '0.0'}) * 0.0 == 0.0"]
+        for v in self.variables:
+            if v.minimum is not None and math.isfinite(v.minimum):
+                terms.append(f"{float(v.minimum)!r} <= o[{v.name!r}]")
+            if v.maximum is not None and math.isfinite(v.maximum):
+                terms.append(f"o[{v.name!r}] <= {float(v.maximum)!r}")
+        # the names and bounds are the component's own declarations (repr round-trips floats)
+        self._fast = eval(f"lambda o: {' and '.join(terms)}", {})
+
+    def passes(self, outputs: dict) -> bool:
+        # a sum that overflows although every value is finite: the exact check decides
+        return self._fast(outputs) or self.violation(outputs) is None
+
+    def violation(self, outputs: dict) -> str | None:
+        """'name = value unit, expected ...' for the first output failing, else None."""
+        for var in self.variables:
+            value = outputs[var.name]
+            if not var.admits(value):
+                expected = f"expected a finite value in {var.range_text()}"
+                return f"{var.name} = {value!r} {var.unit}, {expected}"
+        return None
+
+
 class PncwSlave(Fmi2Slave):
     """Base of the pncw-cosim FMUs; subclasses set VARIABLES, MODEL and the metadata."""
 
@@ -137,6 +176,8 @@ class PncwSlave(Fmi2Slave):
         self._real_inputs = {vr: v.name for vr, v in real.items() if v.causality == "input"}
         self._output_reads: dict = {}
         self._writers: dict = {}  # list of references -> its setter (real_writer or checked)
+        stateful = not (isinstance(self.MODEL, type) and issubclass(self.MODEL, StatelessModel))
+        self._output_check = OutputCheck(self.VARIABLES, stateful)
 
     # --- registration -------------------------------------------------------------------------
     def _register(self, var: Variable) -> None:
@@ -347,12 +388,20 @@ class PncwSlave(Fmi2Slave):
         except ComponentError as exc:  # its message names the parameter and what is wrong
             raise FmuUsageError(f"{self.modelName}: {exc}") from None
         except (OverflowError, ZeroDivisionError, ValueError) as exc:
-            defaults = {v.name: v.start for v in self.VARIABLES if v.causality == "parameter"}
-            changed = [f"{n} = {x!r}" for n, x in values.items() if x != defaults.get(n)]
             raise FmuUsageError(
                 f"{self.modelName}: the parameters give no usable model ({exc}); changed from "
-                f"the defaults: {', '.join(changed) or 'none'}"
+                f"the defaults: {self._changed_parameters(values)}"
             ) from None
+
+    def _changed_parameters(self, values: dict | None = None) -> str:
+        """The parameters that differ from their defaults, with their values and units."""
+        values = self._values if values is None else values
+        changed = [
+            f"{v.name} = {values[v.name]!r}{'' if v.unit == '1' else ' ' + v.unit}"
+            for v in self.VARIABLES
+            if v.causality == "parameter" and values.get(v.name) != v.start
+        ]
+        return ", ".join(changed) or "none"
 
     def _ensure_model(self):
         if self._model is None:
@@ -364,16 +413,38 @@ class PncwSlave(Fmi2Slave):
         return self._input_values
 
     def _compute_outputs(self) -> dict:
-        self._cache = self._ensure_model().outputs(self._time, self._inputs())
-        return self._cache
+        outputs = self._ensure_model().outputs(self._time, self._inputs())
+        if not self._output_check.passes(outputs):
+            raise FmuUsageError(self._outputs_refused(outputs, f"at t = {self._time!r} s"))
+        self._cache = outputs
+        return outputs
+
+    def _outputs_refused(self, outputs: dict, where: str, values: dict | None = None) -> str:
+        """The message for outputs that fail their check: which output, its value and range,
+        and the parameters changed from the defaults (the usual cause)."""
+        return (
+            f"{self.modelName}: output {self._output_check.violation(outputs)} {where}; "
+            f"check the parameters changed from the defaults: {self._changed_parameters(values)}"
+        )
 
     def _output(self, name: str):
         return (self._cache if self._cache is not None else self._compute_outputs())[name]
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._require("fmi2SetupExperiment")
+        start = float(start_time)
+        if not (math.isfinite(start) and start >= 0.0):
+            raise FmuUsageError(
+                f"fmi2SetupExperiment refused: startTime = {start_time!r} s, expected a finite "
+                "time >= 0 s"
+            )
+        if stop_time is not None and not float(stop_time) >= start:  # NaN refused too
+            raise FmuUsageError(
+                f"fmi2SetupExperiment refused: stopTime = {stop_time!r} s is before startTime "
+                f"= {start_time!r} s"
+            )
         try:
-            self._ticks = timing.whole_ticks(float(start_time), "startTime")
+            self._ticks = timing.whole_ticks(start, "startTime")
         except timing.TimingError as exc:
             raise FmuUsageError(f"fmi2SetupExperiment refused: {exc}") from None
         self._cache = None
@@ -385,8 +456,12 @@ class PncwSlave(Fmi2Slave):
     def exit_initialization_mode(self):
         self._require("fmi2ExitInitializationMode")
         self._model = None
-        self._ensure_model()
         self._cache = None
+        try:
+            self._compute_outputs()  # the first outputs: refused here when nonsense
+        except Exception:
+            self._model = None
+            raise
         self._mode = "stepping"
 
     def terminate(self):
@@ -427,6 +502,14 @@ class PncwSlave(Fmi2Slave):
             )
         self._ticks += steps
         self._cache = None
+        if self._output_check.stateful:  # the new state's outputs, cached for the host's read
+            outputs = self._model.outputs(self._time, self._inputs())
+            if not self._output_check.passes(outputs):
+                self._model.set_state(saved)
+                self._ticks -= steps
+                where = f"after the step from t = {start!r} s over {h!r} s (rolled back)"
+                return self._fail(self._outputs_refused(outputs, where), Fmi2Status.discard)
+            self._cache = outputs
         for message in getattr(self._model, "warnings", ()):  # e.g. a late controller command
             self.log(f"{self.modelName} '{self.instance_name}': {message}", Fmi2Status.warning)
         if getattr(self._model, "warnings", None):
@@ -490,8 +573,12 @@ class PncwSlave(Fmi2Slave):
             model = self._build_model(parameters)
             try:
                 model.set_state(state["model"])
-            except (KeyError, TypeError, ValueError, IndexError) as exc:
+                outputs = model.outputs(timing.seconds(ticks), inputs)
+            except (KeyError, TypeError, ValueError, IndexError, ArithmeticError) as exc:
                 raise FmuUsageError(f"state field 'model' is damaged: {exc!r}") from None
+            if not self._output_check.passes(outputs):
+                where = "of the state's field 'model'"
+                raise FmuUsageError(self._outputs_refused(outputs, where, parameters))
         return parameters, inputs, model
 
     @staticmethod

@@ -7,7 +7,10 @@
  *
  * Safety: every call checks its component against the live instances before touching it;
  * FMU states are keys into the Python side's registry, never pointers followed here; a
- * Python exception becomes fmi2Error with a logged message; fmi2Fatal only when the
+ * Python exception becomes fmi2Error with a logged message; every value handed to Python is
+ * checked (a conversion that fails, such as text that is not UTF-8, is fmi2Error naming the
+ * value, with no exception left pending), and so is every count (nvr larger than the FMU's
+ * variables is refused before any array is read); fmi2Fatal only when the
  * interpreter is unusable (then no call touches Python); the host's logger is called with
  * the GIL released.
  */
@@ -35,6 +38,8 @@
 #define BUNDLED_VERSION "3.11."
 #define LOG_PENDING 0x100
 #define MAX_MESSAGES 64
+#define MAX_CATEGORIES 1024          /* fmi2SetDebugLogging: more categories than any FMU has */
+#define MAX_STATE_BYTES (64u << 20) /* fmi2DeSerializeFMUstate: far above any state's size */
 
 /* --- Python, once per process ------------------------------------------------------------- */
 
@@ -298,7 +303,7 @@ enum {
     M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING, M_SET_INTEGER,
     M_SET_BOOLEAN, M_SET_STRING, M_DO_STEP, M_GET_STATE, M_UPDATE_STATE, M_SET_STATE,
     M_FREE_STATE, M_SERIALIZE_STATE, M_DESERIALIZE_STATE, M_REAL_STATUS, M_TAKE_LOG,
-    M_REAL_PLAN, M_COUNT
+    M_REAL_PLAN, M_FREE_INSTANCE, M_COUNT
 };
 static const char *const METHOD_NAMES[M_COUNT] = {
     [M_SET_DEBUG_LOGGING] = "set_debug_logging", [M_SETUP_EXPERIMENT] = "setup_experiment",
@@ -310,7 +315,8 @@ static const char *const METHOD_NAMES[M_COUNT] = {
     [M_UPDATE_STATE] = "update_state", [M_SET_STATE] = "set_state",
     [M_FREE_STATE] = "free_state", [M_SERIALIZE_STATE] = "serialize_state",
     [M_DESERIALIZE_STATE] = "deserialize_state", [M_REAL_STATUS] = "real_status",
-    [M_TAKE_LOG] = "take_log", [M_REAL_PLAN] = "real_plan"};
+    [M_TAKE_LOG] = "take_log", [M_REAL_PLAN] = "real_plan",
+    [M_FREE_INSTANCE] = "free_instance"};
 _Static_assert(sizeof(fmi2Boolean) == sizeof(fmi2Integer), "Booleans travel as C ints");
 
 /* The per-step fast path: per list of references a host passes to fmi2GetReal or
@@ -335,6 +341,7 @@ typedef struct {
     fmi2ComponentEnvironment environment;
     PyObject *adapter;
     PyObject *methods[M_COUNT];
+    size_t n_variables; /* nvr beyond it is refused before an array is read */
     Message messages[MAX_MESSAGES];
     int n_messages;
     char **strings; /* fmi2GetString's results, valid until the next call */
@@ -441,7 +448,7 @@ static void queue_exception(Instance *c, const char *call) {
     if (str) text = P.PyUnicode_AsUTF8AndSize(str, NULL);
     char message[1536];
     snprintf(message, sizeof message, "%s: %s", call, text ? text : "unknown error");
-    if (!text) P.PyErr_Clear();
+    P.PyErr_Clear(); /* PyObject_Str or the UTF-8 view may have failed: nothing stays pending */
     queue_message(c, fmi2Error, "logStatusError", message);
     if (str) P.Py_DecRef(str);
     if (type) P.Py_DecRef(type);
@@ -463,10 +470,13 @@ static void fetch_log(Instance *c) {
         PyObject *category = item ? P.PyTuple_GetItem(item, 1) : NULL;
         PyObject *text = item ? P.PyTuple_GetItem(item, 2) : NULL;
         if (status && category && text) {
-            queue_message(c, (int)P.PyLong_AsLong(status),
-                          P.PyUnicode_AsUTF8AndSize(category, NULL),
-                          P.PyUnicode_AsUTF8AndSize(text, NULL));
+            int code = (int)P.PyLong_AsLong(status);
+            const char *category_text = P.PyUnicode_AsUTF8AndSize(category, NULL);
+            const char *message = P.PyUnicode_AsUTF8AndSize(text, NULL);
+            queue_message(c, code, category_text ? category_text : "logStatusError",
+                          message ? message : "(a message that is not valid text)");
         }
+        P.PyErr_Clear(); /* a failed conversion above: the next call starts clean */
     }
     P.PyErr_Clear();
     P.Py_DecRef(list);
@@ -520,18 +530,48 @@ static fmi2Status invoke(Instance *c, int method, PyObject *args, PyObject **ext
     return python_status(c, result, METHOD_NAMES[method], extra);
 }
 
+/* A new tuple of the n items (each a new reference, consumed, NULL when its creation failed);
+ * NULL, every item released and no exception pending, when one is NULL or memory is short. */
 static PyObject *tuple_of(int n, PyObject *items[]) {
     PyObject *tuple = P.PyTuple_New(n);
     for (int i = 0; i < n; i++) {
-        if (!items[i]) {
+        if (!items[i] || !tuple) {
             for (int j = i; j < n; j++)
                 if (items[j]) P.Py_DecRef(items[j]);
-            P.Py_DecRef(tuple);
+            if (tuple) P.Py_DecRef(tuple);
+            P.PyErr_Clear();
             return NULL;
         }
         P.PyTuple_SetItem(tuple, i, items[i]); /* steals */
     }
     return tuple;
+}
+
+/* Call a method with the n items as its arguments (see tuple_of); fmi2Error with a message
+ * when they could not be made, and the method is not called. */
+static fmi2Status invoke_with(Instance *c, int method, int n, PyObject *items[], PyObject **extra) {
+    PyObject *args = tuple_of(n, items);
+    if (!args) {
+        char message[256];
+        snprintf(message, sizeof message,
+                 "%s: its arguments could not be handed to Python (out of memory)",
+                 METHOD_NAMES[method]);
+        queue_message(c, fmi2Error, "logStatusError", message);
+        return fmi2Error;
+    }
+    return invoke(c, method, args, extra);
+}
+
+/* Whether nvr values fit the FMU (then nvr * an element size cannot overflow either); else
+ * an error is queued naming nvr. */
+static int count_fits(Instance *c, size_t nvr, const char *call) {
+    if (nvr <= c->n_variables) return 1;
+    char message[256];
+    snprintf(message, sizeof message,
+             "%s: nvr = %zu is more than the FMU's %zu variables: expected at most %zu values",
+             call, nvr, c->n_variables, c->n_variables);
+    queue_message(c, fmi2Error, "logStatusError", message);
+    return 0;
 }
 
 /* With the GIL held: drop every kept plan (their slave is gone at fmi2Reset). */
@@ -575,6 +615,76 @@ static PyObject *real_plan(Instance *c, int kind, const fmi2ValueReference vr[],
 /* fmi2GetReal / fmi2SetReal through their plan (kind 0 / 1). */
 static fmi2Status real_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                               const fmi2Real *values, int kind, const char *call);
+
+/* Queue an error message (printf-like) for the host, handed over when the call ends. */
+static void log_later(Instance *c, const char *format, ...) {
+    char text[1024];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    queue_message(c, fmi2Error, "logStatusError", text);
+}
+
+/* With the GIL held: a new list of the n C strings as Python str, or NULL with a message
+ * naming the first that is NULL or not valid UTF-8 (by its value reference when vr is given,
+ * else by its index); no exception stays pending. */
+static PyObject *text_list(Instance *c, const fmi2String texts[], size_t n,
+                           const fmi2ValueReference vr[], const char *call, const char *what) {
+    PyObject *list = P.PyList_New((Py_ssize_t)n);
+    if (!list) {
+        P.PyErr_Clear();
+        log_later(c, "%s: out of memory for %zu texts", call, n);
+        return NULL;
+    }
+    for (size_t i = 0; i < n; i++) {
+        PyObject *text = texts[i] ? P.PyUnicode_FromString(texts[i]) : NULL;
+        if (!text) {
+            P.PyErr_Clear();
+            char where[64];
+            if (vr) snprintf(where, sizeof where, "for vr %u", (unsigned)vr[i]);
+            else snprintf(where, sizeof where, "%zu", i);
+            log_later(c, "%s: %s %s is %s", call, what, where,
+                      texts[i] ? "not valid UTF-8" : "NULL");
+            P.Py_DecRef(list);
+            return NULL;
+        }
+        P.PyList_SetItem(list, (Py_ssize_t)i, text); /* steals */
+    }
+    return list;
+}
+
+/* With the GIL held: copy the n bytes objects of the list into c->strings; 0 on failure. */
+static int copy_strings(Instance *c, PyObject *list, size_t n) {
+    for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
+    free(c->strings);
+    c->strings = calloc(n, sizeof *c->strings);
+    c->n_strings = c->strings ? n : 0;
+    if (!c->strings) return 0;
+    for (size_t i = 0; i < n; i++) {
+        char *bytes = NULL;
+        Py_ssize_t length = 0;
+        PyObject *item = P.PyList_GetItem(list, (Py_ssize_t)i);
+        if (!item || P.PyBytes_AsStringAndSize(item, &bytes, &length) != 0) return 0;
+        c->strings[i] = copy_text(bytes);
+    }
+    return 1;
+}
+
+/* With the GIL held: the state key the slave returned into *state (the key released); the
+ * status, fmi2Error when the key is not a number. */
+static fmi2Status state_of_key(Instance *c, fmi2Status status, PyObject *key, fmi2FMUstate *state,
+                               const char *call) {
+    unsigned long long value = P.PyLong_AsUnsignedLongLong(key);
+    P.Py_DecRef(key);
+    if (value == (unsigned long long)-1 && P.PyErr_Occurred()) {
+        P.PyErr_Clear();
+        log_later(c, "%s: the slave's state key is not a number", call);
+        return fmi2Error;
+    }
+    if (status <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)value;
+    return status;
+}
 
 #define ENTER(component, call)                                                             \
     Instance *c = registered(component);                                                   \
@@ -724,6 +834,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             P.PyUnicode_FromString(resources), P.PyUnicode_FromString(instanceName),
             P.PyUnicode_FromString(fmuGUID), P.PyUnicode_FromString(""),
             P.PyLong_FromLong(loggingOn), P.PyLong_FromLong(visible)};
+        static const char *const what[] = {"fmuResourceLocation", "instanceName", "fmuGUID"};
+        for (int i = 0; i < 3; i++) {
+            if (!items[i]) {
+                P.PyErr_Clear();
+                char message[256];
+                snprintf(message, sizeof message, "fmi2Instantiate: %s is not valid UTF-8", what[i]);
+                queue_message(c, fmi2Error, "logStatusError", message);
+            }
+        }
         /* the model identifier: the binary's own file name */
         Dl_info self;
         if (dladdr((void *)fmi2Instantiate, &self) && self.dli_fname) {
@@ -734,10 +853,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             P.Py_DecRef(items[3]);
             items[3] = P.PyUnicode_FromString(identifier);
         }
+        int converted = items[0] && items[1] && items[2];
         PyObject *args = tuple_of(6, items);
         c->adapter = args ? P.PyObject_CallObject(instantiate, args) : NULL;
         if (args) P.Py_DecRef(args);
-        if (!c->adapter) queue_exception(c, "fmi2Instantiate");
+        if (!c->adapter && converted) queue_exception(c, "fmi2Instantiate");
     }
     for (int m = 0; c->adapter && m < M_COUNT; m++) {
         c->methods[m] = P.PyObject_GetAttrString(c->adapter, METHOD_NAMES[m]);
@@ -749,6 +869,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         }
     }
     if (c->adapter) {
+        PyObject *count = P.PyObject_GetAttrString(c->adapter, "n_variables");
+        long n = count ? P.PyLong_AsLong(count) : -1;
+        if (count) P.Py_DecRef(count);
+        P.PyErr_Clear();
+        c->n_variables = n > 0 ? (size_t)n : 0; /* unknown: every nvr > 0 is refused */
         PyObject *pending = P.PyObject_CallObject(c->methods[M_TAKE_LOG], NULL);
         if (pending) P.Py_DecRef(pending); /* instantiation chatter: nothing to report */
         else P.PyErr_Clear();
@@ -770,6 +895,9 @@ void fmi2FreeInstance(fmi2Component component) {
     if (!c || !registry_remove(c)) return; /* NULL, freed already or not ours: nothing */
     PyGILState_STATE gil;
     if (gil_take(&gil)) { /* an interpreter being finalised is left alone */
+        PyObject *done = P.PyObject_CallObject(c->methods[M_FREE_INSTANCE], NULL); /* its states */
+        if (done) P.Py_DecRef(done);
+        P.PyErr_Clear();
         drop_plans(c);
         for (int m = 0; m < M_COUNT; m++) P.Py_DecRef(c->methods[m]);
         P.Py_DecRef(c->adapter);
@@ -782,13 +910,20 @@ void fmi2FreeInstance(fmi2Component component) {
 fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn,
                                size_t nCategories, const fmi2String categories[]) {
     ENTER(component, "fmi2SetDebugLogging")
-    PyObject *list = P.PyList_New((Py_ssize_t)nCategories);
-    for (size_t i = 0; list && i < nCategories; i++) {
-        P.PyList_SetItem(list, (Py_ssize_t)i,
-                         P.PyUnicode_FromString(categories && categories[i] ? categories[i] : ""));
+    fmi2Status status = fmi2Error;
+    if (nCategories > MAX_CATEGORIES) {
+        log_later(c, "fmi2SetDebugLogging: nCategories = %zu, expected at most %d", nCategories,
+                  MAX_CATEGORIES);
+    } else if (nCategories > 0 && !categories) {
+        log_later(c, "fmi2SetDebugLogging: categories is NULL for nCategories = %zu", nCategories);
+    } else {
+        PyObject *list = text_list(c, categories, nCategories, NULL, "fmi2SetDebugLogging",
+                                   "category");
+        if (list) {
+            PyObject *items[] = {P.PyLong_FromLong(loggingOn), list};
+            status = invoke_with(c, M_SET_DEBUG_LOGGING, 2, items, NULL);
+        }
     }
-    PyObject *items[] = {P.PyLong_FromLong(loggingOn), list};
-    fmi2Status status = invoke(c, M_SET_DEBUG_LOGGING, tuple_of(2, items), NULL);
     LEAVE(status)
 }
 
@@ -799,7 +934,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDef
     PyObject *items[] = {P.PyLong_FromLong(toleranceDefined), P.PyFloat_FromDouble(tolerance),
                          P.PyFloat_FromDouble(startTime), P.PyLong_FromLong(stopTimeDefined),
                          P.PyFloat_FromDouble(stopTime)};
-    fmi2Status status = invoke(c, M_SETUP_EXPERIMENT, tuple_of(5, items), NULL);
+    fmi2Status status = invoke_with(c, M_SETUP_EXPERIMENT, 5, items, NULL);
     LEAVE(status)
 }
 
@@ -844,13 +979,13 @@ static fmi2Status int_values(fmi2Component component, const fmi2ValueReference v
                              const void *values, int method, int writable, const char *call) {
     ENTER(component, call)
     fmi2Status status = fmi2OK;
-    if (missing_arrays(c, nvr, vr, values)) {
+    if (missing_arrays(c, nvr, vr, values) || !count_fits(c, nvr, call)) {
         status = fmi2Error;
     } else if (nvr > 0) {
         int flags = writable ? PNCW_PYBUF_WRITE : PNCW_PYBUF_READ;
         PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ),
                              view(values, nvr * sizeof(fmi2Integer), flags)};
-        status = invoke(c, method, tuple_of(2, items), NULL);
+        status = invoke_with(c, method, 2, items, NULL);
     }
     LEAVE(status)
 }
@@ -859,7 +994,7 @@ static fmi2Status real_values(fmi2Component component, const fmi2ValueReference 
                               const fmi2Real *values, int kind, const char *call) {
     ENTER(component, call)
     fmi2Status status = fmi2OK;
-    if (missing_arrays(c, nvr, vr, values)) {
+    if (missing_arrays(c, nvr, vr, values) || !count_fits(c, nvr, call)) {
         status = fmi2Error;
     } else if (nvr > 0) {
         PyObject *plan = real_plan(c, kind, vr, nvr);
@@ -907,29 +1042,20 @@ fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[],
                          fmi2String value[]) {
     ENTER(component, "fmi2GetString")
     fmi2Status status = fmi2OK;
-    if (missing_arrays(c, nvr, vr, value)) {
+    if (missing_arrays(c, nvr, vr, value) || !count_fits(c, nvr, "fmi2GetString")) {
         status = fmi2Error;
     } else if (nvr > 0) {
         PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ)};
-        status = invoke(c, M_GET_STRING, tuple_of(1, items), NULL);
+        status = invoke_with(c, M_GET_STRING, 1, items, NULL);
         PyObject *strings = status <= fmi2Warning ? P.PyObject_GetAttrString(c->adapter, "strings") : NULL;
         Py_ssize_t n = strings ? P.PyList_Size(strings) : -1;
-        if (status <= fmi2Warning && n != (Py_ssize_t)nvr) {
+        if (status <= fmi2Warning && (n != (Py_ssize_t)nvr || !copy_strings(c, strings, nvr))) {
             P.PyErr_Clear();
-            queue_message(c, fmi2Error, "logStatusError", "fmi2GetString: wrong number of values");
+            queue_message(c, fmi2Error, "logStatusError",
+                          "fmi2GetString: the slave's strings could not be read (or memory is short)");
             status = fmi2Error;
         } else if (strings) {
-            for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
-            free(c->strings);
-            c->strings = calloc(nvr, sizeof *c->strings);
-            c->n_strings = c->strings ? nvr : 0;
-            for (size_t i = 0; i < c->n_strings; i++) {
-                char *bytes = NULL;
-                Py_ssize_t length = 0;
-                P.PyBytes_AsStringAndSize(P.PyList_GetItem(strings, (Py_ssize_t)i), &bytes, &length);
-                c->strings[i] = copy_text(bytes);
-                value[i] = c->strings[i];
-            }
+            for (size_t i = 0; i < nvr; i++) value[i] = c->strings[i];
         }
         if (strings) P.Py_DecRef(strings);
     }
@@ -940,15 +1066,15 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
                          const fmi2String value[]) {
     ENTER(component, "fmi2SetString")
     fmi2Status status = fmi2OK;
-    if (missing_arrays(c, nvr, vr, value)) {
+    if (missing_arrays(c, nvr, vr, value) || !count_fits(c, nvr, "fmi2SetString")) {
         status = fmi2Error;
     } else if (nvr > 0) {
-        PyObject *list = P.PyList_New((Py_ssize_t)nvr);
-        for (size_t i = 0; list && i < nvr; i++) {
-            P.PyList_SetItem(list, (Py_ssize_t)i, P.PyUnicode_FromString(value[i] ? value[i] : ""));
+        PyObject *list = text_list(c, value, nvr, vr, "fmi2SetString", "value");
+        status = fmi2Error;
+        if (list) {
+            PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ), list};
+            status = invoke_with(c, M_SET_STRING, 2, items, NULL);
         }
-        PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ), list};
-        status = invoke(c, M_SET_STRING, tuple_of(2, items), NULL);
     }
     LEAVE(status)
 }
@@ -961,7 +1087,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
     PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
                          P.PyFloat_FromDouble(communicationStepSize),
                          P.PyLong_FromLong(noSetFMUStatePriorToCurrentPoint)};
-    fmi2Status status = invoke(c, M_DO_STEP, tuple_of(3, items), NULL);
+    fmi2Status status = invoke_with(c, M_DO_STEP, 3, items, NULL);
     LEAVE(status)
 }
 
@@ -1019,14 +1145,11 @@ fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *state) {
         status = fmi2Error;
     } else if (*state) { /* the host reuses a state it holds */
         PyObject *items[] = {key_object(*state)};
-        status = invoke(c, M_UPDATE_STATE, tuple_of(1, items), NULL);
+        status = invoke_with(c, M_UPDATE_STATE, 1, items, NULL);
     } else {
         PyObject *key = NULL;
         status = invoke(c, M_GET_STATE, NULL, &key);
-        if (key) {
-            if (status <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)P.PyLong_AsUnsignedLongLong(key);
-            P.Py_DecRef(key);
-        }
+        if (key) status = state_of_key(c, status, key, state, "fmi2GetFMUstate");
     }
     LEAVE(status)
 }
@@ -1034,7 +1157,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *state) {
 fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate state) {
     ENTER(component, "fmi2SetFMUstate")
     PyObject *items[] = {key_object(state)};
-    fmi2Status status = invoke(c, M_SET_STATE, tuple_of(1, items), NULL);
+    fmi2Status status = invoke_with(c, M_SET_STATE, 1, items, NULL);
     LEAVE(status)
 }
 
@@ -1043,7 +1166,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *state) {
     fmi2Status status = fmi2OK;
     if (state && *state) {
         PyObject *items[] = {key_object(*state)};
-        status = invoke(c, M_FREE_STATE, tuple_of(1, items), NULL);
+        status = invoke_with(c, M_FREE_STATE, 1, items, NULL);
         if (status <= fmi2Warning) *state = NULL;
     }
     LEAVE(status)
@@ -1054,7 +1177,7 @@ static fmi2Status serialize(Instance *c, fmi2FMUstate state) {
     if (c->serialized && c->serialized_key == (uintptr_t)state) return fmi2OK;
     PyObject *items[] = {key_object(state)};
     PyObject *bytes = NULL;
-    fmi2Status status = invoke(c, M_SERIALIZE_STATE, tuple_of(1, items), &bytes);
+    fmi2Status status = invoke_with(c, M_SERIALIZE_STATE, 1, items, &bytes);
     if (bytes) {
         char *data = NULL;
         Py_ssize_t size = 0;
@@ -1105,14 +1228,14 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte seria
     fmi2Status status = fmi2Error;
     if (!state || (!serialized && size)) {
         queue_message(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: NULL argument");
+    } else if (size > MAX_STATE_BYTES) {
+        log_later(c, "fmi2DeSerializeFMUstate: size = %zu bytes, more than any state of this FMU "
+                  "(at most %u)", size, MAX_STATE_BYTES);
     } else {
         PyObject *items[] = {P.PyBytes_FromStringAndSize(serialized ? serialized : "", (Py_ssize_t)size)};
         PyObject *key = NULL;
-        status = invoke(c, M_DESERIALIZE_STATE, tuple_of(1, items), &key);
-        if (key) {
-            if (status <= fmi2Warning) *state = (fmi2FMUstate)(uintptr_t)P.PyLong_AsUnsignedLongLong(key);
-            P.Py_DecRef(key);
-        }
+        status = invoke_with(c, M_DESERIALIZE_STATE, 1, items, &key);
+        if (key) status = state_of_key(c, status, key, state, "fmi2DeSerializeFMUstate");
     }
     LEAVE(status)
 }
@@ -1129,12 +1252,24 @@ fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2St
 
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
     ENTER(component, "fmi2GetRealStatus")
-    PyObject *items[] = {P.PyLong_FromLong((long)s)};
-    PyObject *time = NULL;
-    fmi2Status status = invoke(c, M_REAL_STATUS, tuple_of(1, items), &time);
-    if (time) {
-        if (status <= fmi2Warning && value) *value = P.PyFloat_AsDouble(time);
-        P.Py_DecRef(time);
+    fmi2Status status = fmi2Error;
+    if (!value) {
+        log_later(c, "fmi2GetRealStatus: value is NULL");
+    } else {
+        PyObject *items[] = {P.PyLong_FromLong((long)s)};
+        PyObject *time = NULL;
+        status = invoke_with(c, M_REAL_STATUS, 1, items, &time);
+        if (time) {
+            double t = P.PyFloat_AsDouble(time);
+            if (t == -1.0 && P.PyErr_Occurred()) {
+                P.PyErr_Clear();
+                log_later(c, "fmi2GetRealStatus: the slave's time is not a number");
+                status = fmi2Error;
+            } else if (status <= fmi2Warning) {
+                *value = t;
+            }
+            P.Py_DecRef(time);
+        }
     }
     LEAVE(status)
 }
