@@ -155,8 +155,8 @@ class Adapter:
             self.last_successful_time = time + step
             if not self.slave.log_queue:
                 return OK
-        # a warning completed the step; a discard or an error left the FMU where it was
-        self.last_successful_time = time + step if status == WARNING else self.slave._time
+        if status == WARNING:  # the step completed; a discard or an error left the FMU at
+            self.last_successful_time = time + step  # the last successful time it had
         return self._done(status)
 
     # --- values -------------------------------------------------------------------------------
