@@ -763,9 +763,9 @@ static PyObject *run_bootstrap(Instance *c, const char *resources) {
     if (globals) {
         P.PyDict_SetItemString(globals, "__builtins__", P.PyEval_GetBuiltins());
         PyObject *name = P.PyUnicode_FromString("pncw_cosim_bootstrap");
-        P.PyDict_SetItemString(globals, "__name__", name);
-        P.Py_DecRef(name);
-        done = P.PyEval_EvalCode(code, globals, globals);
+        if (name && P.PyDict_SetItemString(globals, "__name__", name) == 0)
+            done = P.PyEval_EvalCode(code, globals, globals);
+        if (name) P.Py_DecRef(name);
     }
     if (code) P.Py_DecRef(code);
     if (!done) {
