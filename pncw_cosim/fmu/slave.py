@@ -491,25 +491,23 @@ class PncwSlave(Fmi2Slave):
             message, self._refused = self._refused, None
             return self._fail(f"doStep at t = {current_time!r} s refused: {message}")
         start, h = self._time, timing.seconds(steps)
-        saved = self._model.get_state()
+        saved, outputs = self._model.get_state(), None
         try:
             self._model.step(start, h, self._inputs())
+            if self._output_check.stateful:  # the new state's outputs, kept for the host's read
+                outputs = self._model.outputs(timing.seconds(self._ticks + steps), self._inputs())
         except Exception as exc:  # the host gets fmi2Discard, never a crash or garbage
             self._model.set_state(saved)
             return self._fail(
                 f"doStep from t = {start!r} s over {h!r} s could not be completed: {exc}",
                 Fmi2Status.discard,
             )
+        if outputs is not None and not self._output_check.passes(outputs):
+            self._model.set_state(saved)
+            where = f"after the step from t = {start!r} s over {h!r} s (rolled back)"
+            return self._fail(self._outputs_refused(outputs, where), Fmi2Status.discard)
         self._ticks += steps
-        self._cache = None
-        if self._output_check.stateful:  # the new state's outputs, cached for the host's read
-            outputs = self._model.outputs(self._time, self._inputs())
-            if not self._output_check.passes(outputs):
-                self._model.set_state(saved)
-                self._ticks -= steps
-                where = f"after the step from t = {start!r} s over {h!r} s (rolled back)"
-                return self._fail(self._outputs_refused(outputs, where), Fmi2Status.discard)
-            self._cache = outputs
+        self._cache = outputs
         for message in getattr(self._model, "warnings", ()):  # e.g. a late controller command
             self.log(f"{self.modelName} '{self.instance_name}': {message}", Fmi2Status.warning)
         if getattr(self._model, "warnings", None):
