@@ -97,8 +97,8 @@ def _variability(var: Variable) -> Fmi2Variability:
 class OutputCheck:
     """The check of a component's Real outputs, made once per FMU: every value finite, each
     declared range held. :meth:`passes` is the per-step fast path, one expression generated
-    from the declarations (a sum for finiteness, a comparison per declared bound: 0.2-0.4 us,
-    a third of a loop over the variables); :meth:`violation` explains a failure."""
+    from the declarations (a sum for finiteness, a comparison per declared bound: 0.2-0.6 us,
+    against 0.7-0.9 us for a loop over the values); :meth:`violation` explains a failure."""
 
     def __init__(self, variables: tuple[Variable, ...], stateful: bool):
         self.stateful = stateful  # a step changes more than the clock: check after each step
