@@ -36,6 +36,16 @@ class StrokeMetrics:
 
 Window = tuple[str, float, float]  # (name, from [s], to [s])
 
+#: the signals a run's metrics are computed from (:func:`run_summary`), each with its unit
+SIGNAL_UNITS = {
+    "pressure": "Pa",  # chamber B
+    "motor_force": "N",
+    "supply_mass": "kg",  # cumulative
+    "vented_mass": "kg",
+    "position": "m",
+    "reference": "m",
+}
+
 
 def finished_windows(t, motion: MotionProfile) -> list[Window]:
     """The stroke windows the samples at times t [s] cover to their end (all of them for a

@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import re
 import tomllib
 import zipfile
 import zlib
@@ -18,13 +19,14 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from ..metrics import SIGNAL_UNITS
 from ..shipped import shipped_scenarios
-from .schema import check, is_number, scenario_schema
+from .schema import check, did_you_mean, is_number, scenario_schema, shown
 
 INSTANCE_KEYS = {"fmu", "step", "parameters"}
 COUPLINGS = ("gauss-seidel", "jacobi")
 MOTION_KEYS = ("z_top", "z_bottom", "v_max", "a_max", "t_dwell")
-METRIC_ROLES = ("pressure", "motor_force", "supply_mass", "vented_mass", "position", "reference")
+METRIC_ROLES = tuple(SIGNAL_UNITS)  # the signals a run's metrics are taken from
 DEFAULT_METRICS = {
     "pressure": "plant.P_b",
     "motor_force": "drive.F_m",
@@ -45,7 +47,9 @@ class ScenarioError(ValueError):
         if key is None:  # the file as a whole
             super().__init__(f"{path}: {expected}")
         else:
-            super().__init__(f"{path}: key '{key}' = {value!r} is invalid: expected {expected}")
+            super().__init__(
+                f"{path}: key '{key}' = {shown(value)} is invalid: expected {expected}"
+            )
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,11 @@ class Variable:
     dependencies: tuple[str, ...] = ()  # outputs: the variables they depend on directly
     minimum: float = -math.inf  # the declared range (model description)
     maximum: float = math.inf
+    choices: tuple[str, ...] = ()  # an Integer option's names of 0, 1, ...
+
+    def choices_text(self) -> str:
+        """'0 = ideal, 1 = finite' for an option, else ''."""
+        return ", ".join(f"{i} = {name}" for i, name in enumerate(self.choices))
 
 
 @dataclass
@@ -100,6 +109,23 @@ class Scenario:
     record: list[tuple[str, str]]
     metrics: dict[str, str] = field(default_factory=dict)
     segments: list[tuple[str, float, float]] = field(default_factory=list)  # metric windows
+    overrides: dict = field(default_factory=dict)  # {"instance.parameter": value} applied
+
+    def overrides_text(self) -> str:
+        """The overrides in force with their units, e.g. 'plant.D_bore = 63 m'."""
+        return ", ".join(
+            f"{key} = {shown(value)} {self.override_unit(key)}".rstrip()
+            for key, value in self.overrides.items()
+        )
+
+    def override_unit(self, key: str) -> str:
+        """The unit of the parameter an override sets (motion.*: of the instances' one)."""
+        head, _, name = key.partition(".")
+        for inst_name, inst in self.instances.items():
+            var = inst.variables.get(name)
+            if var is not None and head in (inst_name, "motion") and var.type == "Real":
+                return var.unit or "1"
+        return ""
 
     def feeds_through(self, instance: str, variable: str) -> bool:
         """Whether the output depends directly on the instance's inputs (ModelStructure)."""
@@ -180,6 +206,26 @@ def _checked_fmu_file(fmu_path: Path, identity):
     return md
 
 
+#: an option's description as the FMUs write it: "tank model: 0 = ideal (...), 1 = finite (...)"
+_CHOICE = re.compile(r"(?:: |, )(\d+) = ([A-Za-z_][A-Za-z0-9_]*) \(")
+
+
+def option_names(variable) -> tuple[str, ...]:
+    """The names of an Integer option's values 0, 1, ... from its model description: an
+    FMI Enumeration type's items, or its description "what: 0 = name (...), 1 = ..."; ()
+    for an Integer that is not an option (a seed), or when they do not cover its range."""
+    declared = getattr(variable, "declaredType", None)
+    items = getattr(declared, "items", None)
+    if items:
+        return tuple(item.name for item in items)
+    if variable.type != "Integer" or variable.min is None or variable.max is None:
+        return ()
+    found = _CHOICE.findall(variable.description or "")
+    values = [int(i) for i, _ in found]
+    whole = int(variable.min) == 0 and int(variable.max) == len(found) - 1
+    return tuple(name for _, name in found) if whole and values == list(range(len(found))) else ()
+
+
 def _load_variables(fmu_path: Path):
     md = check_fmu_file(fmu_path)
     deps = {u.variable.name: tuple(d.name for d in (u.dependencies or ())) for u in md.outputs}
@@ -195,6 +241,7 @@ def _load_variables(fmu_path: Path):
             deps.get(v.name, ()),
             -math.inf if v.min is None else float(v.min),
             math.inf if v.max is None else float(v.max),
+            option_names(v),
         )
         for v in md.modelVariables
     }
@@ -251,7 +298,12 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
         var = variables.get(key)
         if var is None or var.causality != "parameter":
             names = sorted(n for n, v in variables.items() if v.causality == "parameter")
-            raise ScenarioError(path, full, value, f"a parameter of {md.modelName}: {names}")
+            hint = did_you_mean(key, names)
+            expected = f"a parameter of {md.modelName} (one of {names}){hint}"
+            raise ScenarioError(path, full, value, expected)
+        if var.choices:
+            parameters[key] = _option(path, full, value, var)
+            continue
         if var.type == "String":
             if not isinstance(value, str):
                 raise ScenarioError(path, full, value, "a text (a String parameter)")
@@ -278,6 +330,17 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
     )
 
 
+def _option(path, key, value, var: Variable) -> int:
+    """An option's value from its name ("finite") or its number (1)."""
+    if isinstance(value, str) and value in var.choices:
+        return var.choices.index(value)
+    if is_number(value) and value == int(value) and 0 <= value < len(var.choices):
+        return int(value)
+    hint = did_you_mean(value, var.choices) if isinstance(value, str) else ""
+    expected = f"one of {list(var.choices)} ({var.choices_text()}){hint}"
+    raise ScenarioError(path, key, value, expected)
+
+
 def _beside(path: Path, value: str) -> str:
     """A String parameter that names a file beside the scenario file, as its absolute path
     (a trajectory kept with its scenario); any other text unchanged (an FMU resolves it in
@@ -295,15 +358,8 @@ def _connection(path, index, text, instances) -> Connection:
     left, right = text.split("->")
     (src, out), (dst, inp) = _split(path, key, left), _split(path, key, right)
     for inst, var, want in ((src, out, "output"), (dst, inp, "input")):
-        if inst not in instances:
-            raise ScenarioError(
-                path, key, text, f"a known instance, not '{inst}' (instances: {sorted(instances)})"
-            )
-        v = instances[inst].variables.get(var)
-        if v is None:
-            raise ScenarioError(
-                path, key, text, f"a variable of {inst} ({instances[inst].fmu}), not '{var}'"
-            )
+        _known_variable(path, key, text, instances, inst, var)
+        v = instances[inst].variables[var]
         if v.causality != want:
             raise ScenarioError(
                 path, key, text, f"{inst}.{var} to be an {want}, it is a {v.causality}"
@@ -317,6 +373,38 @@ def _connection(path, index, text, instances) -> Connection:
             f"matching types and units, not {a.type} [{a.unit}] -> {b.type} [{b.unit}]",
         )
     return Connection(src, out, dst, inp)
+
+
+def _known_variable(path, key, text, instances, inst: str, var: str) -> Variable:
+    """The variable ``inst.var``, or ScenarioError naming the unknown instance or variable
+    with the closest known name."""
+    if inst not in instances:
+        hint = did_you_mean(inst, instances)
+        expected = f"a known instance, not '{inst}'{hint} (instances: {sorted(instances)})"
+        raise ScenarioError(path, key, text, expected)
+    variables = instances[inst].variables
+    if var not in variables:
+        hint = did_you_mean(var, variables)
+        expected = f"a variable of {inst} ({instances[inst].fmu}), not '{var}'{hint}"
+        raise ScenarioError(path, key, text, expected)
+    return variables[var]
+
+
+def available_names(folder_name: str = "") -> list[str]:
+    """The names of the scenarios (or, with "studies", the studies) in ./scenarios and
+    among the shipped ones."""
+    names = set()
+    for folder in (Path("scenarios"), shipped_scenarios()):
+        if folder is not None and (folder / folder_name).is_dir():
+            names |= {p.stem for p in (folder / folder_name).glob("*.toml")}
+    return sorted(names)
+
+
+def not_found(path, what: str, folder_name: str = "") -> ScenarioError:
+    """ScenarioError for a file that does not exist: the names there are, the closest."""
+    names = available_names(folder_name)
+    hint = did_you_mean(Path(path).stem, names)
+    return ScenarioError(path, None, None, f"no such {what} file{hint} (shipped: {names})")
 
 
 def resolve_scenario(path) -> Path:
@@ -352,7 +440,7 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     """
     path = resolve_scenario(path)
     if not path.exists():
-        raise ScenarioError(path, None, None, "no such scenario file (nor a shipped one)")
+        raise not_found(path, "scenario")
     if path.suffix == ".ssp":
         from .ssp.reader import scenario_data
 
@@ -397,7 +485,10 @@ def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) 
     }
     order = data.get("order", list(instances))
     if sorted(order) != sorted(instances):
-        raise ScenarioError(path, "order", order, f"each instance once: {sorted(instances)}")
+        unknown = [name for name in order if name not in instances]
+        hint = did_you_mean(unknown[0], instances) if unknown else ""
+        expected = f"each instance once: {sorted(instances)}{hint}"
+        raise ScenarioError(path, "order", order, expected)
     connections = [
         _connection(path, i, text, instances) for i, text in enumerate(data.get("connections", []))
     ]
@@ -408,12 +499,7 @@ def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) 
     _refuse_algebraic_loops(path, connections, instances)
     stop = data.get("stop_time")
     record = _record(path, data.get("record", {}), instances)
-    metrics = {**DEFAULT_METRICS, **data.get("metrics", {})}
-    metrics = {
-        role: name
-        for role, name in metrics.items()
-        if _split(path, f"metrics.{role}", name)[0] in instances
-    }
+    metrics = _metrics(path, data.get("metrics", {}), instances, record)
     segments = _segments(path, data.get("segments", []))
     return Scenario(
         path,
@@ -428,7 +514,32 @@ def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) 
         record,
         metrics,
         segments,
+        overrides,
     )
+
+
+def _metrics(path, table: dict, instances, record) -> dict[str, str]:
+    """The variable of each metric role: the file's, each an existing recorded variable of
+    the role's unit (a pressure in Pa, a force in N, ...); the defaults where their
+    instance and variable exist."""
+    metrics = {
+        role: name
+        for role, name in DEFAULT_METRICS.items()
+        if (parts := name.split("."))[0] in instances and parts[1] in instances[parts[0]].variables
+    }
+    for role, name in table.items():
+        key = f"metrics.{role}"
+        inst, var = _split(path, key, name)
+        variable = _known_variable(path, key, name, instances, inst, var)
+        unit = variable.unit or "1"
+        if unit != SIGNAL_UNITS[role]:
+            expected = f"a variable in {SIGNAL_UNITS[role]} for the {role} metric, not {unit}"
+            raise ScenarioError(path, key, name, expected)
+        if (inst, var) not in record:
+            expected = f"a recorded variable (add {name!r} to record.variables)"
+            raise ScenarioError(path, key, name, expected)
+        metrics[role] = f"{inst}.{var}"
+    return metrics
 
 
 def _segments(path, tables) -> list[tuple[str, float, float]]:
@@ -459,12 +570,9 @@ def _refuse_algebraic_loops(path, connections, instances) -> None:
     def visit(node, trail):
         if node in trail:
             cycle = [*trail[trail.index(node) :], node]
-            raise ScenarioError(
-                path,
-                "connections",
-                " -> ".join(f"{i}.{v}" for i, v in cycle),
-                "no algebraic loop through direct feedthrough",
-            )
+            text = " -> ".join(f"{i}.{v}" for i, v in cycle)
+            expected = f"no algebraic loop through direct feedthrough (the loop {text})"
+            raise ScenarioError(path, "connections", f"{node[0]}.{node[1]}", expected)
         if node in done:
             return
         for nxt in edges.get(node, ()):
@@ -486,11 +594,9 @@ def _record(path, table, instances) -> list[tuple[str, str]]:
         ]
     pairs = []
     for index, text in enumerate(names):
-        inst, var = _split(path, f"record.variables[{index}]", text)
-        if inst not in instances or var not in instances[inst].variables:
-            raise ScenarioError(
-                path, f"record.variables[{index}]", text, "a variable of one of the instances"
-            )
+        key = f"record.variables[{index}]"
+        inst, var = _split(path, key, text)
+        _known_variable(path, key, text, instances, inst, var)
         pairs.append((inst, var))
     return pairs
 
@@ -503,7 +609,7 @@ def _qualified(path, data, overrides: dict, fmu_dir: Path) -> dict:
         if "." in key:
             qualified[key] = value
             continue
-        owners = []
+        owners, parameters = [], set()
         for name, table in data["instances"].items():
             fmu_file = _fmu_path(path, table["fmu"], fmu_dir)
             if not fmu_file.exists():
@@ -512,14 +618,16 @@ def _qualified(path, data, overrides: dict, fmu_dir: Path) -> dict:
                 md = check_fmu_file(fmu_file)
             except FmuFileError:
                 continue  # likewise
-            if any(v.name == key and v.causality == "parameter" for v in md.modelVariables):
+            names = {v.name for v in md.modelVariables if v.causality == "parameter"}
+            parameters |= names
+            if key in names:
                 owners.append(f"{name}.{key}")
         if len(owners) != 1:
             expected = (
                 f"one of {owners} (the parameter is in several instances)"
                 if owners
                 else "'instance.parameter' or 'motion.name', or a parameter name that "
-                "one instance has"
+                f"one instance has{did_you_mean(key, parameters)}"
             )
             raise ScenarioError(path, key, value, expected)
         qualified[owners[0]] = value
@@ -540,11 +648,8 @@ def _apply_overrides(path, data, overrides) -> dict:
             inst = data["instances"][head]
             inst["parameters"] = {**inst.get("parameters", {}), name: value}
         else:
-            raise ScenarioError(
-                path,
-                key,
-                value,
-                "'instance.parameter' or 'motion.name' "
-                f"with instance in {sorted(data['instances'])}",
-            )
+            names = sorted(data["instances"])
+            hint = did_you_mean(head, [*names, "motion"]) if name else ""
+            expected = f"'instance.parameter' or 'motion.name' with instance in {names}{hint}"
+            raise ScenarioError(path, key, value, expected)
     return data

@@ -9,6 +9,7 @@ the messages are the point, and TOML's types are few.
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -29,6 +30,29 @@ class Field:
     item: Field | None = None  # list items, or the values of a table of free keys
     keys: dict[str, Field] = field(default_factory=dict)  # a table's known keys
     required: bool = False
+
+
+#: the longest value a message quotes; past it, cut with an ellipsis
+SHOWN_LENGTH = 60
+
+
+def shown(value, limit: int = SHOWN_LENGTH) -> str:
+    """A value as a message quotes it: its repr, cut to ``limit`` characters with an ellipsis
+    (an integer too long for Python to print is named by its number of digits)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer past Python's digit limit for int -> str (4300)
+        digits = int(abs(value).bit_length() * math.log10(2)) + 1
+        return f"an integer of about {digits} digits"
+    except RecursionError:
+        return f"a deeply nested {type(value).__name__}"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def did_you_mean(word, names) -> str:
+    """'; did you mean 'x'?' for the name closest to word among names, else ''."""
+    close = difflib.get_close_matches(str(word), [str(n) for n in names], n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def is_number(value) -> bool:
