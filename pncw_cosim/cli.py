@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .components import COMPONENTS
 from .master.scenario import ScenarioError
+from .master.schema import shown
 from .params import (
     PARAMETERS_BY_NAME,
     SETTING_VELOCITIES,
@@ -59,6 +60,17 @@ def _velocities(text: str) -> list[float]:
     if not values or any(not v > 0 for v in values):
         raise argparse.ArgumentTypeError(f"--velocities {text!r}: expected positive m/s values")
     return values
+
+
+def _positive_count(text: str) -> int:
+    """A whole number of at least 1 (worker processes)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{shown(text)}: expected a whole number of at least 1")
+    return value
 
 
 def _scenario_overrides(items: list[str]) -> dict[str, float | str]:
@@ -294,7 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", type=Path, required=True, help="results folder")
     sweep.add_argument("--scheduler", help="address of a Dask scheduler, e.g. tcp://host:8786")
     sweep.add_argument(
-        "--workers", type=int, help="worker processes of the local cluster (default: cores)"
+        "--workers",
+        type=_positive_count,
+        help="worker processes of the local cluster (default: cores)",
     )
     sweep.add_argument(
         "--retry-failed", action="store_true", help="run the cases that failed before again"

@@ -25,6 +25,7 @@ LAYERS = (
     ("studies",),
     ("sweep",),
     ("cli", "__init__"),
+    ("__main__",),  # python -m pncw_cosim: the command line
 )
 LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}
 #: layers below a layer that it still may not use: the master knows no physics
@@ -119,7 +120,7 @@ def test_readme_states_the_layer_order():
     assert stated, "README.md has no line 'Layers, bottom to top: ...'"
     assert stated.group(1).strip().rstrip(".") == layer_order_text().replace(
         "__init__", "`pncw_cosim`"
-    )
+    ).replace("__main__", "`__main__`")
 
 
 def test_the_check_sees_a_violation(tmp_path):

@@ -31,9 +31,11 @@ def _fmu_names(path: Path) -> list[str]:
         return []
     try:
         data = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError):
+    except (OSError, ValueError):  # TOML, UTF-8 or tomllib's integer-length errors
         return []  # load_scenario reports it
     tables = data.get("instances", {})
+    if not isinstance(tables, dict):
+        return []  # load_scenario reports it
     names = [t.get("fmu") for t in tables.values() if isinstance(t, dict)]
     return [n for n in names if isinstance(n, str) and not n.endswith(".fmu")]
 
@@ -69,7 +71,7 @@ def run_scenario(
     and the time left (the CLI prints the same lines).
     """
     from ..fmu.build import ensure_built
-    from .experiment import stop_time_of, summary_of, warnings_of
+    from .experiment import check_times, stop_time_of, summary_of, warnings_of
     from .results import check_output_folder, mark_superseded, write_results
 
     path = resolve_scenario(path)
@@ -82,12 +84,15 @@ def run_scenario(
     scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
     try:
         stop = stop_time_of(scenario)
+        check_times(scenario, stop)
         for warning in [*_check_size(scenario, stop, force), *warnings_of(scenario)]:
             warnings.warn(warning, stacklevel=2)
             if progress is not None:
                 progress(f"warning: {warning}")
         result = run_scenario_object(scenario, stop, _stepping(progress, stop))
     except RunError as exc:
+        if scenario.overrides and not isinstance(exc, Interrupted):  # the likely cause
+            exc.args = (f"{exc} (overrides in force: {scenario.overrides_text()})",)
         if exc.result is not None:  # the strokes that finished keep their metrics
             exc.result.metrics = summary_of(exc.result)
             if out is not None:
@@ -106,7 +111,7 @@ def export_ssp(path, out, *, fmu_dir=None, overrides=None, build=True, progress=
     runs in our master (``run_scenario("rig.ssp")``) bit for bit as the scenario does.
     """
     from ..fmu.build import ensure_built
-    from .experiment import stop_time_of
+    from .experiment import check_times, stop_time_of
     from .ssp.writer import write_ssp
 
     path = resolve_scenario(path)
@@ -116,7 +121,9 @@ def export_ssp(path, out, *, fmu_dir=None, overrides=None, build=True, progress=
     if build:
         ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))
     scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
-    return write_ssp(scenario, stop_time_of(scenario), Path(out))
+    stop = stop_time_of(scenario)
+    check_times(scenario, stop)
+    return write_ssp(scenario, stop, Path(out))
 
 
 def _stepping(progress, stop: float):

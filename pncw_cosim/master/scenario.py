@@ -11,6 +11,7 @@ import functools
 import math
 import os
 import re
+import sys
 import tomllib
 import zipfile
 import zlib
@@ -114,17 +115,20 @@ class Scenario:
     def overrides_text(self) -> str:
         """The overrides in force with their units, e.g. 'plant.D_bore = 63 m'."""
         return ", ".join(
-            f"{key} = {shown(value)} {self.override_unit(key)}".rstrip()
+            f"{key} = {value:.12g}{self.override_unit(key)}"
+            if is_number(value)
+            else f"{key} = {shown(value)}"
             for key, value in self.overrides.items()
         )
 
     def override_unit(self, key: str) -> str:
-        """The unit of the parameter an override sets (motion.*: of the instances' one)."""
+        """' m', the unit of the Real parameter an override sets (motion.*: the instances'
+        one), to follow its value; '' for a dimensionless or non-Real one."""
         head, _, name = key.partition(".")
         for inst_name, inst in self.instances.items():
             var = inst.variables.get(name)
             if var is not None and head in (inst_name, "motion") and var.type == "Real":
-                return var.unit or "1"
+                return f" {var.unit}" if var.unit and var.unit != "1" else ""
         return ""
 
     def feeds_through(self, instance: str, variable: str) -> bool:
@@ -404,7 +408,8 @@ def not_found(path, what: str, folder_name: str = "") -> ScenarioError:
     """ScenarioError for a file that does not exist: the names there are, the closest."""
     names = available_names(folder_name)
     hint = did_you_mean(Path(path).stem, names)
-    return ScenarioError(path, None, None, f"no such {what} file{hint} (shipped: {names})")
+    expected = f"no such {what} file{hint} ({what} names: {', '.join(names)})"
+    return ScenarioError(path, None, None, expected)
 
 
 def resolve_scenario(path) -> Path:
@@ -446,8 +451,21 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
 
         data = scenario_data(path)
     else:
-        data = read_toml(path)
+        data = read_table(path)
     return scenario_from_data(path, data, fmu_dir=fmu_dir, overrides=overrides)
+
+
+def read_table(path: Path) -> dict:
+    """read_toml, with tomllib's own ValueError for an integer past Python's digit limit
+    (it names no key) as a ScenarioError."""
+    try:
+        return read_toml(path)
+    except ScenarioError:
+        raise
+    except ValueError:  # read_toml catches the others
+        limit = sys.get_int_max_str_digits()
+        expected = f"a scenario file whose integers have at most {limit} digits"
+        raise ScenarioError(path, None, None, expected) from None
 
 
 def read_toml(path: Path) -> dict:

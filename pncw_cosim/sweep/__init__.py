@@ -64,11 +64,11 @@ def run_sweep(
 
 def load_study_scenario(path: Path) -> Path:
     """The scenario file a study names (before its FMUs are known)."""
-    from ..master.scenario import ScenarioError, read_toml
+    from ..master.scenario import ScenarioError, not_found, read_table
 
     if not Path(path).is_file():
-        raise ScenarioError(path, None, None, "no such study file")
-    given = read_toml(Path(path)).get("scenario")
+        raise not_found(path, "study", "studies")
+    given = read_table(Path(path)).get("scenario")
     if not isinstance(given, str) or not given:
         raise ScenarioError(path, "scenario", given, "a scenario name or path")
     return scenario_path(Path(path), given)

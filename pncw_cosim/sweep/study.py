@@ -49,11 +49,13 @@ from pathlib import Path
 from ..master.scenario import (
     MOTION_KEYS,
     ScenarioError,
+    available_names,
     load_scenario,
-    read_toml,
+    not_found,
+    read_table,
     resolve_scenario,
 )
-from ..master.schema import Field, check, is_number, number, table, text
+from ..master.schema import Field, check, did_you_mean, is_number, number, table, text
 from ..shipped import shipped_scenarios
 
 ENGINES = ("cosim", "reference")
@@ -182,8 +184,8 @@ def load_study(path, *, fmu_dir=None) -> Study:
     the scenario's FMUs. ScenarioError (naming the file and the key) before anything runs."""
     path = resolve_study(path)
     if not path.is_file():
-        raise ScenarioError(path, None, None, "no such study file")
-    data = read_toml(path)
+        raise not_found(path, "study", "studies")
+    data = read_table(path)
 
     def fail(key, value, expected) -> ScenarioError:
         return ScenarioError(path, key, value, expected)
@@ -192,7 +194,10 @@ def load_study(path, *, fmu_dir=None) -> Study:
     given = data["scenario"]
     scenario = scenario_path(path, given)
     if not Path(scenario).is_file():
-        raise fail("scenario", given, "a scenario file beside the study, or a shipped name")
+        names = available_names()
+        hint = did_you_mean(Path(given).stem, names)
+        expected = f"a scenario file beside the study, or one of {names}{hint}"
+        raise fail("scenario", given, expected)
     axes = [_axis(fail, i, table) for i, table in enumerate(data["axes"])]
     names = [a.name for a in axes]
     for i, name in enumerate(names):
@@ -336,7 +341,8 @@ def _checked_cases(study: Study, fail, fmu_dir) -> tuple[list[Case], dict[str, P
             targets[key] = _targets(scenario, key)
             if not targets[key]:
                 expected = f"a numeric parameter of {study.scenario.name}'s instances, or motion.*"
-                raise fail(f"axes[{index}].sets", key, expected)
+                hint = did_you_mean(key, _numeric_parameters(scenario))
+                raise fail(f"axes[{index}].sets", key, expected + hint)
             inst, var = targets[key][0]
             base[key] = float(inst.parameters.get(var.name, var.start))
     cases = _cases(study, base)
@@ -349,6 +355,16 @@ def _checked_cases(study: Study, fail, fmu_dir) -> tuple[list[Case], dict[str, P
                     axis = next(a.name for a in study.axes if key in a.sets)
                     raise fail(f"axes '{axis}'", value, f"{key} in {span} (case {case.index})")
     return cases, {inst.fmu: inst.path for inst in scenario.instances.values()}
+
+
+def _numeric_parameters(scenario) -> list[str]:
+    """Every 'instance.parameter' of the scenario an axis may set."""
+    return [
+        f"{name}.{var.name}"
+        for name, inst in scenario.instances.items()
+        for var in inst.variables.values()
+        if var.causality == "parameter" and var.type != "String"
+    ]
 
 
 def _check_chart(study: Study, fail) -> None:
