@@ -114,7 +114,10 @@ def test_scenario_errors_name_the_file_key_and_value(fmu_dir, tmp_path, key, old
 
 
 def test_a_failing_fmu_mid_run_ends_with_partial_results(fmu_dir, tmp_path):
-    with pytest.raises(RunError) as info:  # a valve 2000 times too large drives P_b below 0
+    with (
+        pytest.raises(RunError) as info,  # a valve 2000 times too large drives P_b below 0
+        pytest.warns(UserWarning, match="valve.k_v = 0.005 m2/V is 2.14e"),
+    ):
         run_scenario(
             SCENARIOS / "active.toml", fmu_dir=fmu_dir, out=tmp_path, overrides={"valve.k_v": 5e-3}
         )
@@ -155,7 +158,10 @@ def test_console_script_runs_the_active_scenario_end_to_end(tmp_path):
         text=True,
     )
     assert bad.returncode == 1 and "instance 'plant'" in bad.stderr
-    assert len(bad.stderr.strip().splitlines()) == 1  # a one-line reason
+    lines = [line for line in bad.stderr.splitlines() if not line.startswith("t = ")]
+    warning, reason = lines  # a one-line reason, after the warning about k_v
+    assert warning.startswith("warning: valve.k_v = 0.005 m2/V is 2.14e+03 times its default")
+    assert reason.endswith("(overrides in force: valve.k_v = 0.005 m2/V)")
 
 
 def _run_in_process(args):
