@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from pncw_cosim.master import RunError, ScenarioError, load_scenario, run_scenario
+from pncw_cosim.master import RunError, ScenarioError, SetupError, load_scenario, run_scenario
 from pncw_cosim.master.experiment import override_warnings
 from pncw_cosim.master.scenario import option_names
 from pncw_cosim.master.schema import SHOWN_LENGTH, shown
@@ -55,6 +55,18 @@ def test_a_refused_run_names_the_overrides_in_force_with_their_units(fmu_dir, tm
     with pytest.raises(RunError) as info, pytest.warns(UserWarning, match="D_bore"):
         run_scenario(ACTIVE, fmu_dir=fmu_dir, overrides={"plant.D_bore": 63.0}, plots=False)
     assert str(info.value).endswith("(overrides in force: plant.D_bore = 63 m)")
+
+
+def test_a_refusal_at_setup_names_the_overrides_and_exits_2(fmu_dir, tmp_path):
+    overrides = {"drive.reference": "file", "drive.trajectory_file": "nope.csv"}
+    with pytest.raises(SetupError) as info:
+        run_scenario(ACTIVE, fmu_dir=fmu_dir, overrides=overrides, plots=False)
+    assert str(info.value).endswith(
+        "(overrides in force: drive.reference = 'file', drive.trajectory_file = 'nope.csv')"
+    )
+    sets = ["--set", "drive.reference=file", "--set", "drive.trajectory_file=nope.csv"]
+    proc = cli("run", "active", "--fmu-dir", fmu_dir, "--out", tmp_path / "o", *sets)
+    assert "overrides in force: drive.reference = 'file'" in one_error_line(proc)
 
 
 def test_a_refused_run_without_overrides_names_none(fmu_dir, tmp_path):

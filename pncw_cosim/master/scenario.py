@@ -215,13 +215,9 @@ _CHOICE = re.compile(r"(?:: |, )(\d+) = ([A-Za-z_][A-Za-z0-9_]*) \(")
 
 
 def option_names(variable) -> tuple[str, ...]:
-    """The names of an Integer option's values 0, 1, ... from its model description: an
-    FMI Enumeration type's items, or its description "what: 0 = name (...), 1 = ..."; ()
-    for an Integer that is not an option (a seed), or when they do not cover its range."""
-    declared = getattr(variable, "declaredType", None)
-    items = getattr(declared, "items", None)
-    if items:
-        return tuple(item.name for item in items)
+    """The names of an Integer option's values 0, 1, ... from its model description, where
+    the FMUs write them (physics.choices): "what: 0 = name (...), 1 = ..."; () for an
+    Integer that is not an option (a seed), or when the names do not cover its range."""
     if variable.type != "Integer" or variable.min is None or variable.max is None:
         return ()
     found = _CHOICE.findall(variable.description or "")
