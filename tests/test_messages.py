@@ -301,3 +301,43 @@ def test_a_worker_count_below_one_is_refused_by_the_parser(tmp_path, workers):
     line = one_error_line(cli("sweep", "gain_map", "--out", tmp_path / "s", "--workers", workers))
     assert line.startswith("pncw-cosim sweep: error: argument --workers: ")
     assert line.endswith("expected a whole number of at least 1") and len(line) < 160
+
+
+STUDY = """
+scenario = "{scenario}"
+[[axes]]
+name = "V_t"
+sets = ["{sets}"]
+values = [0.01, 0.04]
+"""
+
+
+@pytest.mark.parametrize(
+    "scenario,sets,key,hint",
+    [
+        ("conventinal", "plant.V_t", "scenario", "did you mean 'conventional'?"),
+        ("conventional", "plant.V_tank", "axes[0].sets", "did you mean 'plant.V_t'?"),
+    ],
+)
+def test_a_study_s_unknown_scenario_or_parameter_gets_the_closest(
+    fmu_dir, tmp_path, scenario, sets, key, hint
+):
+    pytest.importorskip("distributed")
+    from pncw_cosim.sweep import load_study
+
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY.format(scenario=scenario, sets=sets))
+    with pytest.raises(ScenarioError) as info:
+        load_study(path, fmu_dir=fmu_dir)
+    assert f"key '{key}'" in str(info.value) and hint in str(info.value)
+
+
+def test_a_study_whose_segments_end_after_the_run_is_refused_before_any_case(fmu_dir, tmp_path):
+    pytest.importorskip("distributed")
+    from pncw_cosim.sweep import load_study
+
+    scenario = scenario_file(tmp_path, extra='[[segments]]\nname = "a"\nfrom = 1.0\nto = 9.0\n')
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY.format(scenario=scenario.name, sets="plant.V_t"))
+    with pytest.raises(ScenarioError, match=r"key 'segments\[0\].to' = 9.0"):
+        load_study(path, fmu_dir=fmu_dir)

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
+from ..master.experiment import check_times, stop_time_of
 from ..master.scenario import (
     MOTION_KEYS,
     ScenarioError,
@@ -335,6 +336,7 @@ def _checked_cases(study: Study, fail, fmu_dir) -> tuple[list[Case], dict[str, P
     parameter (unknown parameters, values out of the FMUs' declared ranges refused); and
     the scenario's FMU files."""
     scenario = load_scenario(study.scenario, fmu_dir=fmu_dir, overrides=study.overrides)
+    check_times(scenario, stop_time_of(scenario))  # before any case runs
     targets, base = {}, {}
     for index, axis in enumerate(study.axes):
         for key in axis.sets:
