@@ -184,6 +184,16 @@ def test_an_unknown_name_gets_the_closest_known_one(fmu_dir, overrides, key, hin
     assert f"key '{key}'" in str(info.value) and hint in str(info.value)
 
 
+def test_an_unknown_key_of_the_file_gets_the_closest_known_one(fmu_dir, tmp_path):
+    for old, new, key, hint in (
+        ("coupling =", "couplng =", "couplng", "did you mean 'coupling'?"),
+        ("step = 0.01 ", "stp = 0.01 ", "instances.ctrl.stp", "did you mean 'step'?"),
+    ):
+        with pytest.raises(ScenarioError) as info:
+            load_scenario(scenario_file(tmp_path, old, new), fmu_dir=fmu_dir)
+        assert f"key '{key}'" in str(info.value) and hint in str(info.value)
+
+
 def test_an_unknown_instance_or_variable_in_a_connection_gets_the_closest(fmu_dir, tmp_path):
     for old, new, hint in (
         ('"plant.P_b -> valve.P_b"', '"plnt.P_b -> valve.P_b"', "did you mean 'plant'?"),

@@ -264,7 +264,7 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
                 path,
                 f"instances.{name}.{key}",
                 table[key],
-                f"one of the keys {sorted(INSTANCE_KEYS)}",
+                f"one of the keys {sorted(INSTANCE_KEYS)}{did_you_mean(key, INSTANCE_KEYS)}",
             )
     fmu = table.get("fmu")
     if not isinstance(fmu, str) or not fmu:

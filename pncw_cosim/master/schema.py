@@ -108,7 +108,8 @@ def check(data, schema: Field, fail: Callable[[str, object, str], Exception], ke
             elif schema.item is not None:
                 check(value, schema.item, fail, path)
             else:
-                raise fail(path, value, f"one of the keys {sorted(schema.keys)}")
+                hint = did_you_mean(name, schema.keys)
+                raise fail(path, value, f"one of the keys {sorted(schema.keys)}{hint}")
         for name, sub in schema.keys.items():
             if sub.required and name not in data:
                 path = f"{key}.{name}" if key else name
