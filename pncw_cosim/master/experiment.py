@@ -1,4 +1,6 @@
-"""What the master asks the library about an experiment: its stop time and its metrics."""
+"""What the master asks the library about an experiment: its stop time and its metrics; and
+the checks that need the stop time or the FMUs' defaults (segments and steps within the run,
+overrides far from their defaults)."""
 
 from __future__ import annotations
 
@@ -54,17 +56,11 @@ def override_warnings(scenario) -> list[str]:
 
 
 def _default(scenario, key: str) -> float | None:
-    """The declared start value of the Real parameter an override sets (motion.*: of the
-    first instance that has it)."""
-    head, _, name = key.partition(".")
-    for inst_name, inst in scenario.instances.items():
-        var = inst.variables.get(name)
-        if var is None or head not in (inst_name, "motion"):
-            continue
-        if var.type != "Real" or var.start is None:
-            return None
-        return float(var.start)
-    return None
+    """The declared start value of the Real parameter an override sets."""
+    var = scenario.overridden(key)
+    if var is None or var.type != "Real" or var.start is None:
+        return None
+    return float(var.start)
 
 
 def check_times(scenario, stop: float) -> None:

@@ -121,15 +121,21 @@ class Scenario:
             for key, value in self.overrides.items()
         )
 
-    def override_unit(self, key: str) -> str:
-        """' m', the unit of the Real parameter an override sets (motion.*: the instances'
-        one), to follow its value; '' for a dimensionless or non-Real one."""
+    def overridden(self, key: str) -> Variable | None:
+        """The variable an override sets (motion.*: the first instance's that has it)."""
         head, _, name = key.partition(".")
         for inst_name, inst in self.instances.items():
-            var = inst.variables.get(name)
-            if var is not None and head in (inst_name, "motion") and var.type == "Real":
-                return f" {var.unit}" if var.unit and var.unit != "1" else ""
-        return ""
+            if name in inst.variables and head in (inst_name, "motion"):
+                return inst.variables[name]
+        return None
+
+    def override_unit(self, key: str) -> str:
+        """' m', the unit of the Real parameter an override sets, to follow its value; ''
+        for a dimensionless or non-Real one."""
+        var = self.overridden(key)
+        if var is None or var.type != "Real" or var.unit in (None, "1"):
+            return ""
+        return f" {var.unit}"
 
     def feeds_through(self, instance: str, variable: str) -> bool:
         """Whether the output depends directly on the instance's inputs (ModelStructure)."""
@@ -536,11 +542,11 @@ def _metrics(path, table: dict, instances, record) -> dict[str, str]:
     """The variable of each metric role: the file's, each an existing recorded variable of
     the role's unit (a pressure in Pa, a force in N, ...); the defaults where their
     instance and variable exist."""
-    metrics = {
-        role: name
-        for role, name in DEFAULT_METRICS.items()
-        if (parts := name.split("."))[0] in instances and parts[1] in instances[parts[0]].variables
-    }
+    metrics = {}
+    for role, name in DEFAULT_METRICS.items():
+        inst, var = name.split(".")
+        if inst in instances and var in instances[inst].variables:
+            metrics[role] = name
     for role, name in table.items():
         key = f"metrics.{role}"
         inst, var = _split(path, key, name)
