@@ -57,6 +57,15 @@ def test_a_refused_run_names_the_overrides_in_force_with_their_units(fmu_dir, tm
     assert str(info.value).endswith("(overrides in force: plant.D_bore = 63 m)")
 
 
+def test_a_run_an_fmu_refuses_exits_1_naming_the_overrides(fmu_dir, tmp_path):
+    sets = ["--set", "plant.D_bore=63", "--no-plots"]
+    proc = cli("run", "active", "--fmu-dir", fmu_dir, "--out", tmp_path / "o", *sets)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    failed = [line for line in proc.stderr.splitlines() if line.startswith("pncw-cosim:")]
+    assert len(failed) == 1 and failed[0].startswith("pncw-cosim: run failed: instance '")
+    assert failed[0].endswith("(overrides in force: plant.D_bore = 63 m)")
+
+
 def test_a_refusal_at_setup_names_the_overrides_and_exits_2(fmu_dir, tmp_path):
     overrides = {"drive.reference": "file", "drive.trajectory_file": "nope.csv"}
     with pytest.raises(SetupError) as info:
@@ -148,6 +157,15 @@ def test_a_wrong_option_lists_the_choices(fmu_dir, value):
     assert "key 'instances.plant.parameters.tank_model'" in message
     assert "expected one of ['ideal', 'finite'] (0 = ideal, 1 = finite)" in message
     assert ("did you mean 'finite'?" in message) == (value == "finit")
+
+
+def test_a_wrong_option_name_on_the_command_line_is_one_line(fmu_dir, tmp_path):
+    sets = ["--set", "plant.tank_model=finit"]
+    line = one_error_line(cli("run", "active", "--fmu-dir", fmu_dir, "--out", tmp_path, *sets))
+    assert line.endswith(
+        "key 'instances.plant.parameters.tank_model' = 'finit' is invalid: expected one of "
+        "['ideal', 'finite'] (0 = ideal, 1 = finite); did you mean 'finite'?"
+    )
 
 
 def test_the_fmus_declare_every_option_s_names_in_the_enumeration_s_order(fmus):
