@@ -51,7 +51,7 @@ def scenario_file(tmp_path, old="", new="", extra="") -> Path:
 # 1. an FMU's refusal names the overrides in force
 
 
-def test_a_refused_run_names_the_overrides_in_force_with_their_units(fmu_dir, tmp_path):
+def test_a_refused_run_names_the_overrides_in_force_with_their_units(fmu_dir):
     with pytest.raises(RunError) as info, pytest.warns(UserWarning, match="D_bore"):
         run_scenario(ACTIVE, fmu_dir=fmu_dir, overrides={"plant.D_bore": 63.0}, plots=False)
     assert str(info.value).endswith("(overrides in force: plant.D_bore = 63 m)")
