@@ -247,9 +247,22 @@ def test_a_value_is_quoted_cut_to_a_readable_length():
     long = shown("x" * 1000)
     assert len(long) == SHOWN_LENGTH and long.endswith("...")
     assert shown(10**5000) == "an integer of about 5001 digits"
+    assert shown({"A_t": 10**5000}) == "a dict holding an integer too long to print"
+    assert shown(-(10**5000)) == "an integer of about 5001 digits"
     message = str(ScenarioError("f.toml", "k", 10**5000, "a number"))
     assert (
         message == "f.toml: key 'k' = an integer of about 5001 digits is invalid: expected a number"
+    )
+
+
+def test_a_5000_digit_integer_in_a_scenario_table_is_named_by_its_length(fmu_dir):
+    from pncw_cosim.master.scenario import scenario_from_data
+
+    data = {"instances": {"plant": {"fmu": "CylinderTank", "parameters": {"A_t": 10**5000}}}}
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_data(Path("t.toml"), data, fmu_dir=fmu_dir)
+    assert str(info.value).startswith(
+        "t.toml: key 'instances.plant.parameters.A_t' = an integer of about 5001 digits is invalid"
     )
 
 

@@ -42,6 +42,8 @@ def shown(value, limit: int = SHOWN_LENGTH) -> str:
     try:
         text = repr(value)
     except ValueError:  # an integer past Python's digit limit for int -> str (4300)
+        if not isinstance(value, int):
+            return f"a {type(value).__name__} holding an integer too long to print"
         digits = int(abs(value).bit_length() * math.log10(2)) + 1
         return f"an integer of about {digits} digits"
     except RecursionError:
@@ -51,7 +53,9 @@ def shown(value, limit: int = SHOWN_LENGTH) -> str:
 
 def did_you_mean(word, names) -> str:
     """'; did you mean 'x'?' for the name closest to word among names, else ''."""
-    close = difflib.get_close_matches(str(word), [str(n) for n in names], n=1)
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, [str(n) for n in names], n=1)
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
