@@ -160,7 +160,7 @@ SCHEMA = table(
         "seed": number("a whole number >= 0", 0),
         "overrides": table(
             "a table of 'instance.parameter' = value",
-            item=Field("value", "a number, or a text for a String parameter"),
+            item=Field("value", "a number, or a text (a String parameter, an option's name)"),
         ),
         "axes": Field(
             "list", "a list of [[axes]] tables", lambda v: len(v) > 0, _axis_schema(), required=True
