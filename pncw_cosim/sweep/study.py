@@ -46,15 +46,18 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
+from ..master.experiment import check_times, stop_time_of
 from ..master.scenario import (
     MOTION_KEYS,
     ScenarioError,
+    available_names,
     load_scenario,
+    not_found,
     read_text_file,
     read_toml,
     resolve_scenario,
 )
-from ..master.schema import Field, check, is_number, number, table, text
+from ..master.schema import Field, check, did_you_mean, is_number, number, table, text
 from ..shipped import shipped_scenarios
 
 ENGINES = ("cosim", "reference")
@@ -158,7 +161,7 @@ SCHEMA = table(
         "seed": number("a whole number >= 0", 0),
         "overrides": table(
             "a table of 'instance.parameter' = value",
-            item=Field("value", "a number, or a text for a String parameter"),
+            item=Field("value", "a number, or a text (a String parameter, an option's name)"),
         ),
         "axes": Field(
             "list", "a list of [[axes]] tables", lambda v: len(v) > 0, _axis_schema(), required=True
@@ -183,7 +186,7 @@ def load_study(path, *, fmu_dir=None) -> Study:
     the scenario's FMUs. ScenarioError (naming the file and the key) before anything runs."""
     path = resolve_study(path)
     if not path.exists():
-        raise ScenarioError(path, None, None, "no such study file")
+        raise not_found(path, "study", "studies")
     data = read_toml(path)  # a regular file of bounded size and nesting
 
     def fail(key, value, expected) -> ScenarioError:
@@ -193,7 +196,10 @@ def load_study(path, *, fmu_dir=None) -> Study:
     given = data["scenario"]
     scenario = scenario_path(path, given)
     if not Path(scenario).is_file():
-        raise fail("scenario", given, "a scenario file beside the study, or a shipped name")
+        names = available_names()
+        hint = did_you_mean(Path(given).stem, names)
+        expected = f"a scenario file beside the study, or one of {names}{hint}"
+        raise fail("scenario", given, expected)
     axes = [_axis(fail, i, table) for i, table in enumerate(data["axes"])]
     names = [a.name for a in axes]
     for i, name in enumerate(names):
@@ -331,13 +337,15 @@ def _checked_cases(study: Study, fail, fmu_dir) -> tuple[list[Case], dict[str, P
     parameter (unknown parameters, values out of the FMUs' declared ranges refused); and
     the scenario's FMU files."""
     scenario = load_scenario(study.scenario, fmu_dir=fmu_dir, overrides=study.overrides)
+    check_times(scenario, stop_time_of(scenario))  # before any case runs
     targets, base = {}, {}
     for index, axis in enumerate(study.axes):
         for key in axis.sets:
             targets[key] = _targets(scenario, key)
             if not targets[key]:
                 expected = f"a numeric parameter of {study.scenario.name}'s instances, or motion.*"
-                raise fail(f"axes[{index}].sets", key, expected)
+                hint = did_you_mean(key, _numeric_parameters(scenario))
+                raise fail(f"axes[{index}].sets", key, expected + hint)
             inst, var = targets[key][0]
             base[key] = float(inst.parameters.get(var.name, var.start))
     cases = _cases(study, base)
@@ -350,6 +358,16 @@ def _checked_cases(study: Study, fail, fmu_dir) -> tuple[list[Case], dict[str, P
                     axis = next(a.name for a in study.axes if key in a.sets)
                     raise fail(f"axes '{axis}'", value, f"{key} in {span} (case {case.index})")
     return cases, {inst.fmu: inst.path for inst in scenario.instances.values()}
+
+
+def _numeric_parameters(scenario) -> list[str]:
+    """Every 'instance.parameter' of the scenario an axis may set."""
+    return [
+        f"{name}.{var.name}"
+        for name, inst in scenario.instances.items()
+        for var in inst.variables.values()
+        if var.causality == "parameter" and var.type != "String"
+    ]
 
 
 def _check_chart(study: Study, fail) -> None:
