@@ -104,12 +104,24 @@ class _Progress:
             print("\r\033[K", end="", file=sys.stderr, flush=True)
 
 
+def _output_folder(args, kind: str) -> bool:
+    """Check where the command writes (exit 2 before any work), then whether it can draw
+    its figures (one line when matplotlib is missing); returns whether to draw them."""
+    from .master.outputs import check_output_folder
+    from .report.plots import figures_wanted
+
+    if args.out is not None:
+        check_output_folder(args.out, kind)
+    return figures_wanted(not args.no_plots, _stderr)
+
+
 def cmd_run(args) -> None:
-    from .master import run_scenario
+    from .master import RunError, run_scenario
 
     if args.out is None:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         args.out = Path("results") / f"{Path(args.scenario).stem}-{stamp}"
+    plots = _output_folder(args, "run")
     progress = _Progress()
     try:
         result = run_scenario(
@@ -118,9 +130,12 @@ def cmd_run(args) -> None:
             fmu_dir=args.fmu_dir,
             overrides=_scenario_overrides(args.overrides),
             progress=progress,
-            plots=not args.no_plots,
+            plots=plots,
             force=args.force,
         )
+    except RunError as exc:
+        _say_where_kept(exc, args.out)
+        raise
     finally:
         progress.done()
     for window, m in result.metrics.items():
@@ -140,6 +155,23 @@ def cmd_run(args) -> None:
     _stderr(f"results written to {args.out}/")
 
 
+def _say_where_kept(exc, out: Path) -> None:
+    """An interrupted run beside a complete earlier one: the line names where it went."""
+    from .master import Interrupted
+
+    written = getattr(exc, "written", out)
+    if not isinstance(exc, Interrupted) or written == out:
+        return
+    at = f"{exc.what} at t = {exc.time:.6g} s"
+    if written is None:
+        exc.summary = f"{at}, before its first step: nothing written, {out}/ is unchanged"
+    else:
+        exc.summary = (
+            f"{at}; the results so far are in {written}/ (complete: false), "
+            f"{out}/ keeps the complete earlier run"
+        )
+
+
 def cmd_export_ssp(args) -> None:
     from .master import export_ssp
 
@@ -154,8 +186,10 @@ def cmd_export_ssp(args) -> None:
 
 
 def cmd_sweep(args) -> None:
+    from .master.outputs import write_marker
     from .sweep import run_sweep
 
+    chart = _output_folder(args, "sweep")
     progress = _Progress()
     try:
         run = run_sweep(
@@ -166,10 +200,12 @@ def cmd_sweep(args) -> None:
             fmu_dir=args.fmu_dir,
             retry_failed=args.retry_failed,
             progress=progress,
-            chart=not args.no_plots,
+            chart=chart,
         )
     finally:
         progress.done()
+        if args.out.is_dir():  # the study's folder, for the checks of later commands
+            write_marker(args.out, "sweep")
     rate = (
         f", {run.ran / run.wall_s * 60:.0f} cases/min on {run.workers} workers" if run.ran else ""
     )
@@ -186,17 +222,17 @@ def cmd_paper(args) -> None:
     here = Path("scenarios")  # a checkout's own, where one runs from its root
     args.scenarios = args.scenarios or (here if (here / "paper.toml").exists() else None)
     args.scenarios = args.scenarios or shipped_scenarios() or here
+    plots = _output_folder(args, "paper")
     progress = _Progress()
     try:
-        rows = run_paper(
-            args.out, args.scenarios, args.fmu_dir, progress=progress, plots=not args.no_plots
-        )
+        rows = run_paper(args.out, args.scenarios, args.fmu_dir, progress=progress, plots=plots)
     finally:
         progress.done()
     from .studies.paper import report
 
     print(report(rows))
-    _stderr(f"paper.json, report.md and figures written to {args.out}/")
+    figures = " and figures" if plots else ""
+    _stderr(f"paper.json, report.md{figures} written to {args.out}/")
 
 
 def _fmu_name(text: str) -> str:
@@ -209,7 +245,9 @@ def _fmu_name(text: str) -> str:
 
 def cmd_build(args) -> None:
     from .fmu.build import main as build_main
+    from .master.outputs import check_writable_folder
 
+    check_writable_folder(args.out)
     runtime = ["--runtime", args.runtime] if args.runtime else []
     build_main(["--dest", str(args.out), *runtime, *args.names])
 
@@ -375,12 +413,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_reference(args) -> None:
+    from .master.outputs import write_marker
+
     p = default_parameters().replace(**_parse_overrides(args.overrides))
+    plots = _output_folder(args, "reference-sweep")
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
+        write_marker(args.out, "reference-sweep")
     from .studies.reference_sweep import reference_sweep, sweep_table
 
-    rows = reference_sweep(p, args.velocities, args.out, args.tank, not args.no_plots, _stderr)
+    rows = reference_sweep(p, args.velocities, args.out, args.tank, plots, _stderr)
     print(sweep_table(rows))
     if args.out is not None:
         _stderr(f"results written to {args.out}/")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 import tomllib
@@ -20,6 +21,7 @@ __all__ = [
     "SetupError",
     "export_ssp",
     "load_scenario",
+    "prepare_scenario",
     "run_scenario",
 ]
 
@@ -57,46 +59,80 @@ def run_scenario(
 ) -> RunResult:
     """Run a scenario file; returns a RunResult (signals as arrays, units, metrics).
 
-    out: a folder for results.csv, units, parameters.json, summary.json and PNG plots.
+    out: a folder for results.csv, units, parameters.json, summary.json and PNG plots;
+    refused (OutputError) before any work when it is not empty and not a run folder of this
+    tool, or a protected place (``.``, a parent of the working folder, home, ``/``).
     fmu_dir: where the FMUs are (default: fmus/ beside the scenarios/ folder, else ./fmus);
     with build=True the FMUs the scenario names are built there when missing or older than
     their sources. overrides: {"instance.parameter": value, "motion.v_max": value}.
-    On failure a RunError carries the partial result, which is written to out first.
+    On failure a RunError carries the partial result, written first to out, or, when out
+    holds a complete run, beside it (``OUT.incomplete-<date-time>``; not at all if it
+    stopped before its first step); ``exc.written`` is that folder or None.
     force: run even when the estimated results.csv exceeds MAX_RESULTS_BYTES.
     progress: ``progress(text: str) -> None``, called with the FMU build's messages, warnings
     and,
     about twice a second while stepping, with the simulated time, the share done, the speed
     and the time left (the CLI prints the same lines).
     """
-    from ..fmu.build import ensure_built
     from .experiment import stop_time_of, summary_of, warnings_of
     from .results import check_output_folder, mark_superseded, write_results
 
     path = resolve_scenario(path)
     if out is not None:
-        check_output_folder(Path(out))  # before the run, not after it
-        mark_superseded(Path(out))
+        out = check_output_folder(Path(out), "run")  # before the run, not after it
+    scenario = prepare_scenario(
+        path, fmu_dir=fmu_dir, overrides=overrides, build=build, progress=progress
+    )
+    stop = stop_time_of(scenario)
+    for warning in [*_check_size(scenario, stop, force), *warnings_of(scenario)]:
+        warnings.warn(warning, stacklevel=2)
+        if progress is not None:
+            progress(f"warning: {warning}")
+    previous = mark_superseded(out) if out is not None else None
+    replaced = False  # whether out now holds this run (else the older one gets its note back)
+    try:
+        try:
+            result = run_scenario_object(scenario, stop, _stepping(progress, stop))
+        except RunError as exc:
+            if exc.result is not None:  # the strokes that finished keep their metrics
+                exc.result.metrics = summary_of(exc.result)
+                if out is not None:
+                    _keep_partial(exc, out, overrides)
+                    replaced = exc.written == out
+            raise
+        result.metrics = summary_of(result)
+        if out is not None:
+            replaced = write_results(result, out, plots=plots, overrides=overrides) == out
+    finally:
+        if out is not None and not replaced:
+            from .results import unmark_superseded
+
+            with contextlib.suppress(OSError):
+                unmark_superseded(out, previous)
+    return result
+
+
+def prepare_scenario(path, *, fmu_dir=None, overrides=None, build=True, progress=None):
+    """The loaded scenario of a run (with overrides), its FMUs built first when missing or
+    older than their sources (build=True)."""
+    from ..fmu.build import ensure_built
+
+    path = resolve_scenario(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:
         ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))
-    scenario = load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
-    try:
-        stop = stop_time_of(scenario)
-        for warning in [*_check_size(scenario, stop, force), *warnings_of(scenario)]:
-            warnings.warn(warning, stacklevel=2)
-            if progress is not None:
-                progress(f"warning: {warning}")
-        result = run_scenario_object(scenario, stop, _stepping(progress, stop))
-    except RunError as exc:
-        if exc.result is not None:  # the strokes that finished keep their metrics
-            exc.result.metrics = summary_of(exc.result)
-            if out is not None:
-                write_results(exc.result, Path(out), False, str(exc), overrides)
-        raise
-    result.metrics = summary_of(result)
-    if out is not None:
-        write_results(result, Path(out), plots=plots, overrides=overrides)
-    return result
+    return load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
+
+
+def _keep_partial(exc: RunError, out: Path, overrides) -> None:
+    """Write a failed or interrupted run's partial result; exc.written says where (None:
+    nowhere, it stopped before its first step beside a complete run)."""
+    from .results import write_results
+
+    exc.written = write_results(exc.result, out, False, str(exc), overrides)
+    if exc.written is not None and exc.written != out and exc.args:
+        kept = f"the results so far are in {exc.written}/, {out}/ keeps the complete earlier run"
+        exc.args = (f"{exc.args[0]}; {kept}",)
 
 
 def export_ssp(path, out, *, fmu_dir=None, overrides=None, build=True, progress=None) -> Path:
@@ -112,6 +148,9 @@ def export_ssp(path, out, *, fmu_dir=None, overrides=None, build=True, progress=
     path = resolve_scenario(path)
     if Path(path).suffix == ".ssp":
         raise ScenarioError(path, None, None, "a scenario file (.toml) to export, not an archive")
+    from .outputs import check_output_file
+
+    check_output_file(Path(out))  # before the build: never onto a file this tool did not write
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:
         ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))

@@ -1,84 +1,167 @@
 """Writing a run's results: CSV with a units sidecar, parameters, summary, plots.
 
 A run's folder appears whole or not at all: everything is written into a fresh folder beside
-it and moved into place at the end, so a reader never sees a half-written folder and an
-older run in the same place stays whole until the new one replaces it.
+it (its marker first, :mod:`.outputs`) and swapped into place at the end, so a reader never
+sees a half-written folder. A complete result is replaced only by a complete one: a failed
+or interrupted run beside a complete one goes to ``OUT.incomplete-<date-time>/``, or nowhere
+when it stopped before its first step.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-import os
 import shutil
-import tempfile
 import time
 from pathlib import Path
 
 from ..report.tables import write_signals
-from .runner import remove_stale
+from ..version import __version__
+from .outputs import (
+    check_output_folder,
+    done,
+    not_written,
+    recover,
+    replace_folder,
+    staging_folder,
+    write_file,
+    write_marker,
+)
+
+__all__ = ["check_output_folder", "mark_superseded", "run_identity", "write_results"]
 
 
-def check_output_folder(out: Path) -> None:
-    """OSError before a run when its results could not be written to out."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OSError(f"--out {out}: exists and is a file, expected a folder for the results")
-    parent = out.parent if out.parent != Path("") else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OSError(f"--out {out}: the folder {parent} is not writable")
+def run_state(out: Path) -> str | None:
+    """ "complete" or "incomplete" for a run folder at out, None when there is none."""
+    try:
+        summary = json.loads((Path(out) / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(summary, dict) or "complete" not in summary:
+        return None
+    return "complete" if summary["complete"] is True else "incomplete"
 
 
-def mark_superseded(out: Path) -> None:
-    """Before a new run into out: an older run there says that a newer one started, so that
-    if the new run is killed (nothing can be written then) the old one does not look current."""
+def run_identity(scenario) -> str:
+    """What makes two runs the same: the scenario file's bytes, the loaded instances (FMU
+    GUIDs, which name their sources, steps and parameters with the overrides), the wiring,
+    the motion and this version. Stored in summary.json; a paper keeps runs of the same."""
+    document = {
+        "version": __version__,
+        "file": hashlib.sha256(Path(scenario.path).read_bytes()).hexdigest(),
+        "instances": {
+            name: [inst.guid, inst.step, inst.parameters]
+            for name, inst in scenario.instances.items()
+        },
+        "coupling": [scenario.coupling, scenario.base_step, scenario.order],
+        "connections": [str(c) for c in scenario.connections],
+        "stop_time": scenario.stop_time,
+        "motion": scenario.motion,
+        "record": scenario.record,
+    }
+    text = json.dumps(document, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def mark_superseded(out: Path, note: str | None = None) -> str | None:
+    """Before a new run into out: an older run there says that a newer one started (note,
+    by default with the time), so that if the new run is killed (nothing can be written
+    then) the old one does not look current. Returns the note it had before (for
+    :func:`unmark_superseded`); nothing happens without a run at out."""
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
+    return _set_superseded(out, note or f"a newer run into this folder started at {stamp}")
+
+
+def unmark_superseded(out: Path, previous: str | None) -> None:
+    """Put back the note an older run had before :func:`mark_superseded` (None: no note)."""
+    _set_superseded(out, previous)
+
+
+def _set_superseded(out: Path, note: str | None) -> str | None:
     summary = Path(out) / "summary.json"
     try:
         document = json.loads(summary.read_text())
     except (OSError, ValueError):
-        return
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
-    document["superseded"] = f"a newer run into this folder started at {stamp}"
-    staged = summary.with_name(f".summary.json.{os.getpid()}")
-    staged.write_text(json.dumps(document, indent=2) + "\n")
-    os.replace(staged, summary)
+        return None
+    if not isinstance(document, dict):
+        return None
+    previous = document.pop("superseded", None)
+    if note is not None:
+        document["superseded"] = note
+    write_file(summary, json.dumps(document, indent=2) + "\n")
+    return previous
 
 
 def write_results(
     result, out: Path, plots: bool = True, reason: str | None = None, overrides: dict | None = None
-) -> None:
-    """Write a run (complete or not, with the reason it stopped) to the folder out."""
+) -> Path | None:
+    """Write a run (complete or not, with the reason it stopped) to the folder out; returns
+    the folder written: out, or beside it when out holds a complete run and this one is
+    not, None when it stopped before its first step beside a complete run."""
     out = Path(out)
-    check_output_folder(out)
-    remove_stale(out.parent, f".{out.name}.")
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.{os.getpid()}-", dir=out.parent))
+    recover(out)
+    target = _target(result, out)
+    if target is None:
+        return None
+    staging = staging_folder(out)  # named after out: a killed write's is found by recover
+    name = "results.csv"
     try:
+        write_marker(staging, "run")
         write_signals(staging, result.t, result.columns, result.units)
-        parameters = json.dumps(result.parameters, indent=2) + "\n"
-        (staging / "parameters.json").write_text(parameters)
-        summary = {
-            "scenario": str(result.scenario.path),
-            "complete": result.complete,
-            "reason": reason,
-            "overrides": overrides or {},
-            "stop_time_s": float(result.t[-1]),
-            "strokes": result.metrics,
-        }
-        (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        if plots and result.complete:
+        done("write results.csv")
+        name = "parameters.json"
+        (staging / name).write_text(json.dumps(result.parameters, indent=2) + "\n")
+        done(f"write {name}")
+        name = "summary.json"
+        (staging / name).write_text(json.dumps(_summary(result, reason, overrides), indent=2))
+        done(f"write {name}")
+        name = "figures"
+        if plots and result.complete and _figures_possible():
             from ..report.plots import run_figures
 
             run_figures(result, staging, overrides)
-        _replace(staging, out)
+            done("write figures")
+        name = target.name
+        replace_folder(staging, target)
+    except OSError as exc:
+        raise not_written(target / name if name != target.name else target, exc) from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+    return target
 
 
-def _replace(staging: Path, out: Path) -> None:
-    if not out.exists():
-        os.replace(staging, out)
-        return
-    old = out.with_name(f".{out.name}.{os.getpid()}-old")
-    os.replace(out, old)
-    os.replace(staging, out)
-    shutil.rmtree(old, ignore_errors=True)
+def _summary(result, reason: str | None, overrides: dict | None) -> dict:
+    return {
+        "scenario": str(result.scenario.path),
+        "complete": result.complete,
+        "reason": reason,
+        "overrides": overrides or {},
+        "identity": run_identity(result.scenario),
+        "stop_time_s": float(result.t[-1]),
+        "strokes": result.metrics,
+    }
+
+
+def _target(result, out: Path) -> Path | None:
+    if result.complete or run_state(out) != "complete":
+        return out
+    if len(result.t) <= 1:  # stopped before its first step: nothing to keep
+        return None
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    beside = out.with_name(f"{out.name}.incomplete-{stamp}")
+    count = 1
+    while beside.exists():
+        count += 1
+        beside = out.with_name(f"{out.name}.incomplete-{stamp}-{count}")
+    return beside
+
+
+def _figures_possible() -> bool:
+    import warnings
+
+    from ..report.plots import MISSING, plotting_available
+
+    if not plotting_available():
+        warnings.warn(MISSING, stacklevel=3)
+        return False
+    return True

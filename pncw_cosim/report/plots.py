@@ -2,8 +2,32 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
+
+#: what a command says, once and before its work, when it cannot draw its figures
+MISSING = "figures skipped: pip install 'pncw-cosim[plot]'"
+
+
+@functools.cache
+def plotting_available() -> bool:
+    """Whether matplotlib can be imported (the one check of every command that draws)."""
+    try:
+        import matplotlib  # noqa: F401  (a broken install fails here too, not after the work)
+    except ImportError:
+        return False
+    return True
+
+
+def figures_wanted(wanted: bool, say=None) -> bool:
+    """Whether to draw figures: wanted and matplotlib there; when it is missing, say(MISSING)
+    once, so that the command writes everything else and does not fail after its work."""
+    if wanted and not plotting_available():
+        if say is not None:
+            say(MISSING)
+        return False
+    return wanted
 
 
 def pyplot():

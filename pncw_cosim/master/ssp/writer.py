@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import os
 import zipfile
 from pathlib import Path
 from xml.etree.ElementTree import Element, ElementTree, SubElement, indent, register_namespace
@@ -12,6 +11,7 @@ from fmpy import read_model_description
 
 from ...fmu.build import ZIP_DATE
 from ...version import __version__
+from ..outputs import staged_file
 from ..scenario import Instance, Scenario
 from . import (
     ANNOTATION_VERSION,
@@ -64,15 +64,13 @@ def write_ssp(scenario: Scenario, stop_time: float, out: Path) -> Path:
     entries[SSD_NAME] = _xml_bytes(ssd)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    staged = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    with zipfile.ZipFile(staged, "w") as archive:
+    with staged_file(out) as staged, zipfile.ZipFile(staged, "w") as archive:
         for entry, data in sorted(entries.items()):
             info = zipfile.ZipInfo(entry, date_time=ZIP_DATE)
             # FMUs are compressed already; the XML deflates well
             fmu = entry.endswith(".fmu")
             info.compress_type = zipfile.ZIP_STORED if fmu else zipfile.ZIP_DEFLATED
             archive.writestr(info, data)
-    os.replace(staged, out)
     return out
 
 
