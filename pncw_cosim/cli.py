@@ -216,6 +216,7 @@ def cmd_sweep(args) -> None:
 
 
 def cmd_paper(args) -> None:
+    from .master import Interrupted
     from .master.scenario import shipped_scenarios
     from .studies.paper import run_paper
 
@@ -226,6 +227,15 @@ def cmd_paper(args) -> None:
     progress = _Progress()
     try:
         rows = run_paper(args.out, args.scenarios, args.fmu_dir, progress=progress, plots=plots)
+    except Interrupted as exc:
+        written = getattr(exc, "paper_written", None)
+        if written is not None:
+            kept = ", paper.json keeps the complete earlier one" * (written.name != "paper.json")
+            exc.summary = (
+                f"{exc.what}: the table of the runs that finished is in {written}{kept}; "
+                "the same command goes on (complete runs are kept)"
+            )
+        raise
     finally:
         progress.done()
     from .studies.paper import report

@@ -113,14 +113,17 @@ def check_writable_folder(out: Path, option: str = "--out") -> Path:
 
 
 def _refuse_protected(out: Path, option: str) -> None:
-    where = out.resolve()
-    cwd, home = Path.cwd().resolve(), Path.home().resolve()
-    protected = {cwd, *cwd.parents, home, *home.parents}
-    if where in protected:
-        what = "the working folder or a parent of it, the home folder or /"
-        raise OutputError(
-            f"{option} {out}: is {what}; expected a folder of its own for the results"
-        )
+    where, cwd, home = out.resolve(), Path.cwd().resolve(), Path.home().resolve()
+    places = [
+        (where == cwd, "the working folder"),
+        (where in cwd.parents, "a parent of the working folder"),
+        (where == home or where in home.parents, "the home folder or a parent of it"),
+    ]
+    for found, what in places:
+        if found:
+            raise OutputError(
+                f"{option} {out}: is {what}; expected a folder of its own for the results"
+            )
 
 
 def _check_place(out: Path, option: str) -> None:

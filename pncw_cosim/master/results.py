@@ -28,7 +28,14 @@ from .outputs import (
     write_marker,
 )
 
-__all__ = ["check_output_folder", "mark_superseded", "run_identity", "write_results"]
+__all__ = [
+    "check_output_folder",
+    "mark_superseded",
+    "run_identity",
+    "run_state",
+    "unmark_superseded",
+    "write_results",
+]
 
 
 def run_state(out: Path) -> str | None:
@@ -63,24 +70,25 @@ def run_identity(scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def mark_superseded(out: Path, note: str | None = None) -> str | None:
+def mark_superseded(out: Path, note: str | None = None, name: str = "summary.json") -> str | None:
     """Before a new run into out: an older run there says that a newer one started (note,
     by default with the time), so that if the new run is killed (nothing can be written
     then) the old one does not look current. Returns the note it had before (for
-    :func:`unmark_superseded`); nothing happens without a run at out."""
+    :func:`unmark_superseded`); nothing happens without a result at out/name (a JSON
+    object: summary.json, or a paper's paper.json)."""
     stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
-    return _set_superseded(out, note or f"a newer run into this folder started at {stamp}")
+    note = note or f"a newer run into this folder started at {stamp}"
+    return _set_superseded(Path(out) / name, note)
 
 
-def unmark_superseded(out: Path, previous: str | None) -> None:
-    """Put back the note an older run had before :func:`mark_superseded` (None: no note)."""
-    _set_superseded(out, previous)
+def unmark_superseded(out: Path, previous: str | None, name: str = "summary.json") -> None:
+    """Put back the note an older result had before :func:`mark_superseded` (None: none)."""
+    _set_superseded(Path(out) / name, previous)
 
 
-def _set_superseded(out: Path, note: str | None) -> str | None:
-    summary = Path(out) / "summary.json"
+def _set_superseded(path: Path, note: str | None) -> str | None:
     try:
-        document = json.loads(summary.read_text())
+        document = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
     if not isinstance(document, dict):
@@ -88,7 +96,7 @@ def _set_superseded(out: Path, note: str | None) -> str | None:
     previous = document.pop("superseded", None)
     if note is not None:
         document["superseded"] = note
-    write_file(summary, json.dumps(document, indent=2) + "\n")
+    write_file(path, json.dumps(document, indent=2) + "\n")
     return previous
 
 
@@ -113,7 +121,7 @@ def write_results(
         (staging / name).write_text(json.dumps(result.parameters, indent=2) + "\n")
         done(f"write {name}")
         name = "summary.json"
-        (staging / name).write_text(json.dumps(_summary(result, reason, overrides), indent=2))
+        (staging / name).write_text(json.dumps(_summary(result, reason, overrides), indent=2) + "\n")
         done(f"write {name}")
         name = "figures"
         if plots and result.complete and _figures_possible():

@@ -6,12 +6,17 @@ paper's Figs. 9 and 10, and every run's results under runs/.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 import tomllib
 from pathlib import Path
 
-from ..master import RunError, ScenarioError, run_scenario
+import numpy as np
+
+from ..master import RunError, ScenarioError, prepare_scenario, run_scenario
+from ..master.outputs import check_output_folder, write_file, write_marker
+from ..master.results import mark_superseded, run_identity, unmark_superseded
 from ..metrics import experiment_row
 from ..params import SETTING_VELOCITIES, default_parameters
 from ..report.tables import markdown_table
@@ -51,33 +56,45 @@ def experiments(scenarios: Path) -> tuple[list[str], list[float]]:
 def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=True) -> list:
     """Run both methods at the paper's velocities; write paper.json, report.md, figures.
 
-    Interrupted (or failed), it keeps the runs that finished and writes paper.json and
-    report.md for them, marked incomplete, then lets the error go on.
+    Everything is checked before the first run: out is new, empty or a paper folder of this
+    tool, and so is every run folder under it. A run that is complete on disk with the
+    identity this run would have (scenario file, FMUs, overrides: ``run_identity``) is kept,
+    not run again. paper.json is replaced only by a complete table: interrupted (or failed)
+    beside a complete one, the table of what finished goes to paper.incomplete.json and
+    report.incomplete.md (the exception's ``paper_written`` names it), then the error goes on.
     """
+    out = Path(out)
     methods, velocities = experiments(scenarios)
-    out.mkdir(parents=True, exist_ok=True)
-    rows, traces = [], {m: [] for m in methods}
     jobs = [(m, v) for m in methods for v in velocities]
+    folders = {job: out / "runs" / f"{job[0]}_v{job[1]:g}" for job in jobs}
+    check_output_folder(out, "paper")
+    for folder in folders.values():
+        check_output_folder(folder, "run")
+    out.mkdir(parents=True, exist_ok=True)
+    write_marker(out, "paper")
+    previous = mark_superseded(out, name=PAPER_JSON)
+    rows, traces = [], {m: [] for m in methods}
+    replaced = False
     try:
-        for i, (method, v) in enumerate(jobs, 1):
-            start = time.perf_counter()
-            progress(f"[{i}/{len(jobs)}] {method}, v = {v:g} m/s ...")
-            result = run_scenario(
-                scenarios / f"{method}.toml",
-                out=out / "runs" / f"{method}_v{v:g}",
-                fmu_dir=fmu_dir,
-                overrides={"motion.v_max": v},
-                progress=progress,
-                plots=False,
-            )
-            fmus = sorted({inst.fmu for inst in result.scenario.instances.values()})
-            rows.append(experiment_row(result.metrics, method=method, velocity_m_s=v, fmus=fmus))
-            traces[method].append((v, result.t, result["plant.P_b"], result["plant.z"]))
-            progress(f"      done in {time.perf_counter() - start:.1f} s")
-    except RunError as exc:
-        _write(out, rows, len(jobs), str(exc))
-        raise
-    _write(out, rows, len(jobs))
+        try:
+            for i, (method, v) in enumerate(jobs, 1):
+                start = time.perf_counter()
+                progress(f"[{i}/{len(jobs)}] {method}, v = {v:g} m/s ...")
+                path, folder = scenarios / f"{method}.toml", folders[(method, v)]
+                metrics, trace, fmus, how = _run_or_keep(path, folder, fmu_dir, v, progress)
+                rows.append(experiment_row(metrics, method=method, velocity_m_s=v, fmus=fmus))
+                traces[method].append(trace)
+                progress(f"      {how} in {time.perf_counter() - start:.1f} s")
+        except RunError as exc:
+            exc.paper_written = _write(out, rows, len(jobs), str(exc))
+            replaced = exc.paper_written.name == PAPER_JSON
+            raise
+        _write(out, rows, len(jobs))
+        replaced = True
+    finally:
+        if not replaced:
+            with contextlib.suppress(OSError):
+                unmark_superseded(out, previous, name=PAPER_JSON)
     if plots:
         from ..report.plots import pressure_by_velocity
 
@@ -89,8 +106,45 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
     return rows
 
 
-def _write(out: Path, rows: list[dict], planned: int, reason: str | None = None) -> None:
-    """paper.json and report.md of the runs that finished (complete: all that were planned)."""
+def _run_or_keep(path: Path, folder: Path, fmu_dir, v: float, progress):
+    """(metrics, trace, FMU names, what was done) of one run: kept from folder when a
+    complete run of the same identity is there, else run into it. trace: (v, t, P_b, z)."""
+    overrides = {"motion.v_max": v}
+    scenario = prepare_scenario(path, fmu_dir=fmu_dir, overrides=overrides, progress=progress)
+    fmus = sorted({inst.fmu for inst in scenario.instances.values()})
+    kept = _kept(folder, run_identity(scenario))
+    if kept is not None:
+        metrics, (t, P_b, z) = kept
+        return metrics, (v, t, P_b, z), fmus, f"kept the complete run in {folder}/"
+    result = run_scenario(
+        path, out=folder, fmu_dir=fmu_dir, overrides=overrides, progress=progress, plots=False
+    )
+    trace = (v, result.t, result["plant.P_b"], result["plant.z"])
+    return result.metrics, trace, fmus, "done"
+
+
+def _kept(folder: Path, identity: str):
+    """(metrics, (t, P_b, z)) of the complete run of this identity in folder, else None."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+        if summary.get("complete") is not True or summary.get("identity") != identity:
+            return None
+        with (folder / "results.csv").open() as handle:
+            names = handle.readline().strip().split(",")
+            columns = [names.index(n) for n in ("time", "plant.P_b", "plant.z")]
+            values = np.loadtxt(handle, delimiter=",", usecols=columns, ndmin=2)
+    except (OSError, ValueError, AttributeError):
+        return None
+    t, P_b, z = values.T
+    if not t.size or abs(t[-1] - summary.get("stop_time_s", -1.0)) > 1e-9:
+        return None  # not whole
+    return summary["strokes"], (t, P_b, z)
+
+
+def _write(out: Path, rows: list[dict], planned: int, reason: str | None = None) -> Path:
+    """paper.json and report.md of the runs that finished (complete: all that were planned);
+    an incomplete table beside a complete paper.json goes to paper.incomplete.json and
+    report.incomplete.md. Returns the JSON file written."""
     complete = reason is None and len(rows) == planned
     document = {
         "complete": complete,
@@ -98,11 +152,31 @@ def _write(out: Path, rows: list[dict], planned: int, reason: str | None = None)
         "runs": f"{len(rows)} of {planned}",
         "rows": rows,
     }
-    (out / "paper.json").write_text(json.dumps(document, indent=2) + "\n")
     text = report(rows)
     if not complete:
         text += f"\nIncomplete: {len(rows)} of {planned} runs finished ({reason}).\n"
-    (out / "report.md").write_text(text)
+    beside = not complete and _complete(out / PAPER_JSON)
+    names = (INCOMPLETE_JSON, INCOMPLETE_REPORT) if beside else (PAPER_JSON, "report.md")
+    write_file(out / names[0], json.dumps(document, indent=2) + "\n")
+    write_file(out / names[1], text)
+    if complete:  # an older interrupted table is out of date now
+        for name in (INCOMPLETE_JSON, INCOMPLETE_REPORT):
+            (out / name).unlink(missing_ok=True)
+    return out / names[0]
+
+
+PAPER_JSON, INCOMPLETE_JSON, INCOMPLETE_REPORT = (
+    "paper.json",
+    "paper.incomplete.json",
+    "report.incomplete.md",
+)
+
+
+def _complete(path: Path) -> bool:
+    try:
+        return json.loads(path.read_text()).get("complete") is True
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 FIGURES = {
