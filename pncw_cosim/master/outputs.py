@@ -76,7 +76,9 @@ def check_output_folder(out: Path, kind: str = "run", option: str = "--out") -> 
     _refuse_protected(out, option)
     _check_place(out, option)
     if out.exists() and not out.is_dir():
-        raise OutputError(f"{option} {out}: is a file, expected a folder for the results")
+        raise OutputError(
+            f"{option} {out}: exists and is a file, expected a folder for the results"
+        )
     if out.is_dir():
         problem = foreign_content(out, kind)
         if problem:
@@ -107,7 +109,7 @@ def check_writable_folder(out: Path, option: str = "--out") -> Path:
     out = Path(out)
     _check_place(out, option)
     if out.exists() and not out.is_dir():
-        raise OutputError(f"{option} {out}: is a file, expected a folder")
+        raise OutputError(f"{option} {out}: exists and is a file, expected a folder")
     _probe(out if out.is_dir() else out.parent, out, option)
     return out
 

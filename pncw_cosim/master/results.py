@@ -121,7 +121,9 @@ def write_results(
         (staging / name).write_text(json.dumps(result.parameters, indent=2) + "\n")
         done(f"write {name}")
         name = "summary.json"
-        (staging / name).write_text(json.dumps(_summary(result, reason, overrides), indent=2) + "\n")
+        (staging / name).write_text(
+            json.dumps(_summary(result, reason, overrides), indent=2) + "\n"
+        )
         done(f"write {name}")
         name = "figures"
         if plots and result.complete and _figures_possible():
