@@ -202,7 +202,7 @@ from pathlib import Path
 from types import SimpleNamespace
 import numpy as np
 from pncw_cosim.master import outputs
-from pncw_cosim.master.results import write_results
+from pncw_cosim.master.results import mark_superseded, write_results
 from pncw_cosim.master.runner import RunResult
 
 out, label, rows, kill_at, exchange, scenario_file = sys.argv[1:]
@@ -222,7 +222,10 @@ def hook(operation):
     if count == kill_at:
         os.kill(os.getpid(), signal.SIGKILL)
 outputs.HOOK = hook
-write_results(result, Path(out), plots=False, overrides={"label": label})
+if label == "mark":
+    mark_superseded(Path(out))
+else:
+    write_results(result, Path(out), plots=False, overrides={"label": label})
 """
 
 
@@ -270,8 +273,18 @@ def test_a_kill_after_any_file_operation_leaves_the_old_or_the_new_result_whole(
         if label == "new":  # back to the old result for the next instant
             shutil.rmtree(out)
             assert _fake_write(out, "old", 500).returncode == 0
-    print(killed_at)
     assert len(killed_at) >= 6 and _whole(out) == "new"
+
+
+def test_a_kill_while_an_old_run_is_marked_superseded_leaves_it_whole(tmp_path):
+    out = tmp_path / "run"
+    assert _fake_write(out, "old", 500).returncode == 0
+    for n in (1, 2):  # after writing the temporary file, after moving it onto summary.json
+        assert _fake_write(out, "mark", 0, kill_at=n).returncode == -signal.SIGKILL
+        check_output_folder(out, "run")  # a killed mark's temporary file is no user file
+        outputs.recover(out)
+        assert _whole(out) == "old"  # and nothing else is left in it
+    assert "a newer run" in json.loads((out / "summary.json").read_text())["superseded"]
 
 
 def _complete_and_incomplete(tmp_path):

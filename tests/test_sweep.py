@@ -205,7 +205,8 @@ def test_the_command_line_refuses_a_bad_study_with_exit_code_2(tmp_path, fmu_dir
     import sys
 
     bad = _study(tmp_path, SIX.replace('sets = ["plant.V_t"]', 'sets = ["plant.V_tank"]'))
-    command = [sys.executable, "-m", "pncw_cosim.cli", "sweep", str(bad), "--out", str(tmp_path)]
+    out = tmp_path / "out"  # not the folder of the study file: that holds files of the user
+    command = [sys.executable, "-m", "pncw_cosim.cli", "sweep", str(bad), "--out", str(out)]
     done = subprocess.run([*command, "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
     assert done.returncode == 2 and "plant.V_tank" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1

@@ -20,6 +20,7 @@ import ctypes
 import errno
 import json
 import os
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -207,11 +208,15 @@ def foreign_content(folder: Path, kind: str) -> str | None:
     return None
 
 
+#: this tool's temporary files in a folder: NAME.<pid>.tmp, the probe, an older version's
+#: summary.json.<pid>
+LEFTOVER = re.compile(r"\.(?:.+\.(\d+)\.tmp|pncw-cosim-probe\.(\d+)|summary\.json\.(\d+))")
+
+
 def _leftover_pid(name: str) -> int | None:
-    """The process id of a temporary file of a write into a folder (``.NAME.<pid>``,
-    ``.NAME.<pid>.tmp``, the probe); None for other names."""
-    stem, _, tail = name.removesuffix(".tmp").rpartition(".")
-    return int(tail) if name.startswith(".") and stem and tail.isdigit() else None
+    """The process id in the name of one of this tool's temporary files, else None."""
+    found = LEFTOVER.fullmatch(name)
+    return int(next(g for g in found.groups() if g)) if found else None
 
 
 def is_own_archive(path: Path) -> bool:

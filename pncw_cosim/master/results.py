@@ -15,6 +15,7 @@ import shutil
 import time
 from pathlib import Path
 
+from ..report.plots import figures_wanted
 from ..report.tables import write_signals
 from ..version import __version__
 from .outputs import (
@@ -126,7 +127,7 @@ def write_results(
         )
         done(f"write {name}")
         name = "figures"
-        if plots and result.complete and _figures_possible():
+        if result.complete and figures_wanted(plots):
             from ..report.plots import run_figures
 
             run_figures(result, staging, overrides)
@@ -164,14 +165,3 @@ def _target(result, out: Path) -> Path | None:
         count += 1
         beside = out.with_name(f"{out.name}.incomplete-{stamp}-{count}")
     return beside
-
-
-def _figures_possible() -> bool:
-    import warnings
-
-    from ..report.plots import MISSING, plotting_available
-
-    if not plotting_available():
-        warnings.warn(MISSING, stacklevel=3)
-        return False
-    return True

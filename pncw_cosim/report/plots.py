@@ -21,10 +21,15 @@ def plotting_available() -> bool:
 
 
 def figures_wanted(wanted: bool, say=None) -> bool:
-    """Whether to draw figures: wanted and matplotlib there; when it is missing, say(MISSING)
-    once, so that the command writes everything else and does not fail after its work."""
+    """Whether to draw figures: wanted and matplotlib there. When it is missing, say(MISSING)
+    (default: a warning) so that the command writes everything else and does not fail after
+    its work; the CLI asks before the work, and passes on no figures."""
     if wanted and not plotting_available():
-        if say is not None:
+        if say is None:
+            import warnings
+
+            warnings.warn(MISSING, stacklevel=2)
+        else:
             say(MISSING)
         return False
     return wanted

@@ -19,6 +19,7 @@ from ..master.outputs import check_output_folder, write_file, write_marker
 from ..master.results import mark_superseded, run_identity, unmark_superseded
 from ..metrics import experiment_row
 from ..params import SETTING_VELOCITIES, default_parameters
+from ..report.plots import figures_wanted
 from ..report.tables import markdown_table
 from .calibration import TARGET_VELOCITY
 
@@ -95,7 +96,7 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
         if not replaced:
             with contextlib.suppress(OSError):
                 unmark_superseded(out, previous, name=PAPER_JSON)
-    if plots:
+    if figures_wanted(plots):
         from ..report.plots import pressure_by_velocity
 
         set_point = default_parameters().P_d

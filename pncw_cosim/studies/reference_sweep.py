@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..metrics import experiment_row, run_summary
 from ..params import ParameterSet
+from ..report.plots import figures_wanted
 from ..report.tables import markdown_table, write_signals
 from .calibration import TARGET_DROP_UP, TARGET_RISE_DOWN, TARGET_VELOCITY
 from .reference import signal_units, simulate_conventional
@@ -48,7 +49,7 @@ def reference_sweep(
             (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if out is not None:
         (out / "reference_sweep.json").write_text(json.dumps(rows, indent=2) + "\n")
-        if plots:
+        if figures_wanted(plots):  # matplotlib missing: a warning, the rest written
             from ..report.plots import pressure_by_velocity
 
             title = "Conventional method (monolithic reference)"

@@ -37,6 +37,7 @@ def run_sweep(
     from ..fmu.build import ensure_built
     from ..master import _fmu_names
     from ..master.scenario import default_fmu_dir
+    from ..report.plots import figures_wanted
     from .charts import study_rows, write_chart
 
     path = resolve_study(path)
@@ -57,7 +58,7 @@ def run_sweep(
         progress=progress,
     )
     run.study, run.fmu_hash = study, fmu_hash
-    if chart:
+    if figures_wanted(chart):  # matplotlib missing: a warning, the table written
         write_chart(study, study_rows(study, run.table, fmu_hash), out)
     return run
 
