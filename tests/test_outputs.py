@@ -516,3 +516,42 @@ def test_without_matplotlib_run_and_paper_skip_figures_in_one_line(fmu_dir, tmp_
     )
     assert ref.returncode == 0 and ref.stderr.splitlines()[0] == SKIPPED, ref.stderr
     assert (tmp_path / "ref" / "reference_sweep.json").exists()
+
+
+FULL_DISK = (
+    FAKE.split("if exchange ==")[0]
+    + """
+from pncw_cosim.master.outputs import OutputError
+old = RunResult(scenario, t[:500], {"plant.P_b": t[:500]}, {"plant.P_b": "Pa"}, {"plant": {}})
+write_results(old, Path(out), plots=False, overrides={"label": "old"})
+try:
+    write_results(result, Path(out), plots=False, overrides={"label": "new"})
+except OutputError as exc:
+    print(exc)
+import json
+summary = json.loads((Path(out) / "summary.json").read_text())
+print(summary["overrides"]["label"], sorted(p.name for p in Path(out).parent.iterdir()))
+"""
+)
+
+
+def test_a_full_disk_names_the_file_it_could_not_write(tmp_path):
+    """On a real full file system (a 256 kB tmpfs in a private mount namespace)."""
+    if not _can_mount_read_only(tmp_path):
+        pytest.skip("no private mount namespace here")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    script = 'mount -t tmpfs -o size=256k tmpfs "$0" && exec "$@"'
+    args = [disk / "run", "new", 40000, 0, 1, ROOT / "scenarios" / "conventional.toml"]
+    command = [sys.executable, "-c", FULL_DISK, *map(str, args)]
+    proc = subprocess.run(
+        ["unshare", "-m", "sh", "-c", script, str(disk), *command],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    error, kept = proc.stdout.strip().splitlines()
+    assert error == f"could not write {disk / 'run' / 'results.csv'}: No space left on device"
+    assert kept == "old ['run']"  # the older result, and no temporary folder

@@ -240,7 +240,9 @@ def write_marker(folder: Path, kind: str) -> None:
 
 def not_written(path: Path, exc: OSError) -> OutputError:
     """The error of a file that could not be written, naming it (a full disk, ...)."""
-    return OutputError(exc.errno, f"could not write {path}: {exc.strerror or exc}")
+    error = OutputError(f"could not write {path}: {exc.strerror or exc}")
+    error.errno = exc.errno  # ENOSPC, EROFS, ...: for callers that tell them apart
+    return error
 
 
 def write_file(path: Path, text: str | bytes) -> None:
