@@ -555,3 +555,22 @@ def test_a_full_disk_names_the_file_it_could_not_write(tmp_path):
     error, kept = proc.stdout.strip().splitlines()
     assert error == f"could not write {disk / 'run' / 'results.csv'}: No space left on device"
     assert kept == "old ['run']"  # the older result, and no temporary folder
+
+
+def test_paper_refuses_a_run_folder_holding_a_user_file_before_any_run(tmp_path, capsys):
+    scenarios = _paper_scenarios(tmp_path / "scenarios", "0.5")
+    run = tmp_path / "paper" / "runs" / "conventional_v0.5"
+    user_tree(run)
+    outputs.write_marker(tmp_path / "paper", "paper")  # an earlier paper's folder
+    fmu_dir = tmp_path / "no-fmus"
+    before = tree(tmp_path)
+    args = ["paper", "--out", str(tmp_path / "paper"), "--scenarios", str(scenarios)]
+    _refused(capsys, [*args, "--fmu-dir", str(fmu_dir)], f"--out {run}: ")
+    assert tree(tmp_path) == before and not fmu_dir.exists()
+
+
+def test_a_symbolic_link_as_a_run_folder_is_refused(tmp_path):
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    with pytest.raises(OutputError, match="is a symbolic link"):
+        check_output_folder(tmp_path / "link", "run")

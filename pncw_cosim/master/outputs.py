@@ -80,6 +80,8 @@ def check_output_folder(out: Path, kind: str = "run", option: str = "--out") -> 
         raise OutputError(
             f"{option} {out}: exists and is a file, expected a folder for the results"
         )
+    if kind == "run" and out.is_symlink():  # the swap would replace the link, not its folder
+        raise OutputError(f"{option} {out}: is a symbolic link, expected the folder itself")
     if out.is_dir():
         problem = foreign_content(out, kind)
         if problem:
@@ -116,7 +118,7 @@ def check_writable_folder(out: Path, option: str = "--out") -> Path:
 
 
 def _refuse_protected(out: Path, option: str) -> None:
-    where, cwd, home = out.resolve(), Path.cwd().resolve(), Path.home().resolve()
+    where, cwd, home = out.resolve(), Path.cwd().resolve(), _home()
     places = [
         (where == cwd, "the working folder"),
         (where in cwd.parents, "a parent of the working folder"),
@@ -127,6 +129,13 @@ def _refuse_protected(out: Path, option: str) -> None:
             raise OutputError(
                 f"{option} {out}: is {what}; expected a folder of its own for the results"
             )
+
+
+def _home() -> Path:
+    try:
+        return Path.home().resolve()
+    except (RuntimeError, KeyError):  # no home folder known: none to protect
+        return Path("/")
 
 
 def _check_place(out: Path, option: str) -> None:
