@@ -112,7 +112,7 @@ def _output_folder(args, kind: str) -> bool:
 
     if args.out is not None:
         check_output_folder(args.out, kind)
-    return figures_wanted(not args.no_plots, _stderr)
+    return figures_wanted(not args.no_plots and args.out is not None, _stderr)
 
 
 def cmd_run(args) -> None:

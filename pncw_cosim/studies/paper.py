@@ -85,7 +85,7 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
                 metrics, trace, fmus, how = _run_or_keep(path, folder, fmu_dir, v, progress)
                 rows.append(experiment_row(metrics, method=method, velocity_m_s=v, fmus=fmus))
                 traces[method].append(trace)
-                progress(f"      {how} in {time.perf_counter() - start:.1f} s")
+                progress(f"      {how or f'done in {time.perf_counter() - start:.1f} s'}")
         except RunError as exc:
             exc.paper_written = _write(out, rows, len(jobs), str(exc))
             replaced = exc.paper_written.name == PAPER_JSON
@@ -108,7 +108,7 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
 
 
 def _run_or_keep(path: Path, folder: Path, fmu_dir, v: float, progress):
-    """(metrics, trace, FMU names, what was done) of one run: kept from folder when a
+    """(metrics, trace, FMU names, None or how it was kept) of one run: kept from folder when a
     complete run of the same identity is there, else run into it. trace: (v, t, P_b, z)."""
     overrides = {"motion.v_max": v}
     scenario = prepare_scenario(path, fmu_dir=fmu_dir, overrides=overrides, progress=progress)
@@ -116,12 +116,12 @@ def _run_or_keep(path: Path, folder: Path, fmu_dir, v: float, progress):
     kept = _kept(folder, run_identity(scenario))
     if kept is not None:
         metrics, (t, P_b, z) = kept
-        return metrics, (v, t, P_b, z), fmus, f"kept the complete run in {folder}/"
+        return metrics, (v, t, P_b, z), fmus, f"kept the complete run in {folder}/ (the same)"
     result = run_scenario(
         path, out=folder, fmu_dir=fmu_dir, overrides=overrides, progress=progress, plots=False
     )
     trace = (v, result.t, result["plant.P_b"], result["plant.z"])
-    return result.metrics, trace, fmus, "done"
+    return result.metrics, trace, fmus, None
 
 
 def _kept(folder: Path, identity: str):
