@@ -5,6 +5,7 @@ folder; the CLI prints one line and exits 130 / 143."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -47,7 +48,7 @@ def test_a_run_stopped_at_a_macro_step_keeps_what_it_computed(fmu_dir, tmp_path)
     assert summary["overrides"] == SLOW
     rows = (out / "results.csv").read_text().splitlines()[1:]
     assert float(rows[-1].split(",")[0]) == pytest.approx(err.time)
-    assert not _leftovers(out)
+    assert not _leftovers(out, f"pncw-run-{os.getpid()}-")  # this process's, not others'
 
 
 def _slow_cli_run(out: Path, fmu_dir: Path) -> subprocess.Popen:
