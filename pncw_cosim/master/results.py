@@ -106,7 +106,7 @@ def write_results(
 ) -> Path | None:
     """Write a run (complete or not, with the reason it stopped) to the folder out; returns
     the folder written: out, or beside it when out holds a complete run and this one is
-    not, None when it stopped before its first step beside a complete run."""
+    not; None when it stopped before its first step and out holds a run already."""
     out = Path(out)
     recover(out)
     target = _target(result, out)
@@ -154,10 +154,11 @@ def _summary(result, reason: str | None, overrides: dict | None) -> dict:
 
 
 def _target(result, out: Path) -> Path | None:
-    if result.complete or run_state(out) != "complete":
+    state = run_state(out)
+    if not result.complete and len(result.t) <= 1 and state is not None:
+        return None  # stopped before its first step: nothing worth an earlier run's place
+    if result.complete or state != "complete":
         return out
-    if len(result.t) <= 1:  # stopped before its first step: nothing to keep
-        return None
     stamp = time.strftime("%Y%m%d-%H%M%S")
     beside = out.with_name(f"{out.name}.incomplete-{stamp}")
     count = 1
