@@ -157,7 +157,7 @@ def _probe(folder: Path, out: Path, option: str) -> None:
     ignores permission bits, a read-only file system does not)."""
     probe = folder / f".pncw-cosim-probe.{os.getpid()}"
     try:
-        with open(probe, "x"):
+        with open(probe, "w"):  # a name of this process alone
             pass
     except OSError as exc:
         raise OutputError(
