@@ -186,7 +186,7 @@ def cmd_export_ssp(args) -> None:
 
 
 def cmd_sweep(args) -> None:
-    from .master.outputs import write_marker
+    from .master.outputs import recover, write_marker
     from .sweep import run_sweep
 
     chart = _output_folder(args, "sweep")
@@ -205,6 +205,7 @@ def cmd_sweep(args) -> None:
     finally:
         progress.done()
         if args.out.is_dir():  # the study's folder, for the checks of later commands
+            recover(args.out)  # temporary files of killed earlier runs of the study
             write_marker(args.out, "sweep")
     rate = (
         f", {run.ran / run.wall_s * 60:.0f} cases/min on {run.workers} workers" if run.ran else ""
@@ -423,12 +424,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_reference(args) -> None:
-    from .master.outputs import write_marker
+    from .master.outputs import recover, write_marker
 
     p = default_parameters().replace(**_parse_overrides(args.overrides))
     plots = _output_folder(args, "reference-sweep")
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
+        recover(args.out)
         write_marker(args.out, "reference-sweep")
     from .studies.reference_sweep import reference_sweep, sweep_table
 

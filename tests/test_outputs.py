@@ -413,7 +413,11 @@ def test_paper_keeps_complete_runs_and_its_complete_table(fmu_dir, tmp_path):
     csv = out / "runs" / "conventional_v0.4" / "results.csv"
     stat = csv.stat()
     said.clear()
+    leftover = out / ".paper.json.99999999.tmp"  # of a killed paper: a pid that is gone
+    leftover.write_text("{")
+    check_output_folder(out, "paper")  # no user file
     rows = run_paper(out, scenarios, fmu_dir, progress=said.append, plots=False)
+    assert not leftover.exists()
     assert sum("kept the complete run" in s for s in said) == 2 and len(rows) == 2
     assert (out / "paper.json").read_bytes() == paper and csv.stat().st_ino == stat.st_ino
     # another scenario text: the runs are not the same; interrupted in its second run

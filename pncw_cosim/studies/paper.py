@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..master import RunError, ScenarioError, prepare_scenario, run_scenario
-from ..master.outputs import check_output_folder, write_file, write_marker
+from ..master.outputs import check_output_folder, recover, write_file, write_marker
 from ..master.results import mark_superseded, run_identity, unmark_superseded
 from ..metrics import experiment_row
 from ..params import SETTING_VELOCITIES, default_parameters
@@ -72,6 +72,7 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
     for folder in folders.values():
         check_output_folder(folder, "run")
     out.mkdir(parents=True, exist_ok=True)
+    recover(out)  # temporary files of a killed earlier paper
     write_marker(out, "paper")
     previous = mark_superseded(out, name=PAPER_JSON)
     rows, traces = [], {m: [] for m in methods}
