@@ -161,7 +161,8 @@ def test_console_script_runs_the_active_scenario_end_to_end(tmp_path):
     lines = [line for line in bad.stderr.splitlines() if not line.startswith("t = ")]
     warning, reason = lines  # a one-line reason, after the warning about k_v
     assert warning.startswith("warning: valve.k_v = 0.005 m2/V is 2.14e+03 times its default")
-    assert reason.endswith("(overrides in force: valve.k_v = 0.005 m2/V)")
+    assert "(overrides in force: valve.k_v = 0.005 m2/V)" in reason
+    assert reason.endswith("keeps the complete earlier run")  # the first run stays in place
 
 
 def _run_in_process(args):
