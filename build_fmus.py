@@ -1,6 +1,7 @@
-"""Build the four FMI 2.0 co-simulation FMUs of pncw-cosim into fmus/ (or --dest DIR).
+"""Build the FMI 2.0 co-simulation FMUs of pncw-cosim (pncw_cosim.components.FMUS) into fmus/.
 
-Usage: python build_fmus.py [--dest DIR] [NAME ...]   (the same as: pncw-cosim build)
+Usage: python build_fmus.py [--out DIR] [--runtime R] [--passthrough] [NAME ...]
+(the same parser as pncw-cosim build; --dest is another name of --out)
 """
 
 import sys
@@ -11,4 +12,4 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from pncw_cosim.fmu.build import main
 
 if __name__ == "__main__":
-    sys.exit(main(["--dest", str(Path(__file__).resolve().parent / "fmus"), *sys.argv[1:]]))
+    sys.exit(main(default_out=Path(__file__).resolve().parent / "fmus"))

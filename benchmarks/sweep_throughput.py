@@ -24,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from pncw_cosim.components import COMPONENTS  # noqa: E402
 from pncw_cosim.fmu.build import ensure_built  # noqa: E402
 from pncw_cosim.report.docgen import replace_section  # noqa: E402
 from pncw_cosim.sweep import load_study, run_sweep  # noqa: E402
@@ -104,7 +105,7 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=40, help="cases per measurement (40)")
     parser.add_argument("--reps", type=int, default=3, help="repetitions, the fastest kept (3)")
     args = parser.parse_args()
-    ensure_built(FMUS, ["CylinderTank", "ServoValve", "FuzzySMC", "LinearMotor"])
+    ensure_built(FMUS, COMPONENTS)
     with tempfile.TemporaryDirectory() as folder:
         path = _study_file(Path(folder), args.cases)
         study = load_study(path, fmu_dir=FMUS)

@@ -14,7 +14,7 @@ import time
 import warnings
 from pathlib import Path
 
-from .components import COMPONENTS
+from .fmu.build import add_build_arguments
 from .master.scenario import ScenarioError
 from .params import (
     PARAMETERS_BY_NAME,
@@ -199,19 +199,10 @@ def cmd_paper(args) -> None:
     _stderr(f"paper.json, report.md and figures written to {args.out}/")
 
 
-def _fmu_name(text: str) -> str:
-    if text not in COMPONENTS:
-        raise argparse.ArgumentTypeError(
-            f"unknown FMU {text!r}: expected one of {', '.join(COMPONENTS)}"
-        )
-    return text
-
-
 def cmd_build(args) -> None:
-    from .fmu.build import main as build_main
+    from .fmu.build import run_build
 
-    runtime = ["--runtime", args.runtime] if args.runtime else []
-    build_main(["--dest", str(args.out), *runtime, *args.names])
+    run_build(args)
 
 
 def _add_set_option(parser) -> None:
@@ -323,21 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
         "and a bundled CPython, no Python needed on the host) wherever a C compiler is "
         "found, else pythonfmu's binaries.",
     )
-    build.add_argument(
-        "--out", "--dest", type=Path, default=Path("fmus"), help="output folder (./fmus)"
-    )
-    build.add_argument(
-        "--runtime",
-        choices=("native", "pythonfmu"),
-        help="native (default with a C compiler) or pythonfmu (needs Python on the host)",
-    )
-    build.add_argument(
-        "names",
-        nargs="*",
-        type=_fmu_name,
-        metavar="NAME",
-        help=f"FMUs to build (default all: {', '.join(COMPONENTS)})",
-    )
+    add_build_arguments(build)
     build.set_defaults(handler=cmd_build)
     ref = sub.add_parser(
         "reference-sweep",

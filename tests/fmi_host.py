@@ -10,16 +10,16 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from pncw_cosim.components import NAMES
 from pncw_cosim.master.runner import Logs
 
 ROOT = Path(__file__).resolve().parents[1]
-NAMES = ("CylinderTank", "ServoValve", "FuzzySMC", "LinearMotor", "Trajectory")
 LOGS = Logs()  # the master's logger callback, collecting every instance's messages
 
 
 def build(dest: Path, names=NAMES, passthrough: bool = False, runtime=None) -> dict[str, Path]:
-    """Build FMUs (default the four, default runtime) into dest with build_fmus.py in a fresh
-    process (one that loaded pythonfmu FMUs would import their embedded pythonfmu)."""
+    """Build FMUs (default all the registry's, default runtime) into dest with build_fmus.py
+    in a fresh process (one that loaded pythonfmu FMUs would import their embedded pythonfmu)."""
     flags = ["--passthrough"] if passthrough else []
     flags += ["--runtime", runtime] if runtime else []
     command = [sys.executable, str(ROOT / "build_fmus.py"), "--dest", str(dest), *flags, *names]

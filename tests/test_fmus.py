@@ -1,4 +1,4 @@
-"""The four FMUs: validation, units, reference results, state, collisions, bad calls."""
+"""The FMUs: validation, units, reference results, state, collisions, bad calls."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The four FMUs in an independent importer: libcosim, wired as the active rig."""
+"""The active rig's FMUs in an independent importer: libcosim, wired as the active rig."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Build the FMI 2.0 co-simulation FMUs of pncw-cosim with pythonfmu.
 
-``python build_fmus.py`` and ``pncw-cosim build`` call :func:`main`; the master calls
-:func:`ensure_built` before a run.
+``python build_fmus.py`` and ``pncw-cosim build`` share one parser (:func:`add_build_arguments`)
+and :func:`run_build`; the master calls :func:`ensure_built` before a run.
 
 Each FMU carries its own copy of the library's bottom layers in its resources (the files
 :data:`EMBEDDED` names: physics, components, the slave, params, units, calibration.json),
@@ -273,9 +273,29 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
     return fmu
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dest", type=Path, default=DEFAULT_DEST, help="output folder")
+class OutputFolderError(OSError):
+    """The build's output folder is a file, or cannot be created or written (bad input)."""
+
+
+def fmu_name(text: str) -> str:
+    """An FMU name on the command line: one of the registry's."""
+    if text not in COMPONENTS:
+        raise argparse.ArgumentTypeError(
+            f"unknown FMU {text[:80]!r}: expected one of {', '.join(COMPONENTS)}"
+        )
+    return text
+
+
+def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEFAULT_DEST) -> None:
+    """The options of a build (``pncw-cosim build``, ``build_fmus.py``, this module's main)."""
+    parser.add_argument(
+        "--out",
+        "--dest",
+        dest="out",
+        type=Path,
+        default=default_out,
+        help=f"output folder (default: {default_out})",
+    )
     parser.add_argument(
         "--passthrough",
         action="store_true",
@@ -290,25 +310,55 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "names",
         nargs="*",
+        type=fmu_name,
         metavar="NAME",
         help=f"FMUs to build (default all: {', '.join(COMPONENTS)})",
     )
-    args = parser.parse_args(argv)
-    unknown = [n for n in args.names if n not in COMPONENTS]
-    if unknown:
-        parser.error(f"unknown FMU {unknown[0]!r}: expected one of {', '.join(COMPONENTS)}")
+
+
+def check_output_folder(folder: Path) -> None:
+    """Create the output folder if missing; OutputFolderError (one line) when it is a file
+    or cannot be created or written."""
+    shown = repr(str(folder)[:200])
+    if folder.exists() and not folder.is_dir():
+        raise OutputFolderError(f"--out {shown}: is a file, expected a folder for the FMUs")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder, prefix=".write-check-"):
+            pass
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise OutputFolderError(
+            f"--out {shown}: cannot be written ({why}), expected a writable folder"
+        ) from None
+
+
+def run_build(args: argparse.Namespace, log=print) -> int:
+    """Build the FMUs args names (default all) into args.out, after checking that folder."""
+    check_output_folder(Path(args.out))
     runtime = args.runtime or default_runtime()
     if runtime == "pythonfmu" and args.runtime is None:
-        print("no C compiler found: packaging pythonfmu's binaries (the FMUs need Python)")
+        log("no C compiler found: packaging pythonfmu's binaries (the FMUs need Python)")
     if runtime == "native" and not native_build.can_bundle():
-        print(
+        log(
             "the build interpreter has no shared libpython: the FMUs carry no Python and "
             "need a Python host"
         )
-    args.dest.mkdir(parents=True, exist_ok=True)
     for name in args.names or COMPONENTS:
-        print(f"built {build_into(name, args.dest, args.passthrough, runtime)}")
+        log(f"built {build_into(name, Path(args.out), args.passthrough, runtime)}")
     return 0
+
+
+def main(argv: list[str] | None = None, default_out: Path = DEFAULT_DEST) -> int:
+    """``python -m pncw_cosim.fmu.build`` and ``build_fmus.py``: exit 2 for a bad folder."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_build_arguments(parser, default_out)
+    args = parser.parse_args(argv)
+    try:
+        return run_build(args)
+    except OutputFolderError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def build_into(

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..components import component
+from ..components import FMUS, component
 from ..components.base import DEFAULT_STEP as STEP
 from ..components.base import RESOURCES
 from ..components.timing import TICKS_PER_SECOND
@@ -56,14 +56,8 @@ def _signals(name: str, t: np.ndarray, p) -> dict[str, np.ndarray]:
     raise ValueError(f"unknown component {name!r}")
 
 
-#: name -> (options other than the FMU's defaults, stop time [s])
-CASES = {
-    "CylinderTank": ({"tank_model": 0, "h_max": 1e-3}, 0.6),
-    "ServoValve": ({"spool_dynamics": 1}, 0.5),
-    "FuzzySMC": ({"law": 0}, 1.0),
-    "LinearMotor": ({}, 1.5),
-    "Trajectory": ({}, 2.824),
-}
+#: name -> (options other than the FMU's defaults, stop time [s]): the registry's cases
+CASES = {fmu.name: (dict(fmu.reference_options), fmu.reference_stop_s) for fmu in FMUS}
 
 
 def _options(name: str, changed: dict) -> dict:
