@@ -108,16 +108,13 @@ def test_the_extraction_folder_deleted_while_another_fmu_runs(fmus, probe_host, 
     assert not first.exists()
 
 
-def test_no_temporary_files_are_left(fmus, probe_host, tmp_path):
-    import tempfile
-
-    root = Path(tempfile.gettempdir())
-    before = set(root.glob("pncw-cosim-python-*"))
+def test_no_temporary_files_are_left(fmus, probe_host, tmp_path, own_temporary_folder):
+    # the probe's TMPDIR is this test's own folder (conftest): nobody else writes there
     args = _unpacked(fmus["ServoValve"], tmp_path / "fmu") + _refs(
         fmus["ServoValve"], "mdot_v", "u"
     )
     _passed(_probe(probe_host, "alive-at-exit", args, tmp_path))
-    assert set(root.glob("pncw-cosim-python-*")) <= before
+    assert not list(own_temporary_folder.glob("pncw-cosim-python-*"))
     shutil.rmtree(tmp_path / "fmu")
 
 

@@ -10,6 +10,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import urllib.parse
 import zipfile
 from pathlib import Path
@@ -57,8 +58,9 @@ def _hidden_paths() -> list[str]:
 
 
 def _no_python_command(command: list[str], workdir: Path) -> list[str]:
-    """command under env -i, inside a mount namespace hiding every Python (root only)."""
-    plain = ["env", "-i", "PATH=/usr/bin:/bin", *command]
+    """command under env -i (but TMPDIR), in a mount namespace hiding every Python (root only)."""
+    # TMPDIR kept: the bundled CPython's private copy goes to the test's own folder
+    plain = ["env", "-i", "PATH=/usr/bin:/bin", f"TMPDIR={tempfile.gettempdir()}", *command]
     if os.geteuid() != 0 or shutil.which("unshare") is None:
         return plain
     folders, files = _hidden_paths()

@@ -13,6 +13,7 @@ import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType, ModuleType
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -49,3 +50,15 @@ NAMES = tuple(COMPONENTS)
 def component(name: str) -> ModuleType:
     """The component module of the FMU called ``name`` (DESCRIPTION, VARIABLES, MODEL)."""
     return importlib.import_module(f"{__package__}.{COMPONENTS[name]}")
+
+
+def declared_options(name: str) -> dict[str, Any]:
+    """The FMU's parameters outside the library's parameter set (options, h_max, seeds,
+    file names), each at the start value the component declares."""
+    from ..params import PARAMETERS_BY_NAME
+
+    return {
+        v.name: v.start
+        for v in component(name).VARIABLES
+        if v.causality == "parameter" and v.name not in PARAMETERS_BY_NAME
+    }

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..components import FMUS, component
+from ..components import FMUS, component, declared_options
 from ..components.base import DEFAULT_STEP as STEP
 from ..components.base import RESOURCES
 from ..components.timing import TICKS_PER_SECOND
-from ..params import PARAMETERS_BY_NAME, default_parameters
+from ..params import default_parameters
 from ..physics.drive import balance_force
 from ..report.tables import write_csv
 from ..shipped import shipped_scenarios
@@ -63,13 +63,7 @@ CASES = {fmu.name: (dict(fmu.reference_options), fmu.reference_stop_s) for fmu i
 def _options(name: str, changed: dict) -> dict:
     """The options the FMU's slave gives its model: its declared defaults, the changes, and
     the shipped files as its resources folder."""
-    declared = component(name).VARIABLES
-    defaults = {
-        v.name: v.start
-        for v in declared
-        if v.causality == "parameter" and v.name not in PARAMETERS_BY_NAME
-    }
-    return {**defaults, **changed, RESOURCES: str(shipped_scenarios())}
+    return {**declared_options(name), **changed, RESOURCES: str(shipped_scenarios())}
 
 
 def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..components import declared_options
 from ..master import load_scenario, run_scenario
 from ..master.experiment import physical_parameters
 from ..metrics import experiment_row, rest_ripple, run_summary
@@ -91,20 +92,33 @@ def _reference(scenario_path: Path, folder: Path, overrides: dict):
 
     scenario = load_scenario(scenario_path, fmu_dir=folder, overrides=overrides)
     p = physical_parameters(scenario)
-    options = {n: v for inst in scenario.instances.values() for n, v in inst.parameters.items()}
-    fmus = {inst.fmu for inst in scenario.instances.values()}
-    result = simulate(
-        p,
-        "active" if "ServoValve" in fmus else "conventional",
-        tank=TANK_MODELS.key(int(options.get("tank_model", 0))),
-        valve=SPOOL_MODELS.key(int(options.get("spool_dynamics", 1))),
-        law=CONTROL_LAWS.key(int(options.get("law", 0))),
-        noise_seed=int(options.get("noise_seed", 0)),
-    )
+    options = _options_by_fmu(scenario)
+    choices = {}
+    if "CylinderTank" in options:
+        choices["tank"] = TANK_MODELS.key(int(options["CylinderTank"]["tank_model"]))
+    if "ServoValve" in options:
+        choices["valve"] = SPOOL_MODELS.key(int(options["ServoValve"]["spool_dynamics"]))
+    if "FuzzySMC" in options:
+        controller = options["FuzzySMC"]
+        choices["law"] = CONTROL_LAWS.key(int(controller["law"]))
+        choices["noise_seed"] = int(controller["noise_seed"])
+    method = "active" if "ServoValve" in options else "conventional"
+    result = simulate(p, method, **choices)
     signals = {"pressure": result.signals["P_b"], "motor_force": result.signals["F_m"]}
     metrics = _flatten(run_summary(result.t, signals, p))
     metrics["limit_cycle_kPa"] = rest_ripple(result.t, result.signals["P_b"], p) / 1e3
     return metrics, (result.t, result.signals)
+
+
+def _options_by_fmu(scenario) -> dict[str, dict]:
+    """FMU name -> the options of its instance: the component's declared defaults and the
+    scenario's values (the reference rig has one instance of each FMU)."""
+    options: dict[str, dict] = {}
+    for inst in scenario.instances.values():
+        if inst.fmu in options:
+            raise ValueError(f"the reference rig has one {inst.fmu}: instance {inst.name!r}")
+        options[inst.fmu] = {**declared_options(inst.fmu), **inst.parameters}
+    return options
 
 
 def _csv(t, columns: dict) -> bytes:
