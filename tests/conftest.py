@@ -69,40 +69,76 @@ BEFORE_TMP = _snapshot(REAL_TMP)
 BEFORE_CACHE = (REAL_CACHE.exists(), _tree(REAL_CACHE))
 
 
-def _ours(name: str) -> bool:
-    """False for an entry named after a process (pncw-run-<pid>-..., pncw-cosim-python-<pid>)
-    that is alive and none of this session's (another user of the shared folder)."""
+def _record_children() -> set[int]:
+    """The pids of the processes this one starts (subprocess, multiprocessing's spawn: Dask's
+    workers); the C hosts keep the pid through their exec chain (unshare, sh, env)."""
+    import multiprocessing.util
+    import subprocess
+
+    pids = {os.getpid()}
+    popen_init, spawn = subprocess.Popen.__init__, multiprocessing.util.spawnv_passfds
+
+    def recording_init(self, *args, **kwargs):
+        popen_init(self, *args, **kwargs)
+        pids.add(self.pid)
+
+    def recording_spawn(*args, **kwargs):
+        pid = spawn(*args, **kwargs)
+        pids.add(pid)
+        return pid
+
+    subprocess.Popen.__init__ = recording_init
+    multiprocessing.util.spawnv_passfds = recording_spawn
+    return pids
+
+
+SESSION_PIDS = _record_children()
+
+
+def _pid_of(name: str) -> int | None:
+    """The pid an entry is named after (pncw-run-<pid>-..., pncw-cosim-python-<pid>...)."""
     digits = next((part for part in name.replace(".", "-").split("-") if part.isdigit()), None)
-    if digits is None:
-        return True
-    pid = int(digits)
+    return None if digits is None else int(digits)
+
+
+def _descends_from_session(pid: int) -> bool:
     while pid > 1:
-        if pid == os.getpid():
+        if pid in SESSION_PIDS:
             return True
         try:
             stat = Path(f"/proc/{pid}/stat").read_text()
         except OSError:
-            return True  # gone: it may have been one of ours
+            return False
         pid = int(stat.rpartition(")")[2].split()[1])  # the parent's pid
     return False
 
 
-def leaked(folder: Path, before: dict[str, float]) -> list[str]:
-    """The project's entries in folder created since the session started, by this session."""
-    return sorted(
+def leaked(folder: Path, before: dict[str, float]) -> tuple[list[str], list[str]]:
+    """The project's entries in folder created since the session started: (those named after
+    a process of this session, those named after content, which any process may create)."""
+    new = [
         name
         for name, changed in _snapshot(folder).items()
-        if (name not in before or before[name] != changed) and changed >= STARTED and _ours(name)
-    )
+        if (name not in before or before[name] != changed) and changed >= STARTED
+    ]
+    pids = {name: _pid_of(name) for name in new}
+    ours = sorted(n for n in new if pids[n] is not None and _descends_from_session(pids[n]))
+    unknown = sorted(n for n in new if pids[n] is None)
+    return ours, unknown
 
 
 def pytest_sessionfinish(session, exitstatus):
     shutil.rmtree(SESSION, ignore_errors=True)
-    left = [str(REAL_TMP / name) for name in leaked(REAL_TMP, BEFORE_TMP)]
+    ours, unknown = leaked(REAL_TMP, BEFORE_TMP)
+    left = [str(REAL_TMP / name) for name in ours]
     if (REAL_CACHE.exists(), _tree(REAL_CACHE)) != BEFORE_CACHE:
         left.append(f"{REAL_CACHE} (created or changed)")
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    say = reporter.write_line if reporter else print
+    if unknown:
+        say(f"new in {REAL_TMP} during the session, by this or another process: {unknown}")
     if left:
-        print(f"\nthe test session left files outside its own folders: {', '.join(left)}")
+        say(f"the test session left files outside its own folders: {', '.join(left)}", red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 

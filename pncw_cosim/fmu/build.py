@@ -38,6 +38,7 @@ from ..components import COMPONENTS, component
 from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
+from .documentation import documentation_files
 
 LIBRARY = Path(__file__).resolve().parents[1]
 DEFAULT_DEST = Path("fmus")
@@ -124,7 +125,8 @@ def _pythonfmu_version() -> str:
 
 def source_hash(name: str, passthrough: bool = False, runtime: str | None = None) -> str:
     """SHA-256 of everything that makes the FMU ``name``: embedded files, template, versions,
-    and for the native runtime its C sources, loader and bundled interpreter."""
+    its shipped resources and documentation, and for the native runtime its C sources,
+    loader and bundled interpreter."""
     runtime = runtime or default_runtime()
     digest = hashlib.sha256()
     flavour = "passthrough" if passthrough else "slave"
@@ -136,7 +138,7 @@ def source_hash(name: str, passthrough: bool = False, runtime: str | None = None
     for relative in embedded_files():
         digest.update(relative.as_posix().encode() + b"\0")
         digest.update((LIBRARY / relative).read_bytes() + b"\0")
-    for arcname, data in sorted(_shipped_resources(name).items()):
+    for arcname, data in sorted((_shipped_resources(name) | documentation_files(name)).items()):
         digest.update(arcname.encode() + b"\0" + data + b"\0")
     return digest.hexdigest()
 
@@ -266,7 +268,7 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
         }
     )
     binaries = _native_files(name) if native else _pythonfmu_binaries(name)
-    entries = resources | binaries
+    entries = resources | binaries | documentation_files(name)
     entries["modelDescription.xml"] = _model_description(resources, module, name, native)
     fmu = Path(dest) / f"{name}.fmu"
     _normalise_archive(fmu, entries)

@@ -158,7 +158,7 @@ def _check_size(scenario, stop: float, force: bool) -> list[str]:
         if v.causality == "output"
     )
     record = rows * outputs * 8
-    csv = rows * (len(scenario.record) + 1) * 19  # '%.12g' and a comma per value
+    csv = rows * (len(scenario.record) + 1) * 24  # up to 17 digits, sign, exponent, comma
     key, value = "stop_time", stop
     if record > MAX_RECORD_BYTES:
         raise ScenarioError(

@@ -1,15 +1,17 @@
 """Tables: Markdown for documents, CSV for signals (one writer, one units convention).
 
 Units convention: every CSV of signals has a header row of names, ``time`` first, and SI
-values; the unit of every column is in ``units.json`` beside it. JSON metrics carry their
-unit in the key name (``pressure_rise_kPa``, ``force_variation_N``, ``air_supplied_NL``).
+values that read back exactly; the unit of every column is in ``units.json`` beside it. JSON
+metrics carry their unit in the key name (``pressure_rise_kPa``, ``force_variation_N``,
+``air_supplied_NL``).
 """
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
+
+import numpy as np
 
 from ..params import PARAMETERS
 
@@ -31,14 +33,19 @@ def parameter_table() -> str:
     return markdown_table(header, rows) + "\n"
 
 
-def write_csv(path: Path, columns: dict, digits: int = 12) -> None:
-    """A CSV with a header row of the column names; the columns are equal-length sequences."""
+def csv_text(columns: dict) -> str:
+    """CSV text: a header row of the column names, then every value as the repr of its
+    float64, the shortest text that reads back to the same number (bit for bit). The columns
+    are equal-length sequences."""
     names = list(columns)
-    with Path(path).open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(names)
-        for row in zip(*(columns[n] for n in names), strict=True):
-            writer.writerow([f"{float(x):.{digits}g}" for x in row])
+    table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    lines = [",".join(names), *(",".join(map(repr, row)) for row in table.tolist())]
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(path: Path, columns: dict) -> None:
+    """A CSV of the columns (:func:`csv_text`)."""
+    Path(path).write_text(csv_text(columns))
 
 
 def write_signals(folder: Path, t, signals: dict, units: dict[str, str]) -> None:

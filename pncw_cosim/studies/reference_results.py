@@ -86,7 +86,7 @@ def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.nda
 
 def write_reference_csv(path: Path, table: dict[str, np.ndarray]) -> None:
     """in.csv / out.csv as fmpy reads them: a header row, every value to the last digit."""
-    write_csv(path, table, digits=17)
+    write_csv(path, table)
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:

@@ -4,20 +4,18 @@ row with status "failed" and its error."""
 
 from __future__ import annotations
 
-import io
 import os
 import tempfile
 import time
 import zlib
 from pathlib import Path
 
-import numpy as np
-
 from ..components import declared_options
 from ..master import load_scenario, run_scenario
 from ..master.experiment import physical_parameters
 from ..metrics import experiment_row, rest_ripple, run_summary
 from ..physics.choices import CONTROL_LAWS, SPOOL_MODELS, TANK_MODELS
+from ..report.tables import csv_text
 
 #: the metric columns every row has (besides the per-window ones)
 SUMMARY = ("peak_kPa", "limit_cycle_kPa")
@@ -122,8 +120,6 @@ def _options_by_fmu(scenario) -> dict[str, dict]:
 
 
 def _csv(t, columns: dict) -> bytes:
-    """time and the signals as CSV, deflated (a trace travels back to the client)."""
-    names = ["time", *columns]
-    buffer = io.StringIO()
-    np.savetxt(buffer, np.column_stack([t, *columns.values()]), delimiter=",", fmt="%.12g")
-    return zlib.compress((",".join(names) + "\n" + buffer.getvalue()).encode())
+    """time and the signals as CSV (as results.csv), deflated: a trace travels back to the
+    client."""
+    return zlib.compress(csv_text({"time": t, **columns}).encode())
