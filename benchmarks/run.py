@@ -3,7 +3,10 @@
 Usage: python benchmarks/run.py [--reps N]
 
 Measures in one process on this machine and writes benchmarks/results.json and
-docs/performance.md. Not part of the test suite.
+docs/performance.md. Every timing is repeated (--reps), the runs of the FMU sets compared
+interleaved (one of each per round, so that a change of the machine's load hits all alike),
+and recorded as wall and CPU time (this process's, time.process_time) with min, median and
+max. Not part of the test suite.
 """
 
 from __future__ import annotations
@@ -71,26 +74,45 @@ def stats(values):
     }
 
 
-def timed_runs(scenario: Path, fmu_dir: Path, reps: int, **kw):
-    runs = [run_scenario(scenario, fmu_dir=fmu_dir, build=False, **kw) for _ in range(reps + 1)]
-    runs = runs[1:]  # the first run pays the one-off imports
-    wall = [r.timing["setup_s"] + r.timing["loop_s"] for r in runs]
-    loop = [r.timing["loop_s"] for r in runs]
-    return runs[-1], stats(wall), stats(loop)
+def timed(function):
+    """(result, wall seconds, CPU seconds of this process) of one call."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = function()
+    return result, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def timed_runs(scenario: Path, fmu_dirs: dict, reps: int, **kw) -> dict:
+    """label -> (last run, wall, loop, CPU stats) of the scenario on each FMU folder, the
+    folders' runs interleaved; the first round pays the one-off imports and is dropped."""
+    rounds = []
+    for _ in range(reps + 1):
+        rounds.append(
+            {
+                label: timed(lambda d=folder: run_scenario(scenario, fmu_dir=d, build=False, **kw))
+                for label, folder in fmu_dirs.items()
+            }
+        )
+    out = {}
+    for label in fmu_dirs:
+        runs = [r[label] for r in rounds[1:]]
+        wall = [run.timing["setup_s"] + run.timing["loop_s"] for run, _, _ in runs]
+        loop = [run.timing["loop_s"] for run, _, _ in runs]
+        cpu = [c for _, _, c in runs]
+        out[label] = (runs[-1][0], stats(wall), stats(loop), stats(cpu))
+    return out
 
 
 def speed(reps: int, runtime: str) -> dict:
     out = {}
     fmus, passthrough = FMU_DIRS[runtime], PASSTHROUGH_DIRS[runtime]
     for method in ("conventional", "active"):
-        run, wall, loop = timed_runs(SCENARIOS / f"{method}.toml", fmus, reps)
-        _, floor_wall, floor_loop = timed_runs(SCENARIOS / f"{method}.toml", passthrough, reps)
-        _, _, null_loop = timed_runs(SCENARIOS / f"{method}.toml", NULL, reps)
-        ref_times, ref = [], None
-        for _ in range(3):
-            start = time.perf_counter()
-            ref = simulate(default_parameters(), method)
-            ref_times.append(time.perf_counter() - start)
+        folders = {"fmus": fmus, "floor": passthrough, "null": NULL}
+        timings = timed_runs(SCENARIOS / f"{method}.toml", folders, reps)
+        run, wall, loop, cpu = timings["fmus"]
+        _, floor_wall, floor_loop, _ = timings["floor"]
+        _, _, null_loop, _ = timings["null"]
+        references = [timed(lambda m=method: simulate(default_parameters(), m)) for _ in range(3)]
+        ref = references[-1][0]
         sim = float(run.t[-1])
         steps = run.timing["macro_steps"]
         out[method] = {
@@ -98,7 +120,9 @@ def speed(reps: int, runtime: str) -> dict:
             "macro_steps": steps,
             "wall_s": wall,
             "loop_s": loop,
+            "cpu_s": cpu,
             "real_time_factor": sim / wall["median"],
+            "real_time_factor_range": [sim / wall["max"], sim / wall["min"]],
             "floor_wall_s": floor_wall,
             "floor_loop_s": floor_loop,
             "ratio_to_floor_wall": wall["median"] / floor_wall["median"],
@@ -106,7 +130,8 @@ def speed(reps: int, runtime: str) -> dict:
             "floor_us_per_macro_step": floor_loop["median"] / steps * 1e6,
             "master_us_per_macro_step": null_loop["median"] / steps * 1e6,
             "us_per_macro_step": loop["median"] / steps * 1e6,
-            "reference_wall_s": stats(ref_times),
+            "reference_wall_s": stats([w for _, w, _ in references]),
+            "reference_cpu_s": stats([c for _, _, c in references]),
             "max_dP_b_vs_reference_Pa": float(np.max(np.abs(run["plant.P_b"] - ref["P_b"]))),
         }
     return out
@@ -190,7 +215,7 @@ def libcosim(reps: int) -> dict:
                 osp_from_scenario(SCENARIOS / "active.toml", fmu_dir, folder)
                 wall, samples = run_libcosim(folder, stop, "plant", "P_b")
                 walls.append(wall)
-            ours, wall, loop = timed_runs(jacobi, fmu_dir, reps)
+            ours, wall, loop, _ = timed_runs(jacobi, {label: fmu_dir}, reps)[label]
             steps = ours.timing["macro_steps"]
             entry = {
                 "libcosim_wall_s": stats(walls),
@@ -218,14 +243,16 @@ import resource, sys
 from pncw_cosim.cli import main
 
 code = main(sys.argv[1:])
-print("peak_kib", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+usage = resource.getrusage(resource.RUSAGE_SELF)
+print("peak_kib", usage.ru_maxrss)
+print("cpu_s", usage.ru_utime + usage.ru_stime)
 sys.exit(code)
 """
 
 
-def memory() -> dict:
-    """The paper job's own peak resident memory: measured inside the child that runs it
-    (RUSAGE_CHILDREN would give the largest of every child this benchmark started)."""
+def _paper_in_a_child() -> dict[str, float]:
+    """One `pncw-cosim paper` (no figures) in a child: its wall time, its own CPU time and
+    peak resident memory (RUSAGE_CHILDREN would give the largest of every child)."""
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         args = ["paper", "--out", tmp, "--scenarios", str(SCENARIOS), "--fmu-dir", str(FMUS)]
@@ -237,10 +264,18 @@ def memory() -> dict:
             cwd=ROOT,
         )
         wall = time.perf_counter() - start
-    peak_kib = int(
-        next(ln for ln in proc.stdout.splitlines() if ln.startswith("peak_kib")).split()[1]
-    )
-    return {"paper_peak_rss_MiB": peak_kib / 1024, "paper_wall_s": wall}
+    found = dict(ln.split() for ln in proc.stdout.splitlines() if ln.startswith(("peak", "cpu")))
+    return {"wall": wall, "cpu": float(found["cpu_s"]), "peak_kib": int(found["peak_kib"])}
+
+
+def memory(reps: int = 3) -> dict:
+    """The paper job, reps times: peak resident memory, wall and CPU time."""
+    runs = [_paper_in_a_child() for _ in range(reps)]
+    return {
+        "paper_peak_rss_MiB": max(r["peak_kib"] for r in runs) / 1024,
+        "paper_wall_s": stats([r["wall"] for r in runs]),
+        "paper_cpu_s": stats([r["cpu"] for r in runs]),
+    }
 
 
 def profile_top(n: int = 12) -> list[str]:
@@ -266,9 +301,12 @@ def render(results: dict) -> str:
         "# Performance",
         "",
         f"Generated by `{COMMAND}` on {results['machine']} (revision {results['revision']});",
-        "figures from one process run, medians of the repetitions with min and max. Both FMU",
-        "runtimes side by side: native (the default: this project's C runtime, here in the",
-        "benchmark's own Python) and pythonfmu's C++ wrapper.",
+        f"figures from one process run, {results.get('reps', '?')} repetitions per timing, the",
+        "runs of the FMU sets compared interleaved (one of each per round); wall time and the",
+        "process's CPU time, medians with min-max. On a machine loaded by other jobs the wall",
+        "times grow and spread (the CPU times less): compare figures taken in one run. Both",
+        "FMU runtimes side by side: native (the default: this project's C runtime, here in",
+        "the benchmark's own Python) and pythonfmu's C++ wrapper.",
         "",
         "## The paper scenarios at the default step (1 ms)",
         "",
@@ -276,15 +314,18 @@ def render(results: dict) -> str:
     rows = []
     for runtime, entry in per_runtime.items():
         for method, r in entry["speed"].items():
-            w, f = r["wall_s"], r["floor_wall_s"]
+            w, f, c = r["wall_s"], r["floor_wall_s"], r.get("cpu_s")
             spread = f"{w['median']:.3f} ({w['min']:.3f}-{w['max']:.3f})"
+            cpu = f"{c['median']:.3f} ({c['min']:.3f}-{c['max']:.3f})" if c else "-"
+            low, high = r.get("real_time_factor_range", [r["real_time_factor"]] * 2)
             rows.append(
                 [
                     runtime,
                     method,
                     f"{r['simulated_s']:g}",
                     spread,
-                    f"{r['real_time_factor']:.2f}",
+                    cpu,
+                    f"{r['real_time_factor']:.2f} ({low:.2f}-{high:.2f})",
                     f"{f['median']:.3f}",
                     f"{r['ratio_to_floor_wall']:.2f}",
                     f"{r['us_per_macro_step']:.0f}",
@@ -299,6 +340,7 @@ def render(results: dict) -> str:
         "scenario",
         "simulated [s]",
         "wall [s]",
+        "CPU [s]",
         "real-time factor",
         "floor wall [s]",
         "ratio to floor",
@@ -421,7 +463,8 @@ def render(results: dict) -> str:
         "## Memory",
         "",
         f"Peak resident memory of `pncw-cosim paper` (ten runs, no figures): "
-        f"{mem['paper_peak_rss_MiB']:.0f} MiB; wall time {mem['paper_wall_s']:.1f} s.",
+        f"{mem['paper_peak_rss_MiB']:.0f} MiB; {_spread(mem['paper_wall_s'], 's wall')}, "
+        f"{_spread(mem.get('paper_cpu_s'), 's CPU')} (median, min-max of the jobs).",
         "",
         "## Profile of an active run (top entries by own time)",
         "",
@@ -440,6 +483,15 @@ def render(results: dict) -> str:
         targets(results),
     ]
     return "\n".join(lines) + "\n\n" + _sweep_section()
+
+
+def _spread(s, unit: str) -> str:
+    """ "median (min-max) unit" of a stats entry (a bare number from older results)."""
+    if s is None:
+        return f"- {unit}"
+    if not isinstance(s, dict):
+        return f"{s:.1f} {unit}"
+    return f"{s['median']:.1f} ({s['min']:.1f}-{s['max']:.1f}) {unit}"
 
 
 def _sweep_section() -> str:
@@ -503,6 +555,7 @@ def main() -> None:
         "machine": f"{platform.node()} ({platform.processor() or platform.machine()}, "
         f"Python {platform.python_version()})",
         "revision": source_revision(),
+        "reps": args.reps,
     }
     results["runtimes"] = {}
     for runtime in RUNTIMES:

@@ -4,9 +4,11 @@ scheduler overhead per case, a 64-worker projection).
 Usage: python benchmarks/sweep_throughput.py [--cases N] [--reps R]
 
 Runs N active-method cases (the paper's motion at 0.5 m/s, G_e varied) in this process one
-after another, then on a LocalCluster of 1 and of 2 worker processes (the fastest of --reps
-runs each: this machine's timings vary by 20 % from run to run); no-op tasks carrying the
-FMU bundle measure the scheduler's cost per case. Writes benchmarks/sweep.json and the
+after another, then on a LocalCluster of 1 and of 2 worker processes, --reps times each, the
+three measurements interleaved (one of each per round, so that a change of the machine's load
+hits all alike); the rates are kept with their min, median and max (the headline figures are
+the fastest round's), the in-process case with its CPU time; no-op tasks carrying the FMU
+bundle measure the scheduler's cost per case. Writes benchmarks/sweep.json and the
 "Design studies on Dask" section of docs/performance.md. Not part of the test suite.
 """
 
@@ -16,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import sys
 import tempfile
 import time
@@ -50,34 +53,38 @@ def _study_file(folder: Path, cases: int) -> Path:
     return path
 
 
-def sequential(study, fmus, fmu_hash) -> float:
-    """Seconds per case in this process, no Dask (the FMUs' folder written beforehand)."""
+def sequential(study, fmus, fmu_hash) -> tuple[float, float]:
+    """(wall, CPU) seconds per case in this process, no Dask (the FMUs' folder written
+    beforehand)."""
     scenario = (study.scenario.name, study.scenario_text)
     run_case(_spec(study, study.cases[0], fmu_hash, scenario), fmus)  # warm: folder, imports
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     for case in study.cases:
         row = run_case(_spec(study, case, fmu_hash, scenario), fmus)
         assert row["status"] == "done", row["error"]
-    return (time.perf_counter() - started) / len(study.cases)
+    count = len(study.cases)
+    return (time.perf_counter() - started) / count, (time.process_time() - cpu) / count
 
 
-def on_cluster(path: Path, folder: Path, workers: int, reps: int) -> dict:
-    """The fastest of reps runs of the study on a new LocalCluster: wall time from the first
-    case submitted, the time outside the cases (scheduling, transfers), start-up."""
-    best = None
-    for rep in range(reps):
-        run = run_sweep(path, folder / f"w{workers}-{rep}", workers=workers, fmu_dir=FMUS)
-        assert run.failed == 0 and run.ran == len(run.table.rows)
-        inside = sum(row["wall_s"] for row in run.table.rows.values())
-        outside = (run.wall_s * workers - inside) / run.ran  # per case, every worker's time
-        if best is None or run.wall_s < best["wall_s"]:
-            best = {
-                "wall_s": run.wall_s,
-                "setup_s": run.setup_s,
-                "outside_s": outside,
-                "inside_s": inside / run.ran,
-            }
-    return best
+def on_cluster(path: Path, folder: Path, workers: int) -> dict:
+    """One run of the study on a new LocalCluster: wall time from the first case submitted,
+    the time outside the cases (scheduling, transfers), start-up."""
+    out = folder / f"w{workers}-{time.monotonic_ns()}"
+    run = run_sweep(path, out, workers=workers, fmu_dir=FMUS)
+    assert run.failed == 0 and run.ran == len(run.table.rows)
+    inside = sum(row["wall_s"] for row in run.table.rows.values())
+    outside = (run.wall_s * workers - inside) / run.ran  # per case, every worker's time
+    return {
+        "wall_s": run.wall_s,
+        "setup_s": run.setup_s,
+        "outside_s": outside,
+        "inside_s": inside / run.ran,
+    }
+
+
+def _spread(values: list[float]) -> dict:
+    ordered = sorted(values)
+    return {"min": ordered[0], "median": statistics.median(ordered), "max": ordered[-1]}
 
 
 def _echo(x, bundle):
@@ -110,15 +117,22 @@ def main() -> None:
         path = _study_file(Path(folder), args.cases)
         study = load_study(path, fmu_dir=FMUS)
         fmus, fmu_hash = fmu_bundle(study)
-        print("sequential ...", flush=True)
-        per_case = min(sequential(study, fmus, fmu_hash) for _ in range(args.reps))
-        runs = {}
-        for workers in (1, 2):
-            print(f"{workers} worker(s) ...", flush=True)
-            runs[workers] = on_cluster(path, Path(folder), workers, args.reps)
+        in_process, rounds = [], {1: [], 2: []}
+        for rep in range(args.reps):
+            print(f"round {rep + 1} of {args.reps}: in process, 1 and 2 workers ...", flush=True)
+            in_process.append(sequential(study, fmus, fmu_hash))
+            for workers in rounds:
+                rounds[workers].append(on_cluster(path, Path(folder), workers))
         print("scheduler ...", flush=True)
         no_op = {w: scheduler_cost(fmus, w) for w in (1, 2)}
+    per_case = min(wall for wall, _ in in_process)
+    runs = {w: min(r, key=lambda run: run["wall_s"]) for w, r in rounds.items()}
     results = summarise(args.cases, per_case, runs, no_op)
+    results["reps"] = args.reps
+    results["in_process_cpu_s_per_case"] = _spread([cpu for _, cpu in in_process])
+    results["cases_per_min_spread"] = {
+        str(w): _spread([args.cases / run["wall_s"] * 60 for run in r]) for w, r in rounds.items()
+    }
     OUT_JSON.write_text(json.dumps(results, indent=2) + "\n")
     OUT_DOC.write_text(replace_section(OUT_DOC.read_text(), "sweep", render(results)))
     print(render(results))
@@ -148,23 +162,45 @@ def summarise(cases: int, per_case: float, runs: dict, no_op: dict) -> dict:
     }
 
 
+def _range(s: dict) -> str:
+    return f"{s['median']:.3f} s ({s['min']:.3f}-{s['max']:.3f})"
+
+
 def render(r: dict) -> str:
     rate, start = r["cases_per_min"], r["cluster_start_s"]
     projected = r["projected_cases_per_min"][str(PROJECTED_WORKERS)]
+    spread = r.get("cases_per_min_spread", {})
+
+    def rate_of(workers: str) -> str:
+        s = spread.get(workers)
+        rest = f" (min {s['min']:.0f}, median {s['median']:.0f})" if s else ""
+        return f"{rate[workers]:.0f} cases/min{rest}"
+
     return "\n".join(
         [
             "## Design studies on Dask",
             "",
             f"Generated by `{COMMAND}` on {r['machine']}: {r['cases']} active-method cases "
-            "(paper motion at 0.5 m/s, 2.42 s simulated each).",
+            "(paper motion at 0.5 m/s, 2.42 s simulated each); wall-clock rates, the fastest "
+            f"of {r.get('reps', 3)} rounds"
+            + (
+                " (in process, 1 and 2 workers interleaved in each round; min and median beside)."
+                if spread
+                else " per measurement (run one after another, on a quiet machine)."
+            ),
             "",
             "| measure | value |",
             "| --- | --- |",
             f"| one case in this process, no Dask | {r['in_process_s_per_case']:.3f} s |",
+            *(
+                [f"| its CPU time (median, min-max) | {_range(r['in_process_cpu_s_per_case'])} |"]
+                if "in_process_cpu_s_per_case" in r
+                else []
+            ),
             f"| one case inside a worker process (mean, 1 worker) | "
             f"{r['in_worker_s_per_case']:.3f} s |",
-            f"| 1 worker (LocalCluster) | {rate['1']:.0f} cases/min |",
-            f"| 2 workers | {rate['2']:.0f} cases/min |",
+            f"| 1 worker (LocalCluster) | {rate_of('1')} |",
+            f"| 2 workers | {rate_of('2')} |",
             f"| parallel efficiency at 2 workers (target >= 85 %) | "
             f"{100 * r['parallel_efficiency_2']:.0f} % |",
             f"| 2 workers against twice the in-process rate | "
