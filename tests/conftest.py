@@ -7,7 +7,9 @@ files (the native runtime's private CPython copies and lock files, runs' scratch
 extracted FMUs) and caches there, never among other processes' files in the shared /tmp nor
 in the user's ~/.cache. Each test gets a TMPDIR of its own below that. pytest's own basetemp
 (tmp_path) stays where pytest keeps it. At the end the session folder is removed, and the
-session fails when it left anything in the real TMPDIR or the user's real cache.
+session fails when one of its processes left an entry in the real TMPDIR (one named after
+its pid; new entries named after content, which any process may create, are listed) or
+changed this checkout's folder in the user's real cache.
 """
 
 from __future__ import annotations
@@ -43,6 +45,12 @@ tempfile.tempdir = str(SESSION / "tmp")
 
 from fmi_host import build  # noqa: E402  (after the environment is set)
 
+from pncw_cosim.fmu.build import library_hash  # noqa: E402
+
+#: the per-user FMU folder this checkout's runs would use (master.scenario.default_fmu_dir):
+#: other checkouts' folders beside it are other processes' business
+OUR_CACHE = REAL_CACHE / f"fmus-{library_hash()[:12]}"
+
 
 def _snapshot(folder: Path) -> dict[str, float]:
     """The project's entries in folder owned by this user: name -> change time."""
@@ -66,7 +74,7 @@ def _tree(folder: Path) -> dict[str, int]:
 
 
 BEFORE_TMP = _snapshot(REAL_TMP)
-BEFORE_CACHE = (REAL_CACHE.exists(), _tree(REAL_CACHE))
+BEFORE_CACHE = (OUR_CACHE.exists(), _tree(OUR_CACHE))
 
 
 def _record_children() -> set[int]:
@@ -131,8 +139,8 @@ def pytest_sessionfinish(session, exitstatus):
     shutil.rmtree(SESSION, ignore_errors=True)
     ours, unknown = leaked(REAL_TMP, BEFORE_TMP)
     left = [str(REAL_TMP / name) for name in ours]
-    if (REAL_CACHE.exists(), _tree(REAL_CACHE)) != BEFORE_CACHE:
-        left.append(f"{REAL_CACHE} (created or changed)")
+    if (OUR_CACHE.exists(), _tree(OUR_CACHE)) != BEFORE_CACHE:
+        left.append(f"{OUR_CACHE} (created or changed)")
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     say = reporter.write_line if reporter else print
     if unknown:
