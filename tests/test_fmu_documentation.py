@@ -56,15 +56,14 @@ def test_an_fmu_carries_its_readme_and_reference_result(fmus, name):
 
 def test_the_hash_covers_the_documentation(monkeypatch):
     before = source_hash("ServoValve")
-    real = fmu_build.documentation_files
+    real = fmu_build.documentation_sources
+    for edited in ("documentation/README.md", "documentation/out.csv", "documentation renderer"):
 
-    def edited(name):
-        files = real(name)
-        files["documentation/README.md"] += b"\nedited\n"
-        return files
+        def sources(name, edited=edited):
+            return {k: v + b"\n" if k == edited else v for k, v in real(name).items()}
 
-    monkeypatch.setattr(fmu_build, "documentation_files", edited)
-    assert source_hash("ServoValve") != before
+        monkeypatch.setattr(fmu_build, "documentation_sources", sources)
+        assert source_hash("ServoValve") != before, edited
 
 
 def test_the_readme_page_renders_what_the_readmes_use():

@@ -38,7 +38,7 @@ from ..components import COMPONENTS, component
 from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
-from .documentation import documentation_files
+from .documentation import documentation_files, documentation_sources
 
 LIBRARY = Path(__file__).resolve().parents[1]
 DEFAULT_DEST = Path("fmus")
@@ -138,7 +138,7 @@ def source_hash(name: str, passthrough: bool = False, runtime: str | None = None
     for relative in embedded_files():
         digest.update(relative.as_posix().encode() + b"\0")
         digest.update((LIBRARY / relative).read_bytes() + b"\0")
-    for arcname, data in sorted((_shipped_resources(name) | documentation_files(name)).items()):
+    for arcname, data in sorted((_shipped_resources(name) | documentation_sources(name)).items()):
         digest.update(arcname.encode() + b"\0" + data + b"\0")
     return digest.hexdigest()
 

@@ -28,6 +28,14 @@ def documentation_folder(name: str) -> Path:
     raise FileNotFoundError(f"{name}: no {', '.join(FILES)} in {looked}")
 
 
+def documentation_sources(name: str) -> dict[str, bytes]:
+    """What makes the FMU's documentation: its files and this module (which renders the
+    page), for the content hash; cheaper than rendering."""
+    folder = documentation_folder(name)
+    sources = {f"documentation/{f}": (folder / f).read_bytes() for f in FILES}
+    return sources | {"documentation renderer": Path(__file__).read_bytes()}
+
+
 def documentation_files(name: str) -> dict[str, bytes]:
     """documentation/<file> -> bytes: index.html, README.md, in.csv, out.csv."""
     folder = documentation_folder(name)
