@@ -28,7 +28,11 @@ def installed(tmp_path_factory):
     venv = folder / "venv"
     assert _run([sys.executable, "-m", "venv", str(venv)]).returncode == 0
     wheel = next(wheels.glob("pncw_cosim-*.whl"))
-    proc = _run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)])
+    # without the checkout on PYTHONPATH: its pncw_cosim.egg-info (left by the wheel's build)
+    # would make pip take the wheel for installed already
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    command = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)]
+    proc = _run(command, env=env)
     if proc.returncode != 0:
         pytest.skip(f"cannot install the wheel's dependencies here: {proc.stderr[-500:]}")
     return venv, folder
