@@ -155,7 +155,9 @@ def test_console_script_runs_the_active_scenario_end_to_end(tmp_path):
         text=True,
     )
     assert bad.returncode == 1 and "instance 'plant'" in bad.stderr
-    assert len(bad.stderr.strip().splitlines()) == 1  # a one-line reason
+    # a one-line reason (beside the progress lines a slow machine prints twice a second)
+    reason = [ln for ln in bad.stderr.strip().splitlines() if not ln.startswith("t = ")]
+    assert len(reason) == 1, bad.stderr
 
 
 def _run_in_process(args):
