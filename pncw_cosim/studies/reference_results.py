@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..components import component
+from ..components import FMUS, component, declared_options
 from ..components.base import DEFAULT_STEP as STEP
 from ..components.base import RESOURCES
 from ..components.timing import TICKS_PER_SECOND
-from ..params import PARAMETERS_BY_NAME, default_parameters
+from ..params import default_parameters
 from ..physics.drive import balance_force
 from ..report.tables import write_csv
 from ..shipped import shipped_scenarios
@@ -56,26 +56,14 @@ def _signals(name: str, t: np.ndarray, p) -> dict[str, np.ndarray]:
     raise ValueError(f"unknown component {name!r}")
 
 
-#: name -> (options other than the FMU's defaults, stop time [s])
-CASES = {
-    "CylinderTank": ({"tank_model": 0, "h_max": 1e-3}, 0.6),
-    "ServoValve": ({"spool_dynamics": 1}, 0.5),
-    "FuzzySMC": ({"law": 0}, 1.0),
-    "LinearMotor": ({}, 1.5),
-    "Trajectory": ({}, 2.824),
-}
+#: name -> (options other than the FMU's defaults, stop time [s]): the registry's cases
+CASES = {fmu.name: (dict(fmu.reference_options), fmu.reference_stop_s) for fmu in FMUS}
 
 
 def _options(name: str, changed: dict) -> dict:
     """The options the FMU's slave gives its model: its declared defaults, the changes, and
     the shipped files as its resources folder."""
-    declared = component(name).VARIABLES
-    defaults = {
-        v.name: v.start
-        for v in declared
-        if v.causality == "parameter" and v.name not in PARAMETERS_BY_NAME
-    }
-    return {**defaults, **changed, RESOURCES: str(shipped_scenarios())}
+    return {**declared_options(name), **changed, RESOURCES: str(shipped_scenarios())}
 
 
 def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -98,7 +86,7 @@ def reference_result(name: str) -> tuple[dict[str, np.ndarray], dict[str, np.nda
 
 def write_reference_csv(path: Path, table: dict[str, np.ndarray]) -> None:
     """in.csv / out.csv as fmpy reads them: a header row, every value to the last digit."""
-    write_csv(path, table, digits=17)
+    write_csv(path, table)
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
