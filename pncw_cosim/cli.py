@@ -50,6 +50,15 @@ def _parse_overrides(items: list[str]) -> dict[str, float]:
     return overrides
 
 
+def _scheduler(text: str) -> str:
+    from .sweep.engine import SchedulerAddressError, scheduler_address
+
+    try:
+        return scheduler_address(text)
+    except SchedulerAddressError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--scheduler ")) from None
+
+
 def _velocities(text: str) -> list[float]:
     try:
         values = [float(x) for x in text.split(",") if x.strip()]
@@ -292,7 +301,12 @@ def build_parser() -> argparse.ArgumentParser:
         "gain_map",
     )
     sweep.add_argument("--out", type=Path, required=True, help="results folder")
-    sweep.add_argument("--scheduler", help="address of a Dask scheduler, e.g. tcp://host:8786")
+    sweep.add_argument(
+        "--scheduler",
+        type=_scheduler,
+        help="address of a Dask scheduler, tcp://host:port or tls://host:port (TLS from Dask's "
+        "configuration; docs/security.md)",
+    )
     sweep.add_argument(
         "--workers", type=int, help="worker processes of the local cluster (default: cores)"
     )

@@ -29,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import uuid
+import warnings
 import zipfile
 from pathlib import Path
 from xml.dom.minidom import parseString
@@ -38,6 +39,7 @@ from ..components import COMPONENTS, component
 from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
+from .trust import MANIFEST, Manifest, cache_root, in_cache, private_folder
 
 LIBRARY = Path(__file__).resolve().parents[1]
 DEFAULT_DEST = Path("fmus")
@@ -314,13 +316,25 @@ def main(argv: list[str] | None = None) -> int:
 def build_into(
     name: str, dest: Path, passthrough: bool = False, runtime: str | None = None
 ) -> Path:
-    """Build one FMU to dest/<name>.fmu atomically (safe with concurrent builders)."""
+    """Build one FMU to dest/<name>.fmu atomically (safe with concurrent builders), recorded
+    in dest's manifest as this tool's (its SHA-256, sources' hash, flavour and runtime)."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
+    runtime = runtime or default_runtime()
     with tempfile.TemporaryDirectory(dir=dest, prefix=".build-") as scratch:
-        built = build_one(name, passthrough, Path(scratch), runtime or default_runtime())
+        built = build_one(name, passthrough, Path(scratch), runtime)
         target = dest / f"{name}.fmu"
-        os.replace(built, target)
+        with open(dest / ".manifest.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            os.replace(built, target)
+            manifest = Manifest(dest)
+            if manifest.problem is None:
+                manifest.record(
+                    target.name,
+                    source_hash=built_hash(target),
+                    passthrough=passthrough,
+                    runtime=runtime,
+                )
     return target
 
 
@@ -334,26 +348,83 @@ def built_hash(fmu: Path) -> str | None:
         return None
 
 
+class ForeignFmuWarning(UserWarning):
+    """An FMU in the FMU folder that this tool did not build there: run, never replaced."""
+
+
 def ensure_built(dest: Path, names, log=print) -> dict[str, Path]:
-    """Build those of the FMUs ``names`` that are ours and missing in dest or built from
-    other sources (other names are left alone); a lock file serialises concurrent callers."""
+    """Build those of the FMUs ``names`` that are ours and missing in dest, or that this tool
+    built there (its manifest says so, their bytes unchanged) from other sources, with the
+    flavour and runtime they were built with (other names are left alone); a lock file
+    serialises concurrent callers.
+
+    An FMU in dest that this tool did not write there (not in the manifest, or changed since)
+    is the user's: it is used as it is and never replaced, and one line (and a
+    ForeignFmuWarning) says so. In the per-user cache (a folder this tool owns, checked
+    private) such a file is removed and built again instead.
+    """
     dest = Path(dest)
+    cache = in_cache(dest)
+    if cache:
+        private_folder(cache_root())
+        private_folder(dest)
     dest.mkdir(parents=True, exist_ok=True)
     paths = {name: dest / f"{name}.fmu" for name in names if name in COMPONENTS}
     with open(dest / ".build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        stale = [n for n, p in paths.items() if built_hash(p) != source_hash(n)]
-        if stale:
+        manifest = Manifest(dest)
+        if manifest.problem is not None and not cache:
+            log(f"ignoring the build manifest: {manifest.problem}")
+        builds, foreign = {}, []
+        for name, path in paths.items():
+            flavour = _flavour(manifest, name, path)
+            if flavour is None and cache:
+                log(f"removing {path}: not what pncw-cosim built there")
+                path.unlink()
+                flavour = (False, default_runtime())
+            if flavour is None:
+                foreign.append(path.name)
+            elif not os.path.lexists(path) or built_hash(path) != source_hash(name, *flavour):
+                builds.setdefault(flavour, []).append(name)
+        if foreign:
+            _warn_foreign(dest, foreign, log)
+        for (passthrough, runtime), stale in builds.items():
             log(f"building {', '.join(stale)} into {dest} (missing or built from other sources)")
-            _build_in_fresh_process(dest, stale)
+            _build_in_fresh_process(dest, stale, passthrough, runtime)
     return paths
 
 
-def _build_in_fresh_process(dest: Path, names: list[str]) -> None:
+def _flavour(manifest: Manifest, name: str, path: Path) -> tuple[bool, str] | None:
+    """(passthrough, runtime) to build the FMU file path with: the default for a missing
+    one, the recorded one for a file this tool wrote; None for a file it did not write."""
+    if not os.path.lexists(path):
+        return False, default_runtime()
+    if not manifest.matches(path.name):
+        return None
+    entry = manifest.entries[path.name]
+    runtime = entry.get("runtime")
+    return bool(entry.get("passthrough")), runtime if runtime in RUNTIMES else default_runtime()
+
+
+def _warn_foreign(dest: Path, files: list[str], log) -> None:
+    text = (
+        f"using {', '.join(files)} in {dest} as they are: not built there by pncw-cosim "
+        f"(not in {MANIFEST}, or changed since), never replaced; to run this tool's own, "
+        "build them into another folder: pncw-cosim build --dest DIR, then --fmu-dir DIR"
+    )
+    log(text)
+    warnings.warn(text, ForeignFmuWarning, stacklevel=3)
+
+
+def _build_in_fresh_process(
+    dest: Path, names: list[str], passthrough: bool = False, runtime: str | None = None
+) -> None:
     """Build in a new interpreter: a process that has loaded pythonfmu FMUs imports their
     embedded pythonfmu (no binaries) instead of the installed one."""
     env = {**os.environ, "PYTHONPATH": str(LIBRARY.parent)}
-    command = [sys.executable, "-m", "pncw_cosim.fmu.build", "--dest", str(dest), *names]
+    flags = ["--passthrough"] if passthrough else []
+    flags += ["--runtime", runtime] if runtime else []
+    command = [sys.executable, "-m", "pncw_cosim.fmu.build", "--dest", str(dest), *flags, *names]
     proc = subprocess.run(command, capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         raise RuntimeError(f"building the FMUs failed: {proc.stderr.strip()[-2000:]}")

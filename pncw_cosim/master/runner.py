@@ -23,7 +23,6 @@ import shutil
 import signal
 import tempfile
 import time
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,6 +43,7 @@ from fmpy.fmi2 import (
     free,
 )
 
+from ..fmu import archive as untrusted
 from .scenario import Scenario
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -364,10 +364,12 @@ BUNDLED_PYTHON = "resources/python/"
 
 
 def _extract(fmu: Path, folder: Path) -> str:
-    """Unpack an FMU into folder, its bundled interpreter left out."""
-    with zipfile.ZipFile(fmu) as archive:
-        members = [m for m in archive.namelist() if not m.startswith(BUNDLED_PYTHON)]
-        archive.extractall(folder, members)
+    """Unpack an FMU into folder, its bundled interpreter left out; names and sizes checked
+    and bounded (:mod:`pncw_cosim.fmu.archive`) before anything is written."""
+    try:
+        untrusted.extract(fmu, folder, lambda m: not m.startswith(BUNDLED_PYTHON))
+    except untrusted.ArchiveError as exc:
+        raise RunError("(master)", 0.0, f"{fmu}: {exc}", []) from None
     return str(folder)
 
 

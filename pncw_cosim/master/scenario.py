@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import tomllib
 import zipfile
 import zlib
@@ -18,6 +17,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from ..fmu import archive as untrusted
 from ..shipped import shipped_scenarios
 from .schema import check, is_number, scenario_schema
 
@@ -150,12 +150,15 @@ def _checked_fmu_file(fmu_path: Path, identity):
     try:
         with zipfile.ZipFile(fmu_path) as archive:
             names = set(archive.namelist())
+            untrusted.check_listing(archive)  # names and sizes, before a byte is expanded
             try:
                 broken = archive.testzip()
             except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
                 broken = f"a member ({exc})"
     except (OSError, zipfile.BadZipFile, EOFError) as exc:
         raise bad(f"not a readable FMU archive ({exc})") from None
+    except untrusted.ArchiveError as exc:
+        raise bad(f"an archive outside the bounds ({exc})") from None
     if broken is not None:
         raise bad(f"the archive is damaged (CRC error in {broken})")
     if "modelDescription.xml" not in names:
@@ -339,9 +342,9 @@ def default_fmu_dir(path: Path) -> Path:
     if beside.is_dir():
         return beside
     from ..fmu.build import library_hash
+    from ..fmu.trust import cache_root
 
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return cache / "pncw-cosim" / f"fmus-{library_hash()[:12]}"
+    return cache_root() / f"fmus-{library_hash()[:12]}"
 
 
 def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 import time
 import zlib
 from pathlib import Path
 
 import numpy as np
 
+from ..fmu.trust import WRITTEN, scratch_folder
 from ..master import load_scenario, run_scenario
 from ..master.experiment import physical_parameters
 from ..metrics import experiment_row, rest_ripple, run_summary
@@ -23,17 +23,18 @@ SUMMARY = ("peak_kPa", "limit_cycle_kPa")
 
 
 def worker_folder(fmu_hash: str, fmus: dict[str, bytes], scenario: tuple[str, str]) -> Path:
-    """The worker's copy of the FMUs and the scenario file, written once per content hash
-    (no shared file system assumed): ``$TMPDIR/pncw-cosim-sweep-<hash>/``."""
-    folder = Path(tempfile.gettempdir()) / f"pncw-cosim-sweep-{fmu_hash}"
+    """The worker's copy of the FMUs and the scenario file (no shared file system assumed),
+    in this process's private scratch folder (``$TMPDIR/pncw-cosim-sweep-<pid>-*/<hash>``,
+    made 0700 by the process, removed at its exit): each file written once per process and
+    rewritten should it change; no file another process left is used."""
+    folder = scratch_folder("sweep") / fmu_hash
     folder.mkdir(exist_ok=True)
+    for fmu_name, data in fmus.items():
+        target = folder / f"{fmu_name}.fmu"
+        if not WRITTEN.unchanged(target):  # the folder's hash fixes the FMUs' bytes
+            WRITTEN.write(target, data)
     name, text = scenario
-    for file_name, data in [*((f"{n}.fmu", b) for n, b in fmus.items()), (name, text.encode())]:
-        target = folder / file_name
-        if not target.is_file() or target.stat().st_size != len(data):
-            staged = target.with_name(f".{file_name}.{os.getpid()}.tmp")
-            staged.write_bytes(data)
-            os.replace(staged, target)
+    WRITTEN.write(folder / name, text.encode())  # one name may hold another study's text
     return folder
 
 

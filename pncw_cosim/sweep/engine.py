@@ -10,11 +10,14 @@ finished.
 from __future__ import annotations
 
 import hashlib
+import ipaddress
 import os
+import sys
 import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from ..master import STOP, Interrupted
 from .cases import run_case
@@ -54,7 +57,87 @@ def fmu_bundle(study: Study) -> tuple[dict[str, bytes], str]:
     return fmus, digest.hexdigest()[:16]
 
 
-def _client(scheduler: str | None, workers: int | None):
+#: the schemes a --scheduler address may have: Dask's TCP, and TCP under TLS
+SCHEMES = ("tcp", "tls")
+CONNECT_SECONDS = 5  # s: how long a study waits for a scheduler that does not answer
+TLS_CONFIG = "distributed.comm.tls"  # Dask's own configuration of TLS certificates
+_WARNED: set[str] = set()
+
+
+class SchedulerAddressError(SweepError, ValueError):
+    """A --scheduler address that is not tcp://host:port or tls://host:port."""
+
+
+def scheduler_address(text: str) -> str:
+    """text, checked to be a Dask scheduler's address tcp://host:port or tls://host:port;
+    SchedulerAddressError saying what was expected otherwise."""
+    shown = text if len(text) <= 80 else text[:77] + "..."
+    expected = f"--scheduler {shown!r}: expected tcp://host:port or tls://host:port"
+    try:
+        parts = urlsplit(text)
+        port = parts.port
+    except ValueError:
+        raise SchedulerAddressError(f"{expected} (a port 0-65535)") from None
+    if parts.scheme not in SCHEMES or not parts.hostname or port is None or port == 0:
+        raise SchedulerAddressError(expected)
+    if parts.path or parts.query or parts.fragment or parts.username or parts.password:
+        raise SchedulerAddressError(f"{expected} (nothing after the port)")
+    return text
+
+
+def _insecure(address: str) -> str | None:
+    """The warning for a plain tcp:// address off this machine (None for loopback)."""
+    parts = urlsplit(address)
+    if parts.scheme != "tcp" or parts.hostname == "localhost":
+        return None
+    try:
+        if ipaddress.ip_address(parts.hostname).is_loopback:
+            return None
+    except ValueError:
+        pass  # a host name: not known to be this machine
+    return (
+        f"warning: --scheduler {address}: plain TCP, unauthenticated and unencrypted; tasks "
+        "and results travel as pickles, so whoever reaches that network can run code on "
+        "this machine and the workers: use tls:// on a network you do not trust "
+        "(docs/security.md)"
+    )
+
+
+def _tls_arguments(address: str) -> dict:
+    """Client arguments for a tls:// address: Dask's Security from its configuration
+    (distributed.comm.tls.ca-file, .client.cert, .client.key); SweepError without it."""
+    from distributed.security import Security
+
+    security = Security()
+    if security.get_connection_args("client").get("ssl_context") is None:
+        raise SweepError(
+            f"--scheduler {address}: TLS needs Dask's certificates: set {TLS_CONFIG}.ca-file, "
+            f"{TLS_CONFIG}.client.cert and {TLS_CONFIG}.client.key (Dask configuration, "
+            "e.g. ~/.config/dask/distributed.yaml; docs/security.md)"
+        )
+    return {"security": security}
+
+
+def _connect(address: str, progress=None):
+    """A client of the scheduler at address, within CONNECT_SECONDS."""
+    from distributed import Client
+
+    address = scheduler_address(address)
+    extra = _tls_arguments(address) if address.startswith("tls://") else {}
+    warning = _insecure(address)
+    if warning is not None and address not in _WARNED:
+        _WARNED.add(address)
+        (progress or (lambda text: print(text, file=sys.stderr)))(warning)
+    try:
+        return Client(address, timeout=f"{CONNECT_SECONDS}s", **extra)
+    except (OSError, TimeoutError) as exc:
+        reason = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        raise SweepError(
+            f"--scheduler {address}: no scheduler answered within {CONNECT_SECONDS} s ({reason})"
+        ) from None
+
+
+def _client(scheduler: str | None, workers: int | None, progress=None):
     """A Dask client: of the scheduler at ``scheduler``, or of a new LocalCluster of
     ``workers`` single-threaded processes (default: one per core)."""
     try:
@@ -64,10 +147,7 @@ def _client(scheduler: str | None, workers: int | None):
             "pncw-cosim sweep needs Dask distributed: pip install 'pncw-cosim[sweep]'"
         ) from None
     if scheduler:
-        try:
-            return Client(scheduler, timeout="20s"), None
-        except OSError as exc:
-            raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        return _connect(scheduler, progress), None
     import dask
 
     count = workers or os.cpu_count() or 1
@@ -110,7 +190,7 @@ def run_cases(
     if progress is not None:
         where = scheduler or f"a local cluster of {workers or os.cpu_count() or 1} processes"
         progress(f"{len(todo)} cases to run ({skipped} finished before) on {where}")
-    client, cluster = _client(scheduler, workers)
+    client, cluster = _client(scheduler, workers, progress)
     try:
         worker_count = len(client.scheduler_info()["workers"])
         bundle = client.scatter([fmus], broadcast=True)[0]

@@ -11,17 +11,15 @@ else is refused with a ScenarioError naming the element.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import shutil
-import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree.ElementTree import Element, ParseError, fromstring
 
 from fmpy import read_model_description
 
+from ...fmu import archive as untrusted
+from ...fmu.trust import WRITTEN, scratch_folder, sha256_of
 from ..scenario import ScenarioError
 from . import FMU_TYPE, NAMESPACES, OSP_TYPE, PARAMETER_SET_TYPE, SCENARIO_TYPE, SSD_NAME
 
@@ -43,9 +41,11 @@ class _Archive:
         self.path = path
         try:
             self.zip = zipfile.ZipFile(path)
-        except (OSError, zipfile.BadZipFile) as exc:
+            untrusted.check_listing(self.zip, ())  # the entry count only, here
+        except (OSError, zipfile.BadZipFile, untrusted.ArchiveError) as exc:
             raise ScenarioError(path, None, None, f"not a readable SSP archive ({exc})") from None
         self.names = set(self.zip.namelist())
+        self.extracted = 0  # bytes of FMUs unpacked from it, bounded in all
         self.units: dict[tuple[str, str], tuple[str, str]] = {}  # (component, name) -> unit
 
     def note_units(self, component: str, values: dict, where: str) -> dict:
@@ -65,8 +65,14 @@ class _Archive:
         if member not in self.names:
             raise self.refuse(where, member, "a file inside the archive")
         try:
-            return fromstring(self.zip.read(member))
-        except (ParseError, zipfile.BadZipFile, OSError) as exc:
+            data = untrusted.read_member(self.zip, member, untrusted.MAX_XML_BYTES)
+        except untrusted.ArchiveError as exc:
+            raise self.refuse(where, member, f"a file within the bounds ({exc})") from None
+        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise self.refuse(where, member, f"a readable member ({exc})") from None
+        try:
+            return fromstring(data)
+        except ParseError as exc:
             raise self.refuse(where, member, f"well-formed XML ({exc})") from None
 
 
@@ -203,9 +209,13 @@ def _component(archive: _Archive, element: Element, data: dict, folder: Path) ->
 
 def _member(archive: _Archive, where: str, source: str | None) -> str:
     """A relative URI of a file inside the archive (relative to SystemStructure.ssd)."""
-    if not source or ":" in source or source.startswith("/"):
-        raise archive.refuse(where, source, "a relative path to a file inside the archive")
-    member = str(PurePosixPath(source))
+    expected = "a relative path to a file inside the archive (no '..', no absolute path)"
+    if not source or ":" in source:
+        raise archive.refuse(where, source, expected)
+    try:
+        member = untrusted.checked_name(str(PurePosixPath(source)))
+    except untrusted.ArchiveError:
+        raise archive.refuse(where, source, expected) from None
     if member not in archive.names:
         raise archive.refuse(where, source, "a file inside the archive")
     return member
@@ -257,8 +267,24 @@ def _value(archive: _Archive, where: str, parameter: Element):
             raise archive.refuse(f"{at}/ssv:Integer/@value", text, "an integer")
         return int(text), None
     if kind == "ssv:String":
-        return typed.get("value", ""), None
+        return _file_name(archive, f"{at}/ssv:String/@value", typed.get("value", "")), None
     raise archive.refuse(at, kind, "a Real, Integer or String value")
+
+
+def _file_name(archive: _Archive, where: str, text: str) -> str:
+    """A String value (a file name the FMU looks up in its own resources): never a path out
+    of the archive, absolute or through '..'."""
+    if not text:
+        return text
+    if PurePosixPath(text).is_absolute() or ":" in text:
+        expected = "a file name inside the FMU's resources (no absolute path in an archive)"
+        raise archive.refuse(where, text, expected)
+    try:
+        untrusted.checked_name(text)
+    except untrusted.ArchiveError:
+        expected = "a file name inside the FMU's resources (no '..' or backslash)"
+        raise archive.refuse(where, text, expected) from None
+    return text
 
 
 def _check_units(archive: _Archive, data: dict) -> None:
@@ -317,20 +343,29 @@ def _apply_annotation(archive: _Archive, ours: Element, data: dict) -> None:
 
 
 def _unpack_folder(archive: _Archive) -> Path:
-    """The folder the archive's FMUs are unpacked into: named after the archive's content,
-    so a rerun of the same archive reuses it (the system's temporary folder)."""
-    digest = hashlib.sha256(Path(archive.path).read_bytes()).hexdigest()[:16]
-    return Path(tempfile.gettempdir()) / f"pncw-cosim-ssp-{digest}"
+    """The folder the archive's FMUs are unpacked into: named after the archive's SHA-256 in
+    this process's private scratch folder, so that loading the same archive again in the
+    process reuses it; nothing another process wrote is used."""
+    return scratch_folder("ssp") / sha256_of(archive.path)
 
 
 def _unpack(archive: _Archive, member: str, folder: Path) -> Path:
-    """The FMU member as a file in folder (written once, atomically)."""
-    target = folder / member
-    if target.is_file():
-        return target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staged = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    with archive.zip.open(member) as source, open(staged, "wb") as out:
-        shutil.copyfileobj(source, out)
-    os.replace(staged, target)
+    """The FMU member as a file in folder: extracted within the bounds (once per process
+    and content), its own listing checked before anything reads it."""
+    target = folder.joinpath(*PurePosixPath(member).parts)
+    info = archive.zip.getinfo(member)
+    where = f"ssd:Component/@source={member!r}"
+    try:
+        untrusted.check_member(info)
+        if archive.extracted + info.file_size > untrusted.MAX_TOTAL_BYTES:
+            bound = f"{untrusted.MAX_TOTAL_BYTES / 1e9:g} GB"
+            raise untrusted.ArchiveError(f"the FMUs it names expand to more than {bound}")
+        archive.extracted += info.file_size
+        if not WRITTEN.unchanged(target):  # the folder's name fixes what the member holds
+            WRITTEN.record(target, untrusted.extract_member(archive.zip, member, target))
+        untrusted.check_file(target)
+    except untrusted.ArchiveError as exc:
+        raise archive.refuse(where, member, f"an FMU within the bounds ({exc})") from None
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise archive.refuse(where, member, f"a readable FMU ({exc})") from None
     return target

@@ -1,0 +1,260 @@
+"""What pncw-cosim trusts on disk: folders private to the user, files by their SHA-256.
+
+A cache or scratch folder is used only when it is the user's own: created 0700 by this
+process (:func:`scratch_folder`, a fresh ``tempfile.mkdtemp`` per process) or below the
+user's cache folder (:func:`cache_folder`), and checked before use (:func:`check_private`):
+a real folder, not a symlink, owned by this user, writable by nobody else. A folder in a
+shared place (``/tmp``) is never taken on trust because of its name.
+
+A file in such a folder is trusted only by the full SHA-256 of its bytes, recorded when
+this tool wrote it: in memory for a scratch folder (:class:`Written`), in a manifest file
+beside the files for a folder that outlives the process (:class:`Manifest`). See
+docs/security.md.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import json
+import os
+import shutil
+import stat
+import tempfile
+import threading
+from pathlib import Path
+
+MANIFEST = ".pncw-cosim-manifest.json"
+CHUNK = 1 << 20  # bytes read at a time when hashing
+
+
+class UntrustedFolder(PermissionError):
+    """A folder that is not private to the user: names it and why (a one-line message)."""
+
+
+def cache_root() -> Path:
+    """The user's cache folder of pncw-cosim: $XDG_CACHE_HOME/pncw-cosim, else
+    ~/.cache/pncw-cosim."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "pncw-cosim"
+
+
+def privacy_problem(path: Path, owners: tuple[int, ...] | None = None) -> str | None:
+    """Why the folder or file at path is not private to the user (None when it is):
+    a symlink, owned by another user (owners: the uids accepted, default this user's),
+    writable by group or others."""
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        return "it does not exist"
+    if stat.S_ISLNK(info.st_mode):
+        return "it is a symbolic link"
+    if info.st_uid not in (owners or (os.getuid(),)):
+        return f"it is owned by uid {info.st_uid}, not by this user (uid {os.getuid()})"
+    if info.st_mode & 0o022:
+        return f"it is writable by others (mode {stat.S_IMODE(info.st_mode):04o})"
+    return None
+
+
+def check_private(path: Path) -> Path:
+    """path, a folder private to the user; UntrustedFolder otherwise."""
+    problem = privacy_problem(path)
+    if problem is None and not Path(path).is_dir():
+        problem = "it is not a folder"
+    if problem is not None:
+        raise UntrustedFolder(
+            f"{path}: not a private folder of this user ({problem}); "
+            "pncw-cosim uses no cache folder another user can write to"
+        )
+    return Path(path)
+
+
+def private_folder(path: Path) -> Path:
+    """The folder path, created 0700 where missing (and its missing parents), checked."""
+    path = Path(path)
+    missing = []
+    while not os.path.lexists(path):
+        missing.append(path)
+        path = path.parent
+    for folder in reversed(missing):
+        folder.mkdir(mode=0o700, exist_ok=True)  # or a concurrent process made it: checked
+    return check_private(missing[0] if missing else path)
+
+
+def cache_folder(name: str) -> Path:
+    """The private folder cache_root()/name (the root checked too)."""
+    private_folder(cache_root())
+    return private_folder(cache_root() / name)
+
+
+def in_cache(path: Path) -> bool:
+    """Whether path lies below the user's cache folder (a folder this tool owns)."""
+    try:
+        Path(path).absolute().relative_to(cache_root().absolute())
+    except ValueError:
+        return False
+    return True
+
+
+_SCRATCH: dict[str, Path] = {}
+_SCRATCH_LOCK = threading.Lock()
+
+
+def scratch_folder(kind: str) -> Path:
+    """This process's private scratch folder ``$TMPDIR/pncw-cosim-<kind>-<pid>-*`` (made by
+    tempfile.mkdtemp, 0700), removed when the process exits; the folders of this user's
+    processes that are gone are removed on the way."""
+    with _SCRATCH_LOCK:
+        folder = _SCRATCH.get(kind)
+        if folder is not None and privacy_problem(folder) is None:
+            return folder
+        prefix = f"pncw-cosim-{kind}-"
+        remove_stale(Path(tempfile.gettempdir()), prefix)
+        folder = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-"))
+        atexit.register(shutil.rmtree, folder, True)
+        _SCRATCH[kind] = folder
+        return folder
+
+
+def remove_stale(folder: Path, prefix: str) -> None:
+    """Remove this user's folders ``<prefix><pid>-*`` in folder whose process is gone."""
+    for path in folder.glob(f"{prefix}*"):
+        pid = path.name[len(prefix) :].partition("-")[0]
+        if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+            continue
+        if privacy_problem(path) is None and path.is_dir():  # never another user's
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def sha256_of(path: Path) -> str:
+    """The SHA-256 of a file's bytes (hex)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        while chunk := file.read(CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def write_atomically(target: Path, data: bytes, mode: int = 0o600) -> None:
+    """Write data to target through a private temporary file in the same folder."""
+    fd, staged = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
+    try:
+        with os.fdopen(fd, "wb") as out:
+            out.write(data)
+        os.chmod(staged, mode)
+        os.replace(staged, target)
+    except BaseException:
+        Path(staged).unlink(missing_ok=True)
+        raise
+
+
+def _identity(path: Path) -> tuple | None:
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        return None
+    if not stat.S_ISREG(info.st_mode):
+        return None
+    return info.st_ino, info.st_size, info.st_mtime_ns
+
+
+class Written:
+    """The files this process wrote into its private folders, with their SHA-256: a file is
+    reused while it is the very file written (same inode, size and time), else rewritten."""
+
+    def __init__(self):
+        self._files: dict[Path, tuple[str, tuple]] = {}
+        self._lock = threading.Lock()
+
+    def holds(self, path: Path, sha256: str) -> bool:
+        with self._lock:
+            known = self._files.get(Path(path))
+        return known is not None and known == (sha256, _identity(path))
+
+    def unchanged(self, path: Path) -> bool:
+        """Whether path is a file this process wrote and nothing changed since."""
+        with self._lock:
+            known = self._files.get(Path(path))
+        return known is not None and known[1] == _identity(path)
+
+    def record(self, path: Path, sha256: str) -> None:
+        with self._lock:
+            self._files[Path(path)] = (sha256, _identity(path))
+
+    def write(self, path: Path, data: bytes) -> Path:
+        """path holding data: written (atomically) unless this process wrote it already."""
+        sha256 = hashlib.sha256(data).hexdigest()
+        if not self.holds(path, sha256):
+            write_atomically(Path(path), data)
+            self.record(path, sha256)
+        return Path(path)
+
+
+WRITTEN = Written()
+
+
+class Manifest:
+    """``.pncw-cosim-manifest.json`` in a folder: file name -> what this tool wrote there
+    (its "sha256" and whatever else the writer keeps). Read only when the file is private
+    (this user's, or root's beside root's files; writable by nobody else), as its folder."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.path = self.folder / MANIFEST
+        self.problem = self._problem()
+        self.entries: dict[str, dict] = self._read() if self.problem is None else {}
+
+    def _problem(self) -> str | None:
+        owners = (os.getuid(), 0)
+        for path in (self.folder, self.path):
+            if path == self.path and not os.path.lexists(path):
+                return None  # no manifest yet: nothing recorded
+            problem = privacy_problem(path, owners)
+            if problem is not None:
+                return f"{path}: {problem}"
+        return None
+
+    def _read(self) -> dict[str, dict]:
+        try:
+            entries = json.loads(self.path.read_text())
+        except FileNotFoundError:
+            return {}
+        except (OSError, ValueError):
+            self.problem = f"{self.path}: not a readable manifest"
+            return {}
+        if not isinstance(entries, dict):
+            self.problem = f"{self.path}: not a manifest (a JSON object of files)"
+            return {}
+        return {k: v for k, v in entries.items() if isinstance(v, dict) and "sha256" in v}
+
+    def matches(self, name: str) -> bool:
+        """Whether the file name holds the bytes this tool recorded writing."""
+        entry = self.entries.get(name)
+        path = self.folder / name
+        if entry is None or _identity(path) is None:
+            return False
+        return sha256_of(path) == entry["sha256"]
+
+    def record(self, name: str, **entry) -> None:
+        """Record the file name as written by this tool now (its hash taken from its bytes);
+        the manifest is rewritten atomically (callers serialise concurrent writers)."""
+        fresh = Manifest(self.folder)  # another writer's entries since this one was read
+        self.entries = {**fresh.entries, name: {**entry, "sha256": sha256_of(self.folder / name)}}
+        text = json.dumps(self.entries, indent=2, sort_keys=True) + "\n"
+        write_atomically(self.path, text.encode(), 0o644)
+
+    def forget(self, name: str) -> None:
+        if name in self.entries:
+            self.entries.pop(name)
+            text = json.dumps(self.entries, indent=2, sort_keys=True) + "\n"
+            write_atomically(self.path, text.encode(), 0o644)
