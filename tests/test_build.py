@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import shutil
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmi_host import NAMES, build
 
 from pncw_cosim.fmu import build as fmu_build
 from pncw_cosim.fmu.build import built_hash, embedded_files, ensure_built, guid_of, source_hash
+from pncw_cosim.fmu.trust import Manifest
 
 NOT_EMBEDDED = ("master", "studies", "report", "cli.py", "metrics.py", "fmu/build.py")
 
@@ -65,16 +67,33 @@ def test_the_hash_covers_exactly_the_embedded_files(tmp_path, monkeypatch):
     assert source_hash("ServoValve", passthrough=True) != source_hash("ServoValve")
 
 
-def test_ensure_built_rebuilds_stale_or_corrupt_fmus_only(fmus, tmp_path):
+def _built_elsewhere(fmu, target) -> None:
+    """A copy of the FMU as if built from other sources (its build_info's hash changed)."""
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(target, "w") as copy:
+        for info in source.infolist():
+            data = source.read(info)
+            if info.filename.endswith("/build_info.json"):
+                data = data.replace(source_hash(Path(fmu).stem).encode(), b"0" * 64)
+            copy.writestr(info, data)
+
+
+def test_ensure_built_rebuilds_its_own_stale_or_missing_fmus_only(fmus, tmp_path):
+    """In its manifest: a fresh FMU kept, a stale one rebuilt; a missing one built; a name
+    that is not one of ours left alone."""
+    shutil.copy(fmus["ServoValve"], tmp_path / "ServoValve.fmu")
+    _built_elsewhere(fmus["LinearMotor"], tmp_path / "LinearMotor.fmu")
+    manifest = Manifest(tmp_path)
     for name in ("ServoValve", "LinearMotor"):
-        shutil.copy(fmus[name], tmp_path / f"{name}.fmu")
-    (tmp_path / "LinearMotor.fmu").write_bytes(b"not a zip")  # corrupt: rebuilt
+        manifest.record(f"{name}.fmu", passthrough=False, runtime=fmu_build.default_runtime())
     fresh = (tmp_path / "ServoValve.fmu").stat().st_mtime_ns
     messages = []
-    ensure_built(tmp_path, ["ServoValve", "LinearMotor", "SomeoneElses"], log=messages.append)
+    names = ["ServoValve", "LinearMotor", "Trajectory", "SomeoneElses"]
+    ensure_built(tmp_path, names, log=messages.append)
     assert messages == [
-        f"building LinearMotor into {tmp_path} (missing or built from other sources)"
+        f"building LinearMotor, Trajectory into {tmp_path} (missing or built from other sources)"
     ]
     assert (tmp_path / "ServoValve.fmu").stat().st_mtime_ns == fresh
-    assert built_hash(tmp_path / "LinearMotor.fmu") == source_hash("LinearMotor")
+    for name in ("LinearMotor", "Trajectory"):
+        assert built_hash(tmp_path / f"{name}.fmu") == source_hash(name)
+        assert Manifest(tmp_path).matches(f"{name}.fmu")
     assert not (tmp_path / "SomeoneElses.fmu").exists()

@@ -97,11 +97,11 @@ def check_listing(archive: zipfile.ZipFile, members: Iterable[str] | None = None
 def _chunks(archive: zipfile.ZipFile, name: str, limit: int):
     """The member's bytes in chunks, at most limit of them (the header's word not taken)."""
     info = archive.getinfo(name)
-    check_member(info)
     if info.file_size > limit:
         raise ArchiveError(
             f"member {_short(name)}: {info.file_size / 1e6:.1f} MB, at most {limit / 1e6:g} MB"
         )
+    check_member(info)
     count = 0
     with archive.open(info) as source:
         while chunk := source.read(CHUNK):

@@ -67,7 +67,7 @@ class _Archive:
         try:
             data = untrusted.read_member(self.zip, member, untrusted.MAX_XML_BYTES)
         except untrusted.ArchiveError as exc:
-            raise self.refuse(where, member, f"a file within the bounds ({exc})") from None
+            raise ScenarioError(self.path, None, None, f"{exc} (read from {where})") from None
         except (zipfile.BadZipFile, OSError, EOFError) as exc:
             raise self.refuse(where, member, f"a readable member ({exc})") from None
         try:
