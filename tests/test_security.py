@@ -378,3 +378,20 @@ def test_an_unreachable_scheduler_fails_naming_its_address(monkeypatch):
     monkeypatch.setattr(engine, "CONNECT_SECONDS", 1)
     with pytest.raises(engine.SweepError, match=r"tcp://127\.0\.0\.1:1: no scheduler answered"):
         engine._connect("tcp://127.0.0.1:1")
+
+
+def test_the_bounds_docs_security_states_are_the_code_s():
+    doc = (ROOT / "docs" / "security.md").read_text()
+    rows = {
+        "one member, expanded": f"{untrusted.MAX_MEMBER_BYTES / 1e6:g} MB",
+        "the members extracted from one archive, expanded": (
+            f"{untrusted.MAX_TOTAL_BYTES / 1e9:g} GB"
+        ),
+        "expanded / compressed, members above "
+        f"{untrusted.RATIO_FROM_BYTES / 1e6:g} MB": f"{untrusted.MAX_RATIO} : 1",
+        "entries in one archive": f"{untrusted.MAX_MEMBERS:,}".replace(",", " "),
+        "an XML file read into memory (SSD, SSV)": f"{untrusted.MAX_XML_BYTES / 1e6:g} MB",
+    }
+    for bound, value in rows.items():
+        assert f"| {bound} | {value} |" in doc, bound
+    assert f"within {engine.CONNECT_SECONDS} s" in doc

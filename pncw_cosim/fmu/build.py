@@ -373,7 +373,10 @@ def ensure_built(dest: Path, names, log=print) -> dict[str, Path]:
     with open(dest / ".build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         manifest = Manifest(dest)
-        if manifest.problem is not None and not cache:
+        if manifest.problem is not None and cache:  # the folder is private: start afresh
+            manifest.path.unlink(missing_ok=True)
+            manifest = Manifest(dest)
+        if manifest.problem is not None:
             log(f"ignoring the build manifest: {manifest.problem}")
         builds, foreign = {}, []
         for name, path in paths.items():

@@ -63,8 +63,8 @@ def check_private(path: Path) -> Path:
         problem = "it is not a folder"
     if problem is not None:
         raise UntrustedFolder(
-            f"{path}: not a private folder of this user ({problem}); "
-            "pncw-cosim uses no cache folder another user can write to"
+            f"{path}: not a private folder of this user ({problem}); pncw-cosim uses no "
+            "cache folder another user can write to: remove it (a cache) or chmod 700 it"
         )
     return Path(path)
 
