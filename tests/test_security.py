@@ -395,3 +395,35 @@ def test_the_bounds_docs_security_states_are_the_code_s():
     for bound, value in rows.items():
         assert f"| {bound} | {value} |" in doc, bound
     assert f"within {engine.CONNECT_SECONDS} s" in doc
+
+
+def test_tls_is_used_from_dask_s_configuration(tmp_path):
+    pytest.importorskip("distributed")
+    import dask
+    from distributed import LocalCluster
+    from distributed.security import Security
+
+    if shutil.which("openssl") is None:
+        pytest.skip("no openssl to make a test certificate")
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    command = ["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1"]
+    command += ["-subj", "/CN=127.0.0.1", "-keyout", str(key), "-out", str(cert)]
+    subprocess.run(command, check=True, capture_output=True)
+    paths = {"ca-file": str(cert), "client.cert": str(cert), "client.key": str(key)}
+    roles = {
+        f"tls_{r}_{k}": str(p)
+        for r in ("scheduler", "worker", "client")
+        for k, p in (("cert", cert), ("key", key))
+    }
+    security = Security(tls_ca_file=str(cert), require_encryption=True, **roles)
+    with LocalCluster(
+        n_workers=0, processes=False, protocol="tls://", security=security, dashboard_address=None
+    ) as cluster:
+        assert cluster.scheduler_address.startswith("tls://")
+        settings = {f"distributed.comm.tls.{k}": v for k, v in paths.items()}
+        with dask.config.set(settings):
+            client = engine._connect(cluster.scheduler_address)
+        try:
+            assert client.scheduler_info()["address"] == cluster.scheduler_address
+        finally:
+            client.close()

@@ -1,7 +1,9 @@
 """Run a study's cases on Dask distributed: a LocalCluster of processes, or a scheduler.
 
 The FMUs travel to the workers once, as bytes (scattered to every worker); a worker writes
-them to its own folder named after their hash (:func:`.cases.worker_folder`). Results come
+them to its own private folder (:func:`.cases.worker_folder`). A scheduler's address is
+tcp://host:port or tls://host:port (TLS from Dask's configuration), reached within
+CONNECT_SECONDS; plain TCP off this machine is warned about (docs/security.md). Results come
 back as rows; the table is rewritten every few seconds and at the end, so that what finished
 is kept however the study stops. SIGINT/SIGTERM (the CLI's stop flag) cancel what has not
 finished.

@@ -354,7 +354,7 @@ def _unpack(archive: _Archive, member: str, folder: Path) -> Path:
     and content), its own listing checked before anything reads it."""
     target = folder.joinpath(*PurePosixPath(member).parts)
     info = archive.zip.getinfo(member)
-    where = f"ssd:Component/@source={member!r}"
+    where = "ssd:Component/@source"
     try:
         untrusted.check_member(info)
         if archive.extracted + info.file_size > untrusted.MAX_TOTAL_BYTES:
