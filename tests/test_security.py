@@ -115,6 +115,10 @@ def test_a_cache_folder_of_another_user_or_open_to_others_is_refused(tmp_path, m
     root.chmod(0o777)
     with pytest.raises(trust.UntrustedFolder, match="writable by others"):
         ensure_built(root / "fmus-x", ["Trajectory"])
+    root.chmod(0o770)  # group-writable: fine for the user's own group, not another's
+    assert trust.privacy_problem(root) is None or not trust._own_group(os.getgid())
+    os.chown(root, os.getuid(), OTHER_UID)
+    assert "writable by others (mode 0770)" in trust.privacy_problem(root)
     root.rmdir()
     (tmp_path / "elsewhere").mkdir(mode=0o700)
     root.symlink_to(tmp_path / "elsewhere")

@@ -409,7 +409,14 @@ def _flavour(manifest: Manifest, name: str, path: Path) -> tuple[bool, str] | No
     return bool(entry.get("passthrough")), runtime if runtime in RUNTIMES else default_runtime()
 
 
+_FOREIGN_SAID: set[tuple] = set()  # (folder, files) said once per process (paper: many runs)
+
+
 def _warn_foreign(dest: Path, files: list[str], log) -> None:
+    said = (str(dest), tuple(files))
+    if said in _FOREIGN_SAID:
+        return
+    _FOREIGN_SAID.add(said)
     text = (
         f"using {', '.join(files)} in {dest} as they are: not built there by pncw-cosim "
         f"(not in {MANIFEST}, or changed since), never replaced; to run this tool's own, "

@@ -15,9 +15,11 @@ docs/security.md.
 from __future__ import annotations
 
 import atexit
+import grp
 import hashlib
 import json
 import os
+import pwd
 import shutil
 import stat
 import tempfile
@@ -51,9 +53,20 @@ def privacy_problem(path: Path, owners: tuple[int, ...] | None = None) -> str | 
         return "it is a symbolic link"
     if info.st_uid not in (owners or (os.getuid(),)):
         return f"it is owned by uid {info.st_uid}, not by this user (uid {os.getuid()})"
-    if info.st_mode & 0o022:
+    others = 0o002 | (0 if _own_group(info.st_gid) else 0o020)
+    if info.st_mode & others:
         return f"it is writable by others (mode {stat.S_IMODE(info.st_mode):04o})"
     return None
+
+
+def _own_group(gid: int) -> bool:
+    """Whether gid is this user's private group (named after the user, no other members:
+    the umask 002 convention), whose write permission lets nobody else in."""
+    try:
+        user, group = pwd.getpwuid(os.getuid()).pw_name, grp.getgrgid(gid)
+    except KeyError:
+        return False
+    return gid == os.getgid() and group.gr_name == user and set(group.gr_mem) <= {user}
 
 
 def check_private(path: Path) -> Path:
@@ -217,12 +230,10 @@ class Manifest:
     def _problem(self) -> str | None:
         owners = (os.getuid(), 0)
         for path in (self.folder, self.path):
-            if path == self.path and not os.path.lexists(path):
-                return None  # no manifest yet: nothing recorded
-            problem = privacy_problem(path, owners)
-            if problem is not None:
+            problem = os.path.lexists(path) and privacy_problem(path, owners)
+            if problem:
                 return f"{path}: {problem}"
-        return None
+        return None  # (no manifest yet: nothing recorded)
 
     def _read(self) -> dict[str, dict]:
         try:
