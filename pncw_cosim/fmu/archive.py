@@ -143,8 +143,9 @@ def check_file(path: Path) -> None:
 
 
 def extract(path: Path, folder: Path, keep: Callable[[str], bool] = lambda name: True) -> None:
-    """Unpack the members of the archive at path that keep() accepts into folder, checked
-    and bounded (each and in total) before anything is written."""
+    """Unpack the members of the archive at path that keep() accepts into folder (a new
+    one: a file already there is an error, never followed), checked and bounded (each and
+    in total) before anything is written."""
     folder = Path(folder)
     with zipfile.ZipFile(path) as archive:
         names = [n for n in archive.namelist() if keep(n)]
@@ -153,5 +154,8 @@ def extract(path: Path, folder: Path, keep: Callable[[str], bool] = lambda name:
             target = folder.joinpath(*PurePosixPath(name).parts)
             if name.endswith("/"):
                 target.mkdir(parents=True, exist_ok=True)
-            else:
-                extract_member(archive, name, target)
+                continue
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with open(target, "xb") as out:
+                for chunk in _chunks(archive, name, MAX_MEMBER_BYTES):
+                    out.write(chunk)

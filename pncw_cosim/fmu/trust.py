@@ -172,13 +172,31 @@ def write_atomically(target: Path, data: bytes, mode: int = 0o600) -> None:
 
 
 def _identity(path: Path) -> tuple | None:
+    """A regular file's identity: what changes with any write (the change time cannot be
+    set back by anyone but root)."""
     try:
         info = os.lstat(path)
     except FileNotFoundError:
         return None
     if not stat.S_ISREG(info.st_mode):
         return None
-    return info.st_ino, info.st_size, info.st_mtime_ns
+    return info.st_dev, info.st_ino, info.st_size, info.st_mtime_ns, info.st_ctime_ns
+
+
+_HASHES: dict[tuple, str] = {}  # identity -> SHA-256, of the files hashed in this process
+
+
+def sha256_known(path: Path) -> str | None:
+    """The SHA-256 of a regular file (None for anything else), hashed once per process
+    while its identity stays the same."""
+    identity = _identity(path)
+    if identity is None:
+        return None
+    if identity not in _HASHES:
+        if len(_HASHES) > 1024:
+            _HASHES.clear()
+        _HASHES[identity] = sha256_of(path)
+    return _HASHES[identity]
 
 
 class Written:
@@ -251,10 +269,7 @@ class Manifest:
     def matches(self, name: str) -> bool:
         """Whether the file name holds the bytes this tool recorded writing."""
         entry = self.entries.get(name)
-        path = self.folder / name
-        if entry is None or _identity(path) is None:
-            return False
-        return sha256_of(path) == entry["sha256"]
+        return entry is not None and sha256_known(self.folder / name) == entry["sha256"]
 
     def record(self, name: str, **entry) -> None:
         """Record the file name as written by this tool now (its hash taken from its bytes);
