@@ -124,9 +124,11 @@ REBUILD = "rebuild it with 'pncw-cosim build' (or fetch it again)"
 
 
 def check_fmu_file(fmu_path: Path):
-    """The model description of an FMU file checked before any use: a readable zip, a
-    modelDescription.xml that parses, a GUID, co-simulation, a binary for this platform,
-    resources present; FmuFileError naming the file and the problem otherwise.
+    """The model description of an FMU file checked before any use: a readable zip whose
+    member names and sizes are within the bounds (:mod:`pncw_cosim.fmu.archive`, checked
+    before a byte is expanded), no CRC errors, a modelDescription.xml that parses, a GUID,
+    co-simulation, a binary for this platform, resources present; FmuFileError naming the
+    file and the problem otherwise.
 
     A file's content is checked once per process: the CRC check decompresses the whole
     archive (40 ms per FMU, which a study's cases or the paper's runs would pay at every
