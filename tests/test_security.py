@@ -431,3 +431,15 @@ def test_tls_is_used_from_dask_s_configuration(tmp_path):
             assert client.scheduler_info()["address"] == cluster.scheduler_address
         finally:
             client.close()
+
+
+def test_a_scratch_folder_is_private_and_gone_when_its_process_exits(tmp_path):
+    stale = tmp_path / "pncw-cosim-x-999999999-abc"  # this user's, of a process that is gone
+    stale.mkdir(mode=0o700)
+    code = "from pncw_cosim.fmu.trust import scratch_folder; print(scratch_folder('x'))"
+    env = {**os.environ, "TMPDIR": str(tmp_path), "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    folder = Path(done.stdout.strip())
+    assert done.returncode == 0 and folder.parent == tmp_path, done.stderr
+    assert folder.name.startswith("pncw-cosim-x-") and not folder.exists()
+    assert not stale.exists()

@@ -109,7 +109,7 @@ def in_cache(path: Path) -> bool:
     return True
 
 
-_SCRATCH: dict[str, Path] = {}
+_SCRATCH: dict[tuple[str, int], Path] = {}  # (kind, pid): a forked child makes its own
 _SCRATCH_LOCK = threading.Lock()
 
 
@@ -118,15 +118,20 @@ def scratch_folder(kind: str) -> Path:
     tempfile.mkdtemp, 0700), removed when the process exits; the folders of this user's
     processes that are gone are removed on the way."""
     with _SCRATCH_LOCK:
-        folder = _SCRATCH.get(kind)
+        folder = _SCRATCH.get((kind, os.getpid()))
         if folder is not None and privacy_problem(folder) is None:
             return folder
         prefix = f"pncw-cosim-{kind}-"
         remove_stale(Path(tempfile.gettempdir()), prefix)
         folder = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-"))
-        atexit.register(shutil.rmtree, folder, True)
-        _SCRATCH[kind] = folder
+        atexit.register(_remove_at_exit, folder, os.getpid())
+        _SCRATCH[(kind, os.getpid())] = folder
         return folder
+
+
+def _remove_at_exit(folder: Path, pid: int) -> None:
+    if os.getpid() == pid:  # not in a forked child, which inherits the handler
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def remove_stale(folder: Path, prefix: str) -> None:
