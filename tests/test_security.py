@@ -443,3 +443,16 @@ def test_a_scratch_folder_is_private_and_gone_when_its_process_exits(tmp_path):
     assert done.returncode == 0 and folder.parent == tmp_path, done.stderr
     assert folder.name.startswith("pncw-cosim-x-") and not folder.exists()
     assert not stale.exists()
+
+
+@pytest.mark.parametrize(
+    "name", ["../x", "a/../../x", "/etc/x", "C:/x", "c:x", "a\\..\\x", "a\0b", "", "a/.."]
+)
+def test_a_member_name_that_could_leave_the_folder_is_refused(name):
+    with pytest.raises(untrusted.ArchiveError, match="is not accepted"):
+        untrusted.checked_name(name)
+
+
+@pytest.mark.parametrize("name", ["modelDescription.xml", "resources/a b.csv", "binaries/", "./x"])
+def test_a_plain_member_name_is_accepted(name):
+    assert untrusted.checked_name(name) == name

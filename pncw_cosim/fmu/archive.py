@@ -48,8 +48,8 @@ def checked_name(name: str) -> str:
         problem = "a backslash"
     elif name.startswith("/") or ":" in parts[0]:
         problem = "an absolute path or a drive"
-    elif any(p in ("..", ".", "") for p in parts):
-        problem = "a '..', '.' or empty path component"
+    elif ".." in parts:
+        problem = "a '..' path component"
     if problem is not None:
         raise ArchiveError(f"member {_short(name)}: a name with {problem} is not accepted")
     return name
