@@ -21,6 +21,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from ..fmu import archive as untrusted
 from ..metrics import SIGNAL_UNITS
 from ..shipped import shipped_scenarios
 from .schema import check, did_you_mean, is_number, scenario_schema, shown
@@ -161,9 +162,11 @@ REBUILD = "rebuild it with 'pncw-cosim build' (or fetch it again)"
 
 
 def check_fmu_file(fmu_path: Path):
-    """The model description of an FMU file checked before any use: a readable zip, a
-    modelDescription.xml that parses, a GUID, co-simulation, a binary for this platform,
-    resources present; FmuFileError naming the file and the problem otherwise.
+    """The model description of an FMU file checked before any use: a readable zip whose
+    member names and sizes are within the bounds (:mod:`pncw_cosim.fmu.archive`, checked
+    before a byte is expanded), no CRC errors, a modelDescription.xml that parses, a GUID,
+    co-simulation, a binary for this platform, resources present; FmuFileError naming the
+    file and the problem otherwise.
 
     A file's content is checked once per process: the CRC check decompresses the whole
     archive (40 ms per FMU, which a study's cases or the paper's runs would pay at every
@@ -187,12 +190,15 @@ def _checked_fmu_file(fmu_path: Path, identity):
     try:
         with zipfile.ZipFile(fmu_path) as archive:
             names = set(archive.namelist())
+            untrusted.check_listing(archive)  # names and sizes, before a byte is expanded
             try:
                 broken = archive.testzip()
             except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
                 broken = f"a member ({exc})"
     except (OSError, zipfile.BadZipFile, EOFError) as exc:
         raise bad(f"not a readable FMU archive ({exc})") from None
+    except untrusted.ArchiveError as exc:
+        raise bad(f"an archive outside the bounds ({exc})") from None
     if broken is not None:
         raise bad(f"the archive is damaged (CRC error in {broken})")
     if "modelDescription.xml" not in names:
@@ -439,9 +445,9 @@ def default_fmu_dir(path: Path) -> Path:
     if beside.is_dir():
         return beside
     from ..fmu.build import library_hash
+    from ..fmu.trust import cache_root
 
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return cache / "pncw-cosim" / f"fmus-{library_hash()[:12]}"
+    return cache_root() / f"fmus-{library_hash()[:12]}"
 
 
 def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
