@@ -202,7 +202,7 @@ def _trajectory(tmp_path: Path, kind: str, too_many: Path) -> tuple[str, str]:
         big = tmp_path / "big.csv"
         with big.open("wb") as handle:
             handle.truncate(200 * 2**20)  # sparse: nothing written
-        return str(big), f"{200 * 2**20} bytes, expected at most {MAX_BYTES}"
+        return str(big), f"{200 * 2**20} bytes: expected at most {MAX_BYTES} bytes"
     assert kind == "10^6 + 1 samples"
     return str(too_many), f"line {MAX_SAMPLES + 1}: more than {MAX_SAMPLES} samples"
 

@@ -60,7 +60,7 @@ def test_a_folder_below_a_file(tmp_path):
     proc = _build_fmus("--out", str(tmp_path / "file" / "fmus"), "ServoValve")
     assert proc.returncode == 2
     line = _one_line(proc.stderr)
-    assert line.startswith("build_fmus.py: error: --out") and "cannot be written" in line
+    assert line.startswith("build_fmus.py: error: --out") and "is a file, expected a folder" in line
     assert "built" not in proc.stdout
 
 
@@ -72,5 +72,5 @@ def test_an_unwritable_folder(tmp_path, capsys):
         assert cli_main(["build", "--out", str(folder)]) == 2
     finally:
         folder.chmod(0o700)
-    assert "cannot be written" in _one_line(capsys.readouterr().err)
+    assert "is not writable" in _one_line(capsys.readouterr().err)
     assert not list(folder.iterdir())

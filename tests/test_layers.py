@@ -15,7 +15,7 @@ PACKAGE = ROOT / "pncw_cosim"
 
 #: bottom to top; the names on one level are peers and may not import each other
 LAYERS = (
-    ("units", "version", "shipped"),
+    ("units", "version", "shipped", "files"),
     ("physics",),
     ("params",),
     ("metrics", "components"),

@@ -15,10 +15,9 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import stat
 from pathlib import Path
 
+from ..files import FileRefused, read_regular_file
 from ..physics.parameters import Parameters
 from ..physics.trajectory import (
     SampledTrajectory,
@@ -69,31 +68,14 @@ def resolve(name: str, resources: str | None) -> Path:
 
 
 def read_bounded(path: Path, what: str) -> bytes:
-    """The bytes of a regular file of at most MAX_BYTES: opened without blocking (a FIFO
-    refused at once) and checked before reading; ComponentError naming the file."""
+    """The bytes of a regular file of at most MAX_BYTES (a FIFO refused at once, without
+    blocking); ComponentError naming the file."""
     where = f"{what} {shown(str(path))}"
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
-    except OSError as exc:
-        reason = "no such file" if isinstance(exc, FileNotFoundError) else exc.strerror
-        raise ComponentError(
-            f"{where}: {reason}; expected a name in the FMU's resources or an absolute path"
-        ) from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise ComponentError(f"{where}: not a regular file (a FIFO, device or folder)")
-        if info.st_size > MAX_BYTES:
-            raise ComponentError(f"{where}: {info.st_size} bytes, expected at most {MAX_BYTES}")
-        with os.fdopen(fd, "rb", closefd=False) as handle:
-            data = handle.read(MAX_BYTES + 1)
-    except OSError as exc:
-        raise ComponentError(f"{where}: not readable ({exc.strerror})") from None
-    finally:
-        os.close(fd)
-    if len(data) > MAX_BYTES:  # grown since the check
-        raise ComponentError(f"{where}: more than {MAX_BYTES} bytes")
-    return data
+        return read_regular_file(path, MAX_BYTES)
+    except FileRefused as exc:
+        hint = "; expected a name in the FMU's resources or an absolute path"
+        raise ComponentError(f"{where}: {exc.problem}{hint if exc.opening else ''}") from None
 
 
 def load_trajectory(name: str, resources: str | None) -> SampledTrajectory:

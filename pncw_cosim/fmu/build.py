@@ -36,6 +36,7 @@ from xml.dom.minidom import parseString
 from xml.etree.ElementTree import tostring
 
 from ..components import COMPONENTS, component
+from ..files import PlaceError, check_writable_folder
 from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
@@ -50,6 +51,7 @@ EMBEDDED = (
     "version.py",
     "params.py",
     "units.py",
+    "files.py",
     "calibration.json",
     "physics/*.py",
     "components/*.py",
@@ -277,10 +279,6 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
     return fmu
 
 
-class OutputFolderError(OSError):
-    """The build's output folder is a file, or cannot be created or written (bad input)."""
-
-
 def fmu_name(text: str) -> str:
     """An FMU name on the command line: one of the registry's."""
     if text not in COMPONENTS:
@@ -320,26 +318,9 @@ def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEF
     )
 
 
-def check_output_folder(folder: Path) -> None:
-    """Create the output folder if missing; OutputFolderError (one line) when it is a file
-    or cannot be created or written."""
-    shown = repr(str(folder)[:200])
-    if folder.exists() and not folder.is_dir():
-        raise OutputFolderError(f"--out {shown}: is a file, expected a folder for the FMUs")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=folder, prefix=".write-check-"):
-            pass
-    except OSError as exc:
-        why = exc.strerror or type(exc).__name__
-        raise OutputFolderError(
-            f"--out {shown}: cannot be written ({why}), expected a writable folder"
-        ) from None
-
-
 def run_build(args: argparse.Namespace, log=print) -> int:
     """Build the FMUs args names (default all) into args.out, after checking that folder."""
-    check_output_folder(Path(args.out))
+    check_writable_folder(Path(args.out))
     runtime = args.runtime or default_runtime()
     if runtime == "pythonfmu" and args.runtime is None:
         log("no C compiler found: packaging pythonfmu's binaries (the FMUs need Python)")
@@ -360,7 +341,7 @@ def main(argv: list[str] | None = None, default_out: Path = DEFAULT_DEST) -> int
     args = parser.parse_args(argv)
     try:
         return run_build(args)
-    except OutputFolderError as exc:
+    except PlaceError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -25,6 +25,7 @@ import shutil
 import zipfile
 from pathlib import Path
 
+from ..files import PlaceError, check_parents, probe_writable
 from ..version import __version__
 from .ssp import SSD_NAME
 
@@ -61,8 +62,7 @@ def done(operation: str) -> None:
         HOOK(operation)
 
 
-class OutputError(OSError):
-    """A place a command cannot or must not write to (CLI exit 2, one line)."""
+OutputError = PlaceError  # a place a command cannot or must not write to (exit 2)
 
 
 # --- checks before any work ------------------------------------------------------------
@@ -75,7 +75,7 @@ def check_output_folder(out: Path, kind: str = "run", option: str = "--out") -> 
     writable. Missing parents are created (as ``mkdir -p`` does)."""
     out = Path(out)
     _refuse_protected(out, option)
-    _check_place(out, option)
+    check_parents(out, option)
     if out.exists() and not out.is_dir():
         raise OutputError(
             f"{option} {out}: exists and is a file, expected a folder for the results"
@@ -87,7 +87,7 @@ def check_output_folder(out: Path, kind: str = "run", option: str = "--out") -> 
         if problem:
             raise OutputError(f"{option} {out}: {problem}")
     # a run's folder is staged beside it; the others are written into
-    _probe(out if out.is_dir() and kind != "run" else out.parent, out, option)
+    probe_writable(out if out.is_dir() and kind != "run" else out.parent, out, option)
     return out
 
 
@@ -95,7 +95,7 @@ def check_output_file(out: Path, option: str = "--out") -> Path:
     """OutputError unless an SSP archive may be written at out: not a folder, missing or an
     archive this tool wrote (never another file), its folder writable."""
     out = Path(out)
-    _check_place(out, option)
+    check_parents(out, option)
     if out.is_dir():
         raise OutputError(f"{option} {out}: is a folder, expected the archive's file name")
     if out.exists() and not is_own_archive(out):
@@ -103,17 +103,7 @@ def check_output_file(out: Path, option: str = "--out") -> Path:
             f"{option} {out}: exists and is not an SSP archive written by pncw-cosim; "
             "expected a new file name or such an archive to replace"
         )
-    _probe(out.parent, out, option)
-    return out
-
-
-def check_writable_folder(out: Path, option: str = "--out") -> Path:
-    """OutputError unless out is (or can be made) a writable folder (the FMU folder)."""
-    out = Path(out)
-    _check_place(out, option)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"{option} {out}: exists and is a file, expected a folder")
-    _probe(out if out.is_dir() else out.parent, out, option)
+    probe_writable(out.parent, out, option)
     return out
 
 
@@ -136,36 +126,6 @@ def _home() -> Path:
         return Path.home().resolve()
     except (RuntimeError, KeyError):  # no home folder known: none to protect
         return Path("/")
-
-
-def _check_place(out: Path, option: str) -> None:
-    """Every existing ancestor of out must be a folder (out itself is the caller's); missing
-    parents are created."""
-    for ancestor in reversed(out.parents):
-        if ancestor.exists() and not ancestor.is_dir():
-            raise OutputError(f"{option} {out}: {ancestor} is a file, expected a folder there")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(
-            f"{option} {out}: its folder {out.parent} cannot be created ({exc.strerror})"
-        ) from None
-
-
-def _probe(folder: Path, out: Path, option: str) -> None:
-    """Write and remove a small file in folder: the one honest test of writing there (root
-    ignores permission bits, a read-only file system does not)."""
-    probe = folder / f".pncw-cosim-probe.{os.getpid()}"
-    try:
-        with open(probe, "w"):  # a name of this process alone
-            pass
-    except OSError as exc:
-        raise OutputError(
-            f"{option} {out}: the folder {folder} is not writable ({exc.strerror})"
-        ) from None
-    finally:
-        with contextlib.suppress(OSError):
-            probe.unlink()
 
 
 def marker_kind(folder: Path) -> str | None:

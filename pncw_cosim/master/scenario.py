@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import re
-import stat
 import sys
 import tomllib
 import zipfile
@@ -21,6 +19,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from ..files import FileRefused, read_regular_file
 from ..fmu import archive as untrusted
 from ..metrics import SIGNAL_UNITS
 from ..shipped import shipped_scenarios
@@ -514,27 +513,11 @@ def read_toml(path: Path) -> dict:
 def read_text_file(path: Path, limit: int = MAX_TOML_BYTES) -> str:
     """The UTF-8 text of a regular file of at most limit bytes (a leading BOM dropped): a
     FIFO, device or folder is refused at once, without blocking (ScenarioError)."""
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
     try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise ScenarioError(path, None, None, f"not readable ({exc.strerror})") from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise ScenarioError(path, None, None, "not a regular file (a FIFO, device or folder)")
-        if info.st_size > limit:
-            raise ScenarioError(
-                path, None, None, f"{info.st_size} bytes: expected at most {limit} bytes"
-            )
-        with os.fdopen(fd, "rb", closefd=False) as handle:
-            data = handle.read(limit + 1)
-    except OSError as exc:
-        raise ScenarioError(path, None, None, f"not readable ({exc.strerror})") from None
-    finally:
-        os.close(fd)
-    if len(data) > limit:  # grown since the check
-        raise ScenarioError(path, None, None, f"more than {limit} bytes: expected at most {limit}")
+        data = read_regular_file(path, limit)
+    except FileRefused as exc:
+        problem = f"not readable ({exc.problem})" if exc.opening else exc.problem
+        raise ScenarioError(path, None, None, problem) from None
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
