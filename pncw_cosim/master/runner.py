@@ -44,6 +44,7 @@ from fmpy.fmi2 import (
 )
 
 from ..fmu import archive as untrusted
+from ..fmu.trust import remove_stale
 from .scenario import Scenario
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -82,25 +83,6 @@ class Interrupted(RunError):
         self.signal = signum
         name = signal.Signals(signum).name
         super().__init__("(master)", time, f"interrupted by {name}", [], result)
-
-
-def remove_stale(folder: Path, prefix: str) -> None:
-    """Remove the folders ``<prefix><pid>-*`` in folder whose process is gone (a run that
-    was killed cannot remove its own)."""
-    for path in folder.glob(f"{prefix}*"):
-        pid = path.name[len(prefix) :].partition("-")[0]
-        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
-            shutil.rmtree(path, ignore_errors=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 @dataclass
