@@ -386,39 +386,84 @@ def cmd_reference(args) -> None:
         _stderr(f"results written to {args.out}/")
 
 
-def main(argv: list[str] | None = None) -> int:
-    from .master import Interrupted, RunError, SetupError
+def main(argv: list[str] | None = None, *, caught: list[int] | None = None) -> int:
+    """Run a command line; returns its exit code (the module's docstring lists them).
 
-    args = build_parser().parse_args(argv)
-    previous = _stop_on_signals()
+    SIGINT and SIGTERM only ask the command to stop (:func:`_stop_on_signals`); any number of
+    them, at any time, ends it with one line and exit 128 + the first one's number. Without
+    ``argv`` this is the program's own command line (the console script, ``python -m``): the
+    handlers then stay until the process exits, and a signal while it shuts down changes
+    nothing. Given ``argv`` (called from Python), the caller's handlers come back afterwards.
+    ``caught``: the signals the console script's entry caught before this module was imported.
+    """
+    from .master import STOP
+
+    program = argv is None
+    previous = _stop_on_signals(caught)
+    args = None
+    try:
+        args = build_parser().parse_args(argv)
+        code = _run_command(args)
+    finally:
+        _release_signals(previous, program)
+        stopped, STOP.signal = STOP.signal, None  # a later run in this process starts afresh
+    if stopped is not None and code == 0:  # the work was done when the signal came
+        out = getattr(args, "out", None)
+        what = f"the results in {out}/ are complete" if out else "its output is complete"
+        _stderr(f"pncw-cosim: {_signal_name(stopped)} after the work had finished: {what}")
+        return 128 + stopped
+    return code
+
+
+def _run_command(args) -> int:
+    """The command's exit code; its errors and its interruption as one line on stderr."""
+    from .master import STOP, Interrupted, RunError, SetupError
+
     warnings.simplefilter("ignore", UserWarning)  # the run's warnings reach stderr as progress
     try:
+        STOP.check()  # a signal while the program started: nothing has begun
         args.handler(args)
-    except (ParameterError, ScenarioError, SetupError, OSError) as exc:
-        print(f"pncw-cosim: error: {exc}", file=sys.stderr)
-        return 2
     except Interrupted as exc:
-        where = getattr(args, "out", None)
-        kept = f"; the results so far are in {where}/ (complete: false)" if where else ""
-        text = getattr(exc, "summary", None) or f"{exc.what} at t = {exc.time:.6g} s{kept}"
-        print(f"pncw-cosim: {text}", file=sys.stderr)
+        _stderr(f"pncw-cosim: {_interrupted_text(exc, args)}")
         return 128 + exc.signal
-    except (RunError, RuntimeError) as exc:  # SweepError too
-        print(f"pncw-cosim: run failed: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        from .master import STOP
-
-        STOP.signal = None  # a later run in this process starts afresh
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+    except Exception as exc:
+        if STOP.signal is not None:  # e.g. a compiler of the FMU build got the same Ctrl-C
+            out = getattr(args, "out", None)
+            kept = f"; what had finished is in {out}/" if out and Path(out).exists() else ""
+            _stderr(f"pncw-cosim: {_signal_name(STOP.signal)}{kept}")
+            return 128 + STOP.signal
+        if isinstance(exc, (ParameterError, ScenarioError, SetupError, OSError)):
+            _stderr(f"pncw-cosim: error: {exc}")
+            return 2
+        if isinstance(exc, (RunError, RuntimeError)):  # SweepError too
+            _stderr(f"pncw-cosim: run failed: {exc}")
+            return 1
+        raise
     return 0
 
 
-def _stop_on_signals() -> dict:
+def _signal_name(signum: int) -> str:
+    return f"interrupted by {signal.Signals(signum).name}"
+
+
+def _interrupted_text(exc, args) -> str:
+    """What an interruption kept: a study says it itself; a run that had not begun nothing."""
+    summary = getattr(exc, "summary", None)
+    if summary:
+        return summary
+    if exc.result is None and args.command == "run":
+        return f"{exc.what} before the run's first step; nothing written"
+    out = getattr(args, "out", None)
+    when = f" at t = {exc.time:.6g} s" if exc.result is not None else ""
+    kept = f"; the results so far are in {out}/ (complete: false)" if out else ""
+    return f"{exc.what}{when}{kept}"
+
+
+def _stop_on_signals(caught: list[int] | None = None) -> dict:
     """SIGINT and SIGTERM ask the run to stop at its next macro step. The handler only sets a
     flag: the FMUs run in this interpreter, and a handler that raised would fire inside a
-    slave's code. Installed from the main thread only (elsewhere signals cannot be caught)."""
+    slave's code. Installed from the main thread only (elsewhere signals cannot be caught).
+    A signal in ``caught`` (recorded before) counts as the first; returns the old handlers."""
     from .master import STOP
 
     if threading.current_thread() is not threading.main_thread():
@@ -428,7 +473,17 @@ def _stop_on_signals() -> dict:
         if STOP.signal is None:
             STOP.signal = signum
 
-    return {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    if caught and STOP.signal is None:  # read after the handler is in place: none is lost
+        STOP.signal = caught[0]
+    return previous
+
+
+def _release_signals(previous: dict, program: bool) -> None:
+    """The program's handlers stay until it exits, ignoring signals from now on (a handler set
+    back to the default would let a late signal kill the process); a caller's come back."""
+    for signum, handler in previous.items():
+        signal.signal(signum, signal.SIG_IGN if program else handler)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ LAYERS = (
     ("studies",),
     ("sweep",),
     ("cli", "__init__"),
+    ("__main__",),  # the console script: signal handlers first, then the cli
 )
 LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}
 #: layers below a layer that it still may not use: the master knows no physics

@@ -51,10 +51,16 @@ STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 class StopRequest:
     """A request to stop the runs of this process at their next macro step: set by the CLI's
-    signal handlers (which do nothing else), read by the stepping loop."""
+    signal handlers (which do nothing else), read by the stepping loop, before a run starts
+    (a run asked to stop then computes nothing) and by a study's gathering of cases."""
 
     def __init__(self):
         self.signal: int | None = None
+
+    def check(self, time: float = 0.0) -> None:
+        """Raise Interrupted (without a result) when a stop has been requested."""
+        if self.signal is not None:
+            raise Interrupted(self.signal, time)
 
 
 STOP = StopRequest()
@@ -278,7 +284,10 @@ def _wire(scenario: Scenario, slaves: dict[str, _Slave]):
 
 
 def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> RunResult:
-    """Run a loaded scenario until stop_time [s]; raises RunError with a partial result."""
+    """Run a loaded scenario until stop_time [s]; raises RunError with a partial result.
+    Asked to stop before it starts (a signal while the FMUs were built or the scenario
+    loaded), it raises Interrupted without a result: nothing was computed."""
+    STOP.check()
     started = time.perf_counter()
     logs, folders, slaves = Logs(), {}, {}
     remove_stale(Path(tempfile.gettempdir()), "pncw-run-")

@@ -9,8 +9,11 @@ finished.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import hashlib
 import os
+import signal
 import time
 import zlib
 from dataclasses import dataclass
@@ -23,6 +26,7 @@ from .table import ResultTable
 
 FLUSH_SECONDS = 5.0  # s: how often the table is rewritten while cases finish
 POLL_SECONDS = 0.5  # s: how often the loop looks at the stop flag
+CLOSE_SECONDS = 10.0  # s: the longest wait for the client, then the cluster, to close
 
 
 class SweepError(RuntimeError):
@@ -96,23 +100,24 @@ def run_cases(
     progress=None,
 ) -> SweepRun:
     """Run the study's cases that are not finished in out/cases.parquet; returns the run.
-    Raises Interrupted (the table written) when the stop flag is set."""
-    from distributed import wait
-
+    Raises Interrupted (the table of what finished written) when the stop flag is set."""
     table = ResultTable(out)
     finished = table.finished(retry_failed)
     todo = [c for c in study.cases if study.case_key(c, fmu_hash) not in finished]
-    skipped = len(study.cases) - len(todo)
+    gathering = _Gathering(table, out, len(study.cases), len(study.cases) - len(todo))
     if not todo:
         table.write()
-        return SweepRun(table, 0, skipped, 0, 0.0, 0)
+        return SweepRun(table, 0, gathering.skipped, 0, 0.0, 0)
     setup = time.perf_counter()
     if progress is not None:
         where = scheduler or f"a local cluster of {workers or os.cpu_count() or 1} processes"
-        progress(f"{len(todo)} cases to run ({skipped} finished before) on {where}")
-    client, cluster = _client(scheduler, workers)
+        progress(f"{len(todo)} cases to run ({gathering.skipped} finished before) on {where}")
+    gathering.stop_if_asked()
+    with _signals_blocked():  # the cluster's threads and worker processes inherit the mask
+        client, cluster = _client(scheduler, workers)
     try:
         worker_count = len(client.scheduler_info()["workers"])
+        gathering.stop_if_asked()
         bundle = client.scatter([fmus], broadcast=True)[0]
         scenario = (study.scenario.name, study.scenario_text)
         started = time.perf_counter()
@@ -120,40 +125,124 @@ def run_cases(
             client.submit(run_case, _spec(study, case, fmu_hash, scenario), bundle, pure=False)
             for case in todo
         }
-        ran = failed = 0
+        gathering.gather(client, pending, progress, started)
+        wall = time.perf_counter() - started
+        ran, failed = gathering.ran, gathering.failed
+        return SweepRun(table, ran, gathering.skipped, failed, wall, worker_count, started - setup)
+    except (Exception, asyncio.CancelledError) as exc:
+        if isinstance(exc, Interrupted) or STOP.signal is None:
+            raise
+        gathering.stop_if_asked()  # a failure while stopping (a worker got the signal too)
+        raise
+    finally:
+        _shut_down(client, cluster)
+
+
+class _Gathering:
+    """The rows as cases finish: the table rewritten every few seconds, and at the end or
+    when a stop is asked (then with the rows that had finished by then)."""
+
+    def __init__(self, table: ResultTable, out: Path, total: int, skipped: int):
+        self.table, self.out, self.total, self.skipped = table, out, total, skipped
+        self.ran = self.failed = 0
+
+    def gather(self, client, pending: set, progress, started: float) -> None:
+        from distributed import wait
+
         last_flush = time.perf_counter()
         while pending:
             if STOP.signal is not None:
-                client.cancel(list(pending))
-                table.write()
-                stopped = Interrupted(STOP.signal, 0.0)
-                stopped.summary = (  # what the command line says instead of a time
-                    f"{stopped.what} after {ran} of {len(todo)} cases; the table of what "
-                    f"finished is in {out}/cases.parquet, the same command goes on"
-                )
-                raise stopped
+                self.keep([f for f in pending if f.status == "finished"])
+                client.cancel([f for f in pending if f.status != "finished"])
+                self.stop_if_asked()
             try:
                 done, pending = wait(pending, timeout=POLL_SECONDS, return_when="FIRST_COMPLETED")
             except TimeoutError:  # none finished within the poll: look at the stop flag again
                 continue
-            for future in done:
-                row = future.result()
-                _keep_trace(row, out)
-                table.add(row)
-                ran += 1
-                failed += row["status"] != "done"
+            self.keep(done)
             if progress is not None and done:
-                progress(_progress_text(ran, failed, len(todo), time.perf_counter() - started))
+                wall = time.perf_counter() - started
+                progress(_progress_text(self.ran, self.failed, self.total - self.skipped, wall))
             if time.perf_counter() - last_flush > FLUSH_SECONDS:
-                table.write()
+                self.table.write()
                 last_flush = time.perf_counter()
-        table.write()
-        wall = time.perf_counter() - started
-        return SweepRun(table, ran, skipped, failed, wall, worker_count, started - setup)
+        self.table.write()
+
+    def keep(self, done) -> None:
+        for future in done:
+            row = future.result()
+            _keep_trace(row, self.out)
+            self.table.add(row)
+            self.ran += 1
+            self.failed += row["status"] != "done"
+
+    def stop_if_asked(self) -> None:
+        """Raise Interrupted, the table written, when a stop has been asked."""
+        if STOP.signal is None:
+            return
+        self.table.write()
+        stopped = Interrupted(STOP.signal, 0.0)
+        finished = self.skipped + self.ran
+        now = f" ({self.ran} in this run)" if self.skipped else ""
+        stopped.summary = (  # what the command line says instead of a time
+            f"{stopped.what}: {finished} of {self.total} cases finished{now}, the table is in "
+            f"{self.out}/ (cases.parquet, cases.csv); the same command goes on"
+        )
+        raise stopped
+
+
+@contextlib.contextmanager
+def _signals_blocked():
+    """SIGINT and SIGTERM blocked in this thread meanwhile: the threads it starts, and the
+    worker processes those start, keep them blocked. A terminal's Ctrl-C (to the whole
+    process group) then reaches the command alone, which stops the workers itself; a signal
+    meanwhile waits until the mask is lifted."""
+    signals = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    # started later, from the cluster's thread, it would unblock both there (Python 3.11)
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _shut_down(client, cluster) -> None:
+    """Close the client and a local cluster within CLOSE_SECONDS each (a case still running
+    holds its worker until the nanny kills it), then kill any worker process still left."""
+    pids = _worker_pids(cluster)
+    with contextlib.suppress(Exception):
+        client.close(timeout=CLOSE_SECONDS)
+    if cluster is None:
+        return
+    with contextlib.suppress(Exception):
+        cluster.close(timeout=CLOSE_SECONDS)
+    for pid in pids:
+        _kill_child(pid)
+
+
+def _worker_pids(cluster) -> list[int]:
+    """The process ids of a local cluster's workers (none for a scheduler's)."""
+    if cluster is None:
+        return []
+    pids = [getattr(nanny, "pid", None) for nanny in getattr(cluster, "workers", {}).values()]
+    return [pid for pid in pids if pid]
+
+
+def _kill_child(pid: int) -> None:
+    """SIGKILL to the process pid if it is still alive and a child of this one (a worker the
+    cluster could not close; never a process that took a freed pid)."""
+    import psutil  # Dask distributed's own dependency
+
+    with contextlib.suppress(psutil.Error):
+        process = psutil.Process(pid)
+        if process.ppid() == os.getpid() and process.status() != psutil.STATUS_ZOMBIE:
+            process.kill()
 
 
 def _spec(study: Study, case, fmu_hash: str, scenario: tuple[str, str]) -> dict:
