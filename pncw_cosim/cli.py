@@ -420,8 +420,10 @@ def _run_command(args) -> int:
     from .master import STOP, Interrupted, RunError, SetupError
 
     warnings.simplefilter("ignore", UserWarning)  # the run's warnings reach stderr as progress
+    if STOP.signal is not None:  # a signal while the program started: nothing has begun
+        _stderr(f"pncw-cosim: {_signal_name(STOP.signal)} while starting; nothing done")
+        return 128 + STOP.signal
     try:
-        STOP.check()  # a signal while the program started: nothing has begun
         args.handler(args)
     except Interrupted as exc:
         _stderr(f"pncw-cosim: {_interrupted_text(exc, args)}")
