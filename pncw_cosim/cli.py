@@ -1,7 +1,8 @@
 """Command-line interface: ``pncw-cosim``.
 
 Exit codes: 0 success, 1 a run failed, 2 bad input (parameter, option or file), 130 / 143
-interrupted by SIGINT / SIGTERM (the results so far written, marked incomplete).
+interrupted by SIGINT / SIGTERM (the results so far written, marked incomplete; a signal
+after the work had finished leaves its results complete and still gives 130 / 143).
 """
 
 from __future__ import annotations

@@ -359,3 +359,12 @@ def test_a_signal_after_the_work_keeps_it_complete_and_says_so(
         summary = out / ("summary.json" if command == "run" else "paper.json")
         assert json.loads(summary.read_text())["complete"] is True
     _assert_nothing_left(proc)
+
+
+def test_main_called_from_python_gives_the_caller_its_handlers_back(tmp_path):
+    from pncw_cosim.cli import main
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert {s: signal.getsignal(s) for s in before} == before
+    assert STOP.signal is None

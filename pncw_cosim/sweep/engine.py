@@ -171,6 +171,8 @@ class _Gathering:
     def keep(self, done) -> None:
         for future in done:
             row = future.result()
+            if STOP.signal is not None and row["status"] != "done":
+                continue  # it may have failed for the stop (a worker thread of this process)
             _keep_trace(row, self.out)
             self.table.add(row)
             self.ran += 1
