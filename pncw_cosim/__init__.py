@@ -4,7 +4,6 @@ The physics of Tsai & Shih's rig lives in this package as plain functions (SI un
 paper's equation numbers in the docstrings); FMUs and the master are thin layers over it.
 """
 
-from .params import ParameterError, ParameterSet, default_parameters
 from .version import __version__
 
 __all__ = [
@@ -16,11 +15,17 @@ __all__ = [
     "default_parameters",
     "run_scenario",
 ]
+_FROM_THE_PARAMETERS = ("ParameterError", "ParameterSet", "default_parameters")
 _FROM_THE_MASTER = ("RunError", "ScenarioError", "run_scenario")
 
 
 def __getattr__(name: str):
-    # the master imports fmpy: load it only when asked for, never inside an FMU
+    # loaded when asked for: the master imports fmpy (never inside an FMU), and the console
+    # script installs its signal handlers once this package is imported, before anything heavy
+    if name in _FROM_THE_PARAMETERS:
+        from . import params
+
+        return getattr(params, name)
     if name in _FROM_THE_MASTER:
         from . import master
 

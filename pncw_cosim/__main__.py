@@ -8,8 +8,12 @@ before the command starts: one line, exit 128 + the signal's number. Only a sign
 interpreter's own start-up, before this module runs, still takes its default action.
 """
 
-import signal
 import sys
+
+try:  # the interpreter's own module, loaded already: `signal` would import enum first
+    import _signal as signal
+except ImportError:  # another Python implementation
+    import signal
 
 #: the first signal caught before the command line took over (at most one)
 _caught: list[int] = []

@@ -285,8 +285,8 @@ def _wire(scenario: Scenario, slaves: dict[str, _Slave]):
 
 def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> RunResult:
     """Run a loaded scenario until stop_time [s]; raises RunError with a partial result.
-    Asked to stop before it starts (a signal while the FMUs were built or the scenario
-    loaded), it raises Interrupted without a result: nothing was computed."""
+    Asked to stop before its first step (a signal while the FMUs were built, the scenario
+    loaded or the FMUs set up), it raises Interrupted without a result: nothing computed."""
     STOP.check()
     started = time.perf_counter()
     logs, folders, slaves = Logs(), {}, {}
@@ -352,6 +352,8 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
     except FMICallException as exc:
         raise _fail(result, recording, k, columns, current, h, str(exc), logs) from None
     except Interrupted as exc:
+        if k == 0:  # asked while the FMUs were set up: nothing computed, nothing to keep
+            raise Interrupted(exc.signal, 0.0) from None
         failed = _fail(result, recording, k + 1, columns, "(master)", h, exc.what, logs)
         raise Interrupted(exc.signal, exc.time, failed.result) from None
     except RunError as exc:
