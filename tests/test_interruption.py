@@ -1,6 +1,8 @@
 """Nothing lost on interruption: a run stopped by SIGINT or SIGTERM writes what it computed,
 marked incomplete, with the metrics of every stroke that finished, and leaves no temporary
-folder; the CLI prints one line and exits 130 / 143."""
+folder; the CLI prints one line and exits 130 / 143. So do paper and sweep (the table of the
+cases that finished), whenever the signals come, to the process or to its whole group, and
+no process of the command's group is left."""
 
 from __future__ import annotations
 
@@ -272,7 +274,7 @@ def test_a_signal_while_the_program_starts_ends_it_with_one_line(
 
 
 @pytest.mark.parametrize("command", ["run", "paper", "sweep"])
-@pytest.mark.parametrize("signum,group", SIGNALS)
+@pytest.mark.parametrize("signum,group", [*SIGNALS, (signal.SIGINT, False), (signal.SIGTERM, True)])
 def test_signals_while_stepping_keep_what_finished(fmu_dir, tmp_path, command, signum, group):
     out = tmp_path / "out"
     args = [*_commands(tmp_path, fmu_dir)[command], "--out", str(out), "--fmu-dir", str(fmu_dir)]

@@ -129,6 +129,9 @@ def run_cases(
         wall = time.perf_counter() - started
         ran, failed = gathering.ran, gathering.failed
         return SweepRun(table, ran, gathering.skipped, failed, wall, worker_count, started - setup)
+    except KeyboardInterrupt:  # called from Python without the CLI's handlers
+        table.write()
+        raise
     except (Exception, asyncio.CancelledError) as exc:
         if isinstance(exc, Interrupted) or STOP.signal is None:
             raise
