@@ -206,7 +206,11 @@ def _assert_nothing_left(proc: subprocess.Popen) -> None:
     deadline = time.monotonic() + 15
     while _group_members(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not _group_members(proc.pid)
+    left = []
+    for pid in _group_members(proc.pid):
+        with contextlib.suppress(OSError):
+            left.append(Path(f"/proc/{pid}/cmdline").read_bytes()[:200])
+    assert not left
 
 
 def _lines(stderr: str) -> list[str]:
@@ -268,7 +272,7 @@ def test_a_signal_while_the_program_starts_ends_it_with_one_line(
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.001)
     code, rest = _storm(proc, signum, group)  # while the command line is still imported
-    assert code == 128 + signum
+    assert code == 128 + signum, rest[-3000:]
     _one_line(rest, signum)
     _assert_nothing_left(proc)
 
@@ -281,12 +285,13 @@ def test_signals_while_stepping_keep_what_finished(fmu_dir, tmp_path, command, s
     proc = _start(*args, "--no-plots")
     _wait_for(proc, "cases [" if command == "sweep" else "t = ")
     code, rest = _storm(proc, signum, group)
-    assert code == 128 + signum
+    assert code == 128 + signum, rest[-3000:]
     line = _one_line(rest, signum)
     assert str(out) in line
     if command == "sweep":
         rows = _table(out)
-        assert 1 <= len(rows) < 24 and all(r["status"] == "done" for r in rows.values())
+        assert 1 <= len(rows) < 24, line
+        assert all(r["status"] == "done" for r in rows.values()), rows
         assert f"{len(rows)} of 24 cases finished" in line and "the same command goes on" in line
     else:
         run = out if command == "run" else out / "runs" / "active_v0.01"
@@ -302,7 +307,7 @@ def test_signals_while_the_fmus_are_built_stop_the_run_before_it_starts(tmp_path
     proc = _start("run", str(SCENARIO), "--out", str(out), "--fmu-dir", str(fmus), "--no-plots")
     _wait_for(proc, "building ")
     code, rest = _storm(proc, signum, group)  # to the group: the build's compilers too
-    assert code == 128 + signum
+    assert code == 128 + signum, rest[-3000:]
     _one_line(rest, signum)
     assert not out.exists()  # nothing was computed, nothing written
     _assert_nothing_left(proc)
