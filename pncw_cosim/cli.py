@@ -486,7 +486,9 @@ def _release_signals(previous: dict, program: bool) -> None:
     """The program's handlers stay until it exits, ignoring signals from now on (a handler set
     back to the default would let a late signal kill the process); a caller's come back."""
     for signum, handler in previous.items():
-        signal.signal(signum, signal.SIG_IGN if program else handler)
+        if program:
+            handler = signal.SIG_IGN
+        signal.signal(signum, signal.SIG_DFL if handler is None else handler)  # None: set in C
 
 
 if __name__ == "__main__":
