@@ -52,10 +52,16 @@ STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 class StopRequest:
     """A request to stop the runs of this process at their next macro step: set by the CLI's
-    signal handlers (which do nothing else), read by the stepping loop."""
+    signal handlers (which do nothing else), read by the stepping loop, before a run starts
+    (a run asked to stop then computes nothing) and by a study's gathering of cases."""
 
     def __init__(self):
         self.signal: int | None = None
+
+    def check(self, time: float = 0.0) -> None:
+        """Raise Interrupted (without a result) when a stop has been requested."""
+        if self.signal is not None:
+            raise Interrupted(self.signal, time)
 
 
 STOP = StopRequest()
@@ -260,7 +266,10 @@ def _wire(scenario: Scenario, slaves: dict[str, _Slave]):
 
 
 def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> RunResult:
-    """Run a loaded scenario until stop_time [s]; raises RunError with a partial result."""
+    """Run a loaded scenario until stop_time [s]; raises RunError with a partial result.
+    Asked to stop before its first step (a signal while the FMUs were built, the scenario
+    loaded or the FMUs set up), it raises Interrupted without a result: nothing computed."""
+    STOP.check()
     started = time.perf_counter()
     logs, folders, slaves = Logs(), {}, {}
     remove_stale(Path(tempfile.gettempdir()), "pncw-run-")
@@ -325,6 +334,8 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
     except FMICallException as exc:
         raise _fail(result, recording, k, columns, current, h, str(exc), logs) from None
     except Interrupted as exc:
+        if k == 0:  # asked while the FMUs were set up: nothing computed, nothing to keep
+            raise Interrupted(exc.signal, 0.0) from None
         failed = _fail(result, recording, k + 1, columns, "(master)", h, exc.what, logs)
         raise Interrupted(exc.signal, exc.time, failed.result) from None
     except RunError as exc:
