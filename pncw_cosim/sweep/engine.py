@@ -165,7 +165,9 @@ def _client(scheduler: str | None, workers: int | None, progress=None):
             threads_per_worker=1,  # an FMU's Python runs one case at a time per process
             processes=True,
             dashboard_address=None,
-            silence_logs=40,  # logging.ERROR
+            # logging.CRITICAL: a worker's heartbeat to a scheduler closed under it at a
+            # Ctrl-C logs an ERROR with a traceback; a case's own errors are in its row
+            silence_logs=50,
         )
     return Client(cluster), cluster
 
