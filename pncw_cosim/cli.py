@@ -16,7 +16,7 @@ import warnings
 from pathlib import Path
 
 from .fmu.build import add_build_arguments
-from .master.scenario import ScenarioError
+from .master.scenario import ScenarioError, available_names
 from .master.schema import shown
 from .params import (
     PARAMETERS_BY_NAME,
@@ -25,6 +25,7 @@ from .params import (
     default_parameters,
 )
 from .physics.choices import TANK_MODELS
+from .shipped import EXPERIMENTS_FILE
 from .version import __version__
 
 
@@ -244,7 +245,7 @@ def cmd_paper(args) -> None:
     from .studies.paper import run_paper
 
     here = Path("scenarios")  # a checkout's own, where one runs from its root
-    args.scenarios = args.scenarios or (here if (here / "paper.toml").exists() else None)
+    args.scenarios = args.scenarios or (here if (here / EXPERIMENTS_FILE).exists() else None)
     args.scenarios = args.scenarios or shipped_scenarios() or here
     plots = _output_folder(args, "paper")
     progress = _Progress()
@@ -288,7 +289,10 @@ def _add_set_option(parser) -> None:
 
 def _add_fmu_option(parser) -> None:
     parser.add_argument(
-        "--fmu-dir", type=Path, help="FMU folder (default: fmus/ beside scenarios/)"
+        "--fmu-dir",
+        type=Path,
+        help="FMU folder (default: fmus/ beside the scenarios/ folder of a checkout, else a "
+        "per-user cache folder)",
     )
 
 
@@ -308,13 +312,14 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help="run one scenario file",
         description="Co-simulate a scenario file (scenarios/*.toml) and write "
-        "results.csv, units.json, parameters.json, summary.json and PNG plots.",
+        "results.csv, units.json, parameters.json, summary.json and PNG plots (with "
+        "matplotlib).",
     )
     run.add_argument(
         "scenario",
         type=Path,
-        help="scenario file or SSP archive, or the name of a shipped scenario: active, "
-        "conventional",
+        help="scenario file or SSP archive, or the name of a shipped scenario: "
+        + ", ".join(available_names()),
     )
     run.add_argument(
         "--out", type=Path, help="results folder (default: results/<scenario>-<date and time>)"

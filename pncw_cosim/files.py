@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import os
 import stat
+import tempfile
 from pathlib import Path
 
 
@@ -48,8 +49,62 @@ def read_regular_file(path: Path, limit: int) -> bytes:
     return data
 
 
+def staged_name(path: Path) -> Path:
+    """A new empty file beside path, this process's alone (O_EXCL: never an existing file nor
+    a link planted at a guessable name), named ``.NAME.XXXXXXXX.<pid>.tmp``."""
+    path = Path(path)
+    fd, staged = tempfile.mkstemp(
+        prefix=f".{path.name}.", suffix=f".{os.getpid()}.tmp", dir=path.parent
+    )
+    os.close(fd)
+    return Path(staged)
+
+
+def replace_file(path: Path, data: str | bytes) -> None:
+    """path replaced whole and atomically by data: written to a staged file beside it, then
+    renamed over it (a link at path is replaced, never followed); the staged file never
+    survives a failure."""
+    staged = staged_name(path)
+    try:
+        if isinstance(data, bytes):
+            staged.write_bytes(data)
+        else:
+            staged.write_text(data)
+        os.replace(staged, path)
+    finally:
+        with contextlib.suppress(OSError):
+            staged.unlink()
+
+
 class PlaceError(OSError):
     """A place a command cannot or must not write to (CLI exit 2, one line)."""
+
+
+def refuse_protected(out: Path, option: str) -> None:
+    """PlaceError for a place no command writes a folder of its own into: the working folder
+    or a parent of it, the home folder or a parent of it (``/`` among them), and a name
+    starting with a ``~`` the shell did not expand (``--out=~/x`` makes a folder named ~)."""
+    if out.parts and out.parts[0].startswith("~"):
+        raise PlaceError(
+            f"{option} {out}: starts with a '~' the shell did not expand; expected a path "
+            "such as $HOME/... or a relative one"
+        )
+    where, cwd, home = out.resolve(), Path.cwd().resolve(), _home()
+    places = [
+        (where == cwd, "the working folder"),
+        (where in cwd.parents, "a parent of the working folder"),
+        (where == home or where in home.parents, "the home folder or a parent of it"),
+    ]
+    for found, what in places:
+        if found:
+            raise PlaceError(f"{option} {out}: is {what}; expected a folder of its own")
+
+
+def _home() -> Path:
+    try:
+        return Path.home().resolve()
+    except (RuntimeError, KeyError):  # no home folder known: none to protect
+        return Path("/")
 
 
 def check_parents(out: Path, option: str) -> None:
@@ -69,16 +124,15 @@ def check_parents(out: Path, option: str) -> None:
 def probe_writable(folder: Path, out: Path, option: str) -> None:
     """Write and remove a small file in folder: the one honest test of writing there (root
     ignores permission bits, a read-only file system does not)."""
-    probe = folder / f".pncw-cosim-probe.{os.getpid()}"
-    try:
-        with open(probe, "w"):  # a name of this process alone
-            pass
+    try:  # a new name of this process's (O_EXCL: never an existing file or a planted link)
+        fd, probe = tempfile.mkstemp(prefix=f".pncw-cosim-probe.{os.getpid()}.", dir=folder)
     except OSError as exc:
         raise PlaceError(
             f"{option} {out}: the folder {folder} is not writable ({exc.strerror})"
         ) from None
+    os.close(fd)
     with contextlib.suppress(OSError):
-        probe.unlink()
+        os.unlink(probe)
 
 
 def check_writable_folder(out: Path, option: str = "--out") -> Path:

@@ -9,6 +9,10 @@ PACKAGE = Path(__file__).resolve().parent
 FOLDERS = (PACKAGE.parent / "scenarios", PACKAGE / "scenarios")
 
 
+#: the paper's experiment list in a scenarios folder (``pncw-cosim paper``), not a scenario
+EXPERIMENTS_FILE = "paper.toml"
+
+
 def shipped_scenarios() -> Path | None:
     """The folder of the shipped scenarios (a checkout's or the installed package's)."""
     return next((folder for folder in FOLDERS if (folder / "active.toml").is_file()), None)

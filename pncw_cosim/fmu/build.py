@@ -36,7 +36,7 @@ from xml.dom.minidom import parseString
 from xml.etree.ElementTree import tostring
 
 from ..components import COMPONENTS, component
-from ..files import PlaceError, check_writable_folder
+from ..files import PlaceError, check_writable_folder, refuse_protected
 from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
@@ -320,7 +320,11 @@ def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEF
 
 def run_build(args: argparse.Namespace, log=print) -> int:
     """Build the FMUs args names (default all) into args.out, after checking that folder."""
-    check_writable_folder(Path(args.out))
+    out = Path(args.out)
+    refuse_protected(out, "--out")
+    check_writable_folder(out)
+    names = args.names or COMPONENTS
+    _refuse_foreign_fmus(out, names)
     runtime = args.runtime or default_runtime()
     if runtime == "pythonfmu" and args.runtime is None:
         log("no C compiler found: packaging pythonfmu's binaries (the FMUs need Python)")
@@ -329,9 +333,21 @@ def run_build(args: argparse.Namespace, log=print) -> int:
             "the build interpreter has no shared libpython: the FMUs carry no Python and "
             "need a Python host"
         )
-    for name in args.names or COMPONENTS:
-        log(f"built {build_into(name, Path(args.out), args.passthrough, runtime)}")
+    for name in names:
+        log(f"built {build_into(name, out, args.passthrough, runtime)}")
     return 0
+
+
+def _refuse_foreign_fmus(out: Path, names) -> None:
+    """PlaceError before a build would replace an FMU file this tool did not write there."""
+    manifest = Manifest(out)
+    for name in names:
+        if (out / f"{name}.fmu").exists() and not manifest.matches(f"{name}.fmu"):
+            raise PlaceError(
+                f"--out {out}: {name}.fmu is not one pncw-cosim built there (not in "
+                f"{MANIFEST}, or changed since); it is never replaced: move it away or "
+                "build into another folder"
+            )
 
 
 def main(argv: list[str] | None = None, default_out: Path = DEFAULT_DEST) -> int:

@@ -69,9 +69,26 @@ def _own_group(gid: int) -> bool:
     return gid == os.getgid() and group.gr_name == user and set(group.gr_mem) <= {user}
 
 
+def ancestors_problem(path: Path) -> str | None:
+    """Why a folder above path lets another user swap path for a folder of theirs (None
+    when none does): each must be owned by this user or root and writable by nobody else,
+    unless sticky (as /tmp is: there only an entry's owner may rename or remove it)."""
+    trusted = (os.getuid(), 0)
+    for folder in Path(os.path.realpath(path)).parents:
+        info = os.stat(folder)
+        if info.st_uid not in trusted:
+            return f"the folder {folder} above it is owned by uid {info.st_uid}"
+        others = 0o002 | (0 if _own_group(info.st_gid) else 0o020)
+        if info.st_mode & others and not info.st_mode & stat.S_ISVTX:
+            mode = stat.S_IMODE(info.st_mode)
+            return f"the folder {folder} above it is writable by others (mode {mode:04o})"
+    return None
+
+
 def check_private(path: Path) -> Path:
-    """path, a folder private to the user; UntrustedFolder otherwise."""
-    problem = privacy_problem(path)
+    """path, a folder private to the user, in folders nobody else can change; UntrustedFolder
+    otherwise."""
+    problem = privacy_problem(path) or ancestors_problem(path)
     if problem is None and not Path(path).is_dir():
         problem = "it is not a folder"
     if problem is not None:

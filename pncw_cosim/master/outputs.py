@@ -25,7 +25,7 @@ import shutil
 import zipfile
 from pathlib import Path
 
-from ..files import PlaceError, check_parents, probe_writable
+from ..files import PlaceError, check_parents, probe_writable, refuse_protected, staged_name
 from ..version import __version__
 from .ssp import SSD_NAME
 
@@ -74,7 +74,7 @@ def check_output_folder(out: Path, kind: str = "run", option: str = "--out") -> 
     or a folder of that kind this tool wrote (for a run: holding only a run's files), and
     writable. Missing parents are created (as ``mkdir -p`` does)."""
     out = Path(out)
-    _refuse_protected(out, option)
+    refuse_protected(out, option)
     check_parents(out, option)
     if out.exists() and not out.is_dir():
         raise OutputError(
@@ -82,6 +82,10 @@ def check_output_folder(out: Path, kind: str = "run", option: str = "--out") -> 
         )
     if kind == "run" and out.is_symlink():  # the swap would replace the link, not its folder
         raise OutputError(f"{option} {out}: is a symbolic link, expected the folder itself")
+    if kind == "run" and os.path.ismount(out):  # a mount point cannot be swapped for another
+        raise OutputError(
+            f"{option} {out}: is a mount point; expected a folder inside it, e.g. {out / 'run'}"
+        )
     if out.is_dir():
         problem = foreign_content(out, kind)
         if problem:
@@ -105,27 +109,6 @@ def check_output_file(out: Path, option: str = "--out") -> Path:
         )
     probe_writable(out.parent, out, option)
     return out
-
-
-def _refuse_protected(out: Path, option: str) -> None:
-    where, cwd, home = out.resolve(), Path.cwd().resolve(), _home()
-    places = [
-        (where == cwd, "the working folder"),
-        (where in cwd.parents, "a parent of the working folder"),
-        (where == home or where in home.parents, "the home folder or a parent of it"),
-    ]
-    for found, what in places:
-        if found:
-            raise OutputError(
-                f"{option} {out}: is {what}; expected a folder of its own for the results"
-            )
-
-
-def _home() -> Path:
-    try:
-        return Path.home().resolve()
-    except (RuntimeError, KeyError):  # no home folder known: none to protect
-        return Path("/")
 
 
 def marker_kind(folder: Path) -> str | None:
@@ -161,6 +144,8 @@ def foreign_content(folder: Path, kind: str) -> str | None:
     if not entries:
         return None
     found = marker_kind(folder)
+    if found is None and kind != "run" and _only_runs(Path(folder), entries):
+        return None  # e.g. results/ of 'run' with its default --out: nothing is replaced
     if found != kind and not (found is None and _unmarked_is_ours(Path(folder), kind)):
         made = f"a {found} folder of pncw-cosim" if found else "not a folder pncw-cosim wrote"
         return (
@@ -177,9 +162,17 @@ def foreign_content(folder: Path, kind: str) -> str | None:
     return None
 
 
+def _only_runs(folder: Path, entries: list[str]) -> bool:
+    """Whether every entry is a run folder of this tool (a paper, study or reference sweep
+    writes beside them and replaces none)."""
+    return all(marker_kind(folder / name) == "run" for name in entries)
+
+
 #: this tool's temporary files in a folder: NAME.<pid>.tmp, the probe, an older version's
 #: summary.json.<pid>
-LEFTOVER = re.compile(r"\.(?:.+\.(\d+)\.tmp|pncw-cosim-probe\.(\d+)|summary\.json\.(\d+))")
+LEFTOVER = re.compile(
+    r"\.(?:.+\.(\d+)\.tmp|pncw-cosim-probe\.(\d+)(?:\.\w+)?|summary\.json\.(\d+))"
+)
 
 
 def _leftover_pid(name: str) -> int | None:
@@ -217,8 +210,9 @@ def not_written(path: Path, exc: OSError) -> OutputError:
 def write_file(path: Path, text: str | bytes) -> None:
     """path replaced whole and atomically; its temporary file never survives a failure."""
     path = Path(path)
-    staged = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    staged = None
     try:
+        staged = staged_name(path)
         if isinstance(text, bytes):
             staged.write_bytes(text)
         else:
@@ -229,8 +223,9 @@ def write_file(path: Path, text: str | bytes) -> None:
     except OSError as exc:
         raise not_written(path, exc) from None
     finally:
-        with contextlib.suppress(OSError):
-            staged.unlink()
+        if staged is not None:
+            with contextlib.suppress(OSError):
+                staged.unlink()
 
 
 @contextlib.contextmanager
@@ -238,9 +233,10 @@ def staged_file(path: Path):
     """A temporary path beside path to write; moved onto path when the block ends without an
     error, removed in every case."""
     path = Path(path)
-    staged = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    staged = None
     try:
         try:
+            staged = staged_name(path)
             yield staged
         except OSError as exc:
             raise not_written(path, exc) from None
@@ -248,8 +244,9 @@ def staged_file(path: Path):
         os.replace(staged, path)
         done(f"replace {path.name}")
     finally:
-        with contextlib.suppress(OSError):
-            staged.unlink()
+        if staged is not None:
+            with contextlib.suppress(OSError):
+                staged.unlink()
 
 
 # --- replacing a folder whole ----------------------------------------------------------

@@ -22,7 +22,7 @@ from fmpy import read_model_description
 from ..files import FileRefused, read_regular_file
 from ..fmu import archive as untrusted
 from ..metrics import SIGNAL_UNITS
-from ..shipped import shipped_scenarios
+from ..shipped import EXPERIMENTS_FILE, shipped_scenarios
 from .schema import check, did_you_mean, is_number, scenario_schema, shown
 
 INSTANCE_KEYS = {"fmu", "step", "parameters"}
@@ -412,7 +412,8 @@ def available_names(folder_name: str = "") -> list[str]:
     names = set()
     for folder in (Path("scenarios"), shipped_scenarios()):
         if folder is not None and (folder / folder_name).is_dir():
-            names |= {p.stem for p in (folder / folder_name).glob("*.toml")}
+            found = (folder / folder_name).glob("*.toml")
+            names |= {p.stem for p in found if p.name != EXPERIMENTS_FILE}
     return sorted(names)
 
 
@@ -438,13 +439,16 @@ def resolve_scenario(path) -> Path:
 
 
 def default_fmu_dir(path: Path) -> Path:
-    """fmus/ beside the scenarios/ folder (the repository layout), else a per-user cache
-    folder named after the FMUs' sources (versions never collide)."""
-    beside = path.resolve().parent.parent / "fmus"
-    if beside.is_dir():
-        return beside
+    """fmus/ beside the scenarios/ folder (the repository layout) when it is the user's own
+    (a checkout's: owned by the user, in folders nobody else can change; never a folder
+    someone made in a shared place such as /tmp/fmus), else a per-user cache folder named
+    after the FMUs' sources (versions never collide)."""
     from ..fmu.build import library_hash
-    from ..fmu.trust import cache_root
+    from ..fmu.trust import ancestors_problem, cache_root, privacy_problem
+
+    beside = path.resolve().parent.parent / "fmus"
+    if beside.is_dir() and not (privacy_problem(beside) or ancestors_problem(beside)):
+        return beside
 
     return cache_root() / f"fmus-{library_hash()[:12]}"
 
@@ -458,6 +462,9 @@ def load_scenario(path, *, fmu_dir=None, overrides=None) -> Scenario:
     path = resolve_scenario(path)
     if not path.exists():
         raise not_found(path, "scenario")
+    if path.name == EXPERIMENTS_FILE:
+        expected = "a scenario file, not the paper's experiment list: run 'pncw-cosim paper'"
+        raise ScenarioError(path, None, None, expected)
     if path.suffix == ".ssp":
         from .ssp.reader import scenario_data
 
@@ -737,6 +744,9 @@ def _apply_overrides(path, data, overrides) -> dict:
         head, _, name = key.partition(".")
         if head == "motion":
             data["motion"][name] = value
+            for inst in data["instances"].values():  # over a value the file sets itself
+                if name in inst.get("parameters", {}):
+                    inst["parameters"] = {**inst["parameters"], name: value}
         elif head in data["instances"] and name:
             inst = data["instances"][head]
             inst["parameters"] = {**inst.get("parameters", {}), name: value}

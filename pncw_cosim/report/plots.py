@@ -6,6 +6,8 @@ import functools
 import math
 from pathlib import Path
 
+from ..files import staged_name
+
 #: what a command says, once and before its work, when it cannot draw its figures
 MISSING = "figures skipped: pip install 'pncw-cosim[plot]'"
 
@@ -18,6 +20,18 @@ def plotting_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def save_figure(fig, path: Path, **options) -> None:
+    """A figure saved as a PNG that replaces path atomically (staged beside it: a link at
+    path is replaced, never written through)."""
+    path = Path(path)
+    staged = staged_name(path)
+    try:
+        fig.savefig(staged, format="png", **options)
+        staged.replace(path)
+    finally:
+        staged.unlink(missing_ok=True)
 
 
 def figures_wanted(wanted: bool, say=None) -> bool:
@@ -87,7 +101,7 @@ def pressure_by_velocity(
     ax_z.set_xlabel("time t [s]")
     ax_z.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path
 
@@ -129,7 +143,7 @@ def run_figures(result, out: Path, overrides: dict | None = None) -> list[Path]:
             title += "\n" + ", ".join(f"{k} = {_value(v)}" for k, v in overrides.items())
         axes[0, 0].set_title(title, fontsize=10, pad=14 if result.scenario.segments else 6)
         fig.tight_layout()
-        fig.savefig(out / filename, dpi=110)
+        save_figure(fig, out / filename, dpi=110)
         plt.close(fig)
         written.append(out / filename)
     return written

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import replace_file
 from ..params import PARAMETERS
 
 
@@ -45,11 +46,11 @@ def csv_text(columns: dict) -> str:
 
 def write_csv(path: Path, columns: dict) -> None:
     """A CSV of the columns (:func:`csv_text`)."""
-    Path(path).write_text(csv_text(columns))
+    replace_file(Path(path), csv_text(columns))
 
 
 def write_signals(folder: Path, t, signals: dict, units: dict[str, str]) -> None:
     """results.csv (time and the signals, SI) and units.json (every column's unit)."""
     write_csv(folder / "results.csv", {"time": t, **signals})
     all_units = {"time": "s", **{name: units[name] for name in signals}}
-    (folder / "units.json").write_text(json.dumps(all_units, indent=2) + "\n")
+    replace_file(folder / "units.json", json.dumps(all_units, indent=2) + "\n")

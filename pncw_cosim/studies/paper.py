@@ -21,6 +21,7 @@ from ..metrics import experiment_row
 from ..params import SETTING_VELOCITIES, default_parameters
 from ..report.plots import figures_wanted
 from ..report.tables import markdown_table
+from ..shipped import EXPERIMENTS_FILE
 from .calibration import TARGET_VELOCITY
 
 #: what Tsai & Shih (Section 5) report per method: the conventional figures at the highest
@@ -39,10 +40,13 @@ LIMIT_CYCLE = (
 
 def experiments(scenarios: Path) -> tuple[list[str], list[float]]:
     """The methods of scenarios/paper.toml and its velocities (default: the project's)."""
-    path = scenarios / "paper.toml"
+    path = scenarios / EXPERIMENTS_FILE
     if not path.exists():
         raise ScenarioError(
-            path, None, None, "no such file: the folder given by --scenarios holds paper.toml"
+            path,
+            None,
+            None,
+            f"no such file: the folder given by --scenarios holds {EXPERIMENTS_FILE}",
         )
     data = read_toml(path)  # bounded, as every scenario file
     methods = data.get("methods")

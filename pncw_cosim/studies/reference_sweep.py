@@ -10,6 +10,7 @@ import json
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from ..files import replace_file
 from ..metrics import experiment_row, run_summary
 from ..params import ParameterSet
 from ..report.plots import figures_wanted
@@ -46,9 +47,9 @@ def reference_sweep(
             folder.mkdir(parents=True, exist_ok=True)
             write_signals(folder, result.t, {n: result[n] for n in RECORDED}, units)
             summary = {"engine": "reference", "velocity_m_s": v, "strokes": strokes}
-            (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            replace_file(folder / "summary.json", json.dumps(summary, indent=2) + "\n")
     if out is not None:
-        (out / "reference_sweep.json").write_text(json.dumps(rows, indent=2) + "\n")
+        replace_file(out / "reference_sweep.json", json.dumps(rows, indent=2) + "\n")
         if figures_wanted(plots):  # matplotlib missing: a warning, the rest written
             from ..report.plots import pressure_by_velocity
 

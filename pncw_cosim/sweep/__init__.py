@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .engine import SweepError, SweepRun, fmu_bundle, run_cases
+from .engine import SweepError, SweepRun, fmu_bundle, require_sweep_extra, run_cases
 from .study import Study, load_study, resolve_study, scenario_path
 
 __all__ = ["Study", "SweepError", "SweepRun", "load_study", "run_sweep"]
@@ -40,6 +40,7 @@ def run_sweep(
     from ..report.plots import figures_wanted
     from .charts import study_rows, write_chart
 
+    require_sweep_extra()  # before the FMUs are built and the cases counted
     path = resolve_study(path)
     study_probe = load_study_scenario(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(study_probe)

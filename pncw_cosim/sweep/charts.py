@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..report.plots import pyplot
+from ..report.plots import pyplot, save_figure
 from .study import Study
 
 LABELS = {
@@ -47,7 +47,7 @@ def write_chart(study: Study, rows: list[dict], out: Path) -> Path | None:
     path = Path(out) / f"{study.path.stem}.png"
     draw = {"contour": _contour, "histogram": _histogram, "maps": _maps}[kind]
     fig = draw(plt, study, rows)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 

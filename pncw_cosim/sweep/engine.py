@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
+from ..files import replace_file
 from ..master import STOP, Interrupted
 from .cases import run_case
 from .study import Study
@@ -143,15 +144,24 @@ def _connect(address: str, progress=None):
         ) from None
 
 
+def require_sweep_extra() -> None:
+    """SweepError (before any work) when Dask distributed, the [sweep] extra, is missing."""
+    try:
+        import distributed  # noqa: F401
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise SweepError(
+            "pncw-cosim sweep needs Dask distributed and pyarrow: pip install "
+            "'pncw-cosim[sweep]' (in a checkout: pip install '.[sweep]')"
+        ) from None
+
+
 def _client(scheduler: str | None, workers: int | None, progress=None):
     """A Dask client: of the scheduler at ``scheduler``, or of a new LocalCluster of
     ``workers`` single-threaded processes (default: one per core)."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise SweepError(
-            "pncw-cosim sweep needs Dask distributed: pip install 'pncw-cosim[sweep]'"
-        ) from None
+    require_sweep_extra()
+    from distributed import Client, LocalCluster
+
     if scheduler:
         return _connect(scheduler, progress), None
     import dask
@@ -353,7 +363,7 @@ def _keep_trace(row: dict, out: Path) -> None:
     if trace is not None:
         folder = out / "traces"
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / f"case-{row['case']:06d}.csv").write_bytes(zlib.decompress(trace))
+        replace_file(folder / f"case-{row['case']:06d}.csv", zlib.decompress(trace))
 
 
 def _progress_text(ran: int, failed: int, total: int, wall: float) -> str:
