@@ -85,7 +85,24 @@ def sampled_trajectory(t: Sequence[float], z: Sequence[float]) -> SampledTraject
             raise TrajectoryError(
                 f"sample {i + 1}: t = {ti!r} s does not follow t = {t[i - 1]!r} s"
             )
-    return SampledTrajectory(tuple(t), tuple(z), _clamped_curvatures(t, z))
+    return SampledTrajectory(tuple(t), tuple(z), _finite_curvatures(t, z))
+
+
+def _finite_curvatures(t: Sequence[float], z: Sequence[float]) -> tuple[float, ...]:
+    """The spline's curvatures, TrajectoryError naming the first sample where they are not
+    finite numbers (samples so close in time, or positions so far apart, that the spline
+    overflows): a non-finite spline would pass every comparison of the check below."""
+    try:
+        curvature = _clamped_curvatures(t, z)
+    except (ZeroDivisionError, OverflowError):
+        curvature = (math.inf,) * len(t)
+    for i, m in enumerate(curvature):
+        if not math.isfinite(m):
+            raise TrajectoryError(
+                f"at t = {t[i]!r} s (sample {i + 1}) the spline through the samples is not "
+                "finite: expected samples far enough apart in time for their positions"
+            )
+    return curvature
 
 
 def _clamped_curvatures(t: Sequence[float], z: Sequence[float]) -> tuple[float, ...]:
@@ -128,13 +145,13 @@ def check_trajectory(trajectory: SampledTrajectory, p: Parameters) -> None:
         _refuse_force(0.0, 0.0, balance, 0.0, 0.0, p)
 
     def stroke_excess(state: State) -> float:
-        return max(-state[0], state[0] - p.L)
+        return _fail_closed(max(-state[0], state[0] - p.L))
 
     def force(state: State) -> float:
         return p.M * state[2] + p.beta * state[1] + balance
 
     def force_excess(state: State) -> float:
-        return abs(force(state)) - p.F_m_max
+        return _fail_closed(abs(force(state)) - p.F_m_max)
 
     for i in _segments_to_examine(trajectory, p, balance):
         turns_z, turns_f = _turning_times(trajectory, i, p)
@@ -151,6 +168,11 @@ def check_trajectory(trajectory: SampledTrajectory, p: Parameters) -> None:
             first, worst = over
             _, v, a = trajectory.on_segment(i, worst)
             _refuse_force(first, worst, force((0.0, v, a)), a, v, p)
+
+
+def _fail_closed(excess: float) -> float:
+    """An excess that is not a number (an overflowing cubic) counts as a violation."""
+    return math.inf if math.isnan(excess) else excess
 
 
 def _segments_to_examine(
