@@ -4,11 +4,28 @@ file planted by another user) are refused in one line, before any step, or made 
 
 from __future__ import annotations
 
+import io
+import subprocess
+import sys
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+
 import pytest
-from test_bounds import DRIVE, STATUS_ERROR, cli, exit_initialisation, refused_in_one_line
+from fmi_host import ROOT
+from test_bounds import (
+    DRIVE,
+    SECRET,
+    STATUS_ERROR,
+    cli,
+    exit_initialisation,
+    refused_in_one_line,
+)
 
 from pncw_cosim.params import default_parameters
 from pncw_cosim.physics.trajectory import TrajectoryError, check_trajectory, sampled_trajectory
+
+ACTIVE = ROOT / "scenarios" / "active.toml"
 
 # --- trajectories whose spline is not finite ------------------------------------------------
 
@@ -43,3 +60,87 @@ def test_a_spline_that_is_not_finite_is_refused_by_the_fmu(tmp_path, fmus):
     path.write_text(OVERFLOWING["a position of 1e308"])
     status, log = exit_initialisation(tmp_path, fmus["Trajectory"], str(path))
     assert status == STATUS_ERROR and f"{path}: " in log and NOT_FINITE in log
+
+
+# --- SSP archives with values the reader cannot parse ---------------------------------------
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory, fmu_dir) -> Path:
+    """The active scenario exported by the command line."""
+    out = tmp_path_factory.mktemp("ssp") / "rig.ssp"
+    command = [sys.executable, "-m", "pncw_cosim.cli", "export-ssp", str(ACTIVE)]
+    command += ["--out", str(out), "--fmu-dir", str(fmu_dir)]
+    subprocess.run(command, check=True, capture_output=True, text=True)
+    return out
+
+
+def _rewritten(archive: Path, target: Path, member: str, edit: Callable[[bytes], bytes]) -> Path:
+    """A copy of the archive with one member's bytes edited."""
+    with zipfile.ZipFile(archive) as source, zipfile.ZipFile(target, "w") as out:
+        for info in source.infolist():
+            data = source.read(info)
+            if info.filename == member:  # stored: a long repeated value is no zip bomb
+                out.writestr(info, edit(data), compress_type=zipfile.ZIP_STORED)
+            else:
+                out.writestr(info, data)
+    return target
+
+
+def _fmu_edited(member: str, edit: Callable[[bytes], bytes]) -> Callable[[bytes], bytes]:
+    """An edit of an FMU's bytes that edits one member inside it."""
+
+    def in_fmu(data: bytes) -> bytes:
+        out = io.BytesIO()
+        with zipfile.ZipFile(io.BytesIO(data)) as source, zipfile.ZipFile(out, "w") as target:
+            for info in source.infolist():
+                inner = source.read(info)
+                target.writestr(info, edit(inner) if info.filename == member else inner)
+        return out.getvalue()
+
+    return in_fmu
+
+
+def _replaced(old: str, new: str) -> Callable[[bytes], bytes]:
+    def edit(data: bytes) -> bytes:
+        assert old.encode() in data
+        return data.replace(old.encode(), new.encode(), 1)
+
+    return edit
+
+
+REAL = '<ssv:Real value="0.5" unit="m/s" />'
+UNPARSABLE = {
+    "Integer --5": ("resources/drive.ssv", _replaced(REAL, '<ssv:Integer value="--5"/>')),
+    "Integer ²": ("resources/drive.ssv", _replaced(REAL, '<ssv:Integer value="²"/>')),
+    "Integer of 5000 digits": (
+        "resources/drive.ssv",
+        _replaced(REAL, f'<ssv:Integer value="{"7" * 5000}"/>'),
+    ),
+    "Integer of 3 MB": (
+        "resources/drive.ssv",
+        _replaced(REAL, f'<ssv:Integer value="{"7" * 3 * 2**20}"/>'),
+    ),
+    "startTime zero": ("SystemStructure.ssd", _replaced('startTime="0.0"', 'startTime="zero"')),
+    "a malformed modelDescription.xml": (
+        "resources/LinearMotor.fmu",
+        _fmu_edited("modelDescription.xml", lambda data: data[: len(data) // 2]),
+    ),
+}
+NAMED = {
+    "Integer --5": ("ssv:Integer/@value", "'--5'"),
+    "Integer ²": ("ssv:Integer/@value", "'²'"),
+    "Integer of 5000 digits": ("ssv:Integer/@value", "'777"),
+    "Integer of 3 MB": ("ssv:Integer/@value", "..."),
+    "startTime zero": ("ssd:DefaultExperiment/@startTime", "'zero'"),
+    "a malformed modelDescription.xml": ("[@name='drive']/@source", "readable modelDescription"),
+}
+
+
+@pytest.mark.parametrize("kind", UNPARSABLE)
+def test_a_value_the_ssp_reader_cannot_parse_is_refused_in_one_line(archive, tmp_path, kind):
+    member, edit = UNPARSABLE[kind]
+    edited = _rewritten(archive, tmp_path / "edited.ssp", member, edit)
+    done = cli(tmp_path, "run", str(edited), "--out", "out")
+    line = refused_in_one_line(done, str(edited), *NAMED[kind])
+    assert "Traceback" not in done.stderr and SECRET not in line

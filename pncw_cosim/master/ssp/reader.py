@@ -12,6 +12,7 @@ else is refused with a ScenarioError naming the element.
 from __future__ import annotations
 
 import math
+import re
 import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree.ElementTree import Element, ParseError, fromstring
@@ -26,6 +27,8 @@ from . import FMU_TYPE, NAMESPACES, OSP_TYPE, PARAMETER_SET_TYPE, SCENARIO_TYPE,
 _NS = {uri: prefix for prefix, uri in NAMESPACES.items()}
 IGNORED = {"ssd:ElementGeometry", "ssd:SystemGeometry", "ssd:GraphicalElements"}
 IGNORED_IN_CONNECTION = {"ssd:ConnectionGeometry", "ssd:Annotations"}
+MAX_INTEGER_DIGITS = 18  # an FMI Integer is 32 bits: the FMU's range check refuses the rest
+_INTEGER = re.compile(rf"\s*[+-]?[0-9]{{1,{MAX_INTEGER_DIGITS}}}\s*", re.ASCII)
 
 
 def _name(element: Element) -> str:
@@ -110,9 +113,9 @@ def scenario_data(path: Path) -> dict:
 
 
 def _experiment(archive: _Archive, element: Element, data: dict) -> None:
-    start = float(element.get("startTime", "0"))
-    if start != 0.0:
-        raise archive.refuse("ssd:DefaultExperiment/@startTime", start, "0 (runs start at 0 s)")
+    where = "ssd:DefaultExperiment/@startTime"
+    if element.get("startTime") is not None and _number(archive, where, element) != 0.0:
+        raise archive.refuse(where, element.get("startTime"), "0 (runs start at 0 s)")
     if element.get("stopTime") is not None:
         data["stop_time"] = _number(archive, "ssd:DefaultExperiment/@stopTime", element)
     for annotation in _annotations(element, OSP_TYPE):
@@ -263,8 +266,9 @@ def _value(archive: _Archive, where: str, parameter: Element):
         return _number(archive, f"{at}/ssv:Real/@value", typed), typed.get("unit")
     if kind == "ssv:Integer":
         text = typed.get("value", "")
-        if not text.strip().lstrip("+-").isdigit():
-            raise archive.refuse(f"{at}/ssv:Integer/@value", text, "an integer")
+        if not _INTEGER.fullmatch(text):
+            expected = f"an integer of at most {MAX_INTEGER_DIGITS} decimal digits"
+            raise archive.refuse(f"{at}/ssv:Integer/@value", text, expected)
         return int(text), None
     if kind == "ssv:String":
         return _file_name(archive, f"{at}/ssv:String/@value", typed.get("value", "")), None
@@ -293,13 +297,23 @@ def _check_units(archive: _Archive, data: dict) -> None:
     by_instance: dict[str, dict] = {}
     for (instance, name), (unit, where) in archive.units.items():
         if instance not in by_instance:
-            fmu = data["instances"][instance]["fmu"]
-            md = read_model_description(fmu, validate=False)
-            by_instance[instance] = {v.name: v.unit or "1" for v in md.modelVariables}
+            by_instance[instance] = _units_of(archive, instance, data["instances"][instance])
         expected = by_instance[instance].get(name)
         if expected is not None and unit != expected:
             at = f"{where}/ssv:Parameter[@name={name!r}]/@unit"
             raise archive.refuse(at, unit, f"{expected!r}, the FMU's unit (no conversion here)")
+
+
+def _units_of(archive: _Archive, instance: str, table: dict) -> dict[str, str]:
+    """The units of a Component's FMU's variables, read from its model description (an
+    unreadable one is refused naming the Component, never quoting the file)."""
+    try:
+        md = read_model_description(table["fmu"], validate=False)
+    except Exception as exc:  # fmpy and lxml raise many kinds for a malformed description
+        where = f"ssd:Elements/ssd:Component[@name={instance!r}]/@source"
+        expected = f"an FMU with a readable modelDescription.xml ({type(exc).__name__})"
+        raise archive.refuse(where, Path(table["fmu"]).name, expected) from None
+    return {v.name: v.unit or "1" for v in md.modelVariables}
 
 
 def _connection(archive: _Archive, element: Element) -> str:
