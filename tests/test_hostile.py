@@ -22,6 +22,7 @@ from test_bounds import (
     refused_in_one_line,
 )
 
+from pncw_cosim.master.scenario import MAX_MESSAGE, ScenarioError
 from pncw_cosim.params import default_parameters
 from pncw_cosim.physics.trajectory import TrajectoryError, check_trajectory, sampled_trajectory
 
@@ -144,3 +145,72 @@ def test_a_value_the_ssp_reader_cannot_parse_is_refused_in_one_line(archive, tmp
     done = cli(tmp_path, "run", str(edited), "--out", "out")
     line = refused_in_one_line(done, str(edited), *NAMED[kind])
     assert "Traceback" not in done.stderr and SECRET not in line
+
+
+# --- names of megabytes ---------------------------------------------------------------------
+
+HUGE = "n" * 2**20  # a name of 1 MiB
+PREFIX = "pncw-cosim: error: "
+
+
+def _one_bounded_line(done: subprocess.CompletedProcess) -> str:
+    """The one line a refused command printed: exit 2, at most MAX_MESSAGE characters."""
+    assert done.returncode == 2, done.stderr[-2000:]
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert len(lines[0]) <= len(PREFIX) + MAX_MESSAGE, len(lines[0])
+    return lines[0]
+
+
+HUGE_IN_SSP = {
+    "a connector in a connection": (
+        "SystemStructure.ssd",
+        'endConnector="u" />',
+        f'endConnector="{HUGE * 3}" />',
+    ),
+    "an unknown SSD element": (
+        "SystemStructure.ssd",
+        "<ssd:System ",
+        f"<ssd:{HUGE}/><ssd:System ",
+    ),
+    "a metric role": ("SystemStructure.ssd", 'role="pressure"', f'role="{HUGE * 3}"'),
+    "a record variable": (
+        "SystemStructure.ssd",
+        'Record variable="plant.z"',
+        f'Record variable="plant.{HUGE * 3}"',
+    ),
+    "an .ssv parameter name": ("resources/drive.ssv", 'name="v_max"', f'name="{HUGE * 3}"'),
+}
+
+
+@pytest.mark.parametrize("kind", HUGE_IN_SSP)
+def test_a_huge_name_in_an_ssp_gives_a_bounded_line(archive, tmp_path, kind):
+    member, old, new = HUGE_IN_SSP[kind]
+    edited = _rewritten(archive, tmp_path / "edited.ssp", member, _replaced(old, new))
+    line = _one_bounded_line(cli(tmp_path, "run", str(edited), "--out", "out"))
+    assert str(edited) in line
+
+
+def test_a_huge_scenario_key_gives_a_bounded_line(tmp_path, fmu_dir):
+    scenario = tmp_path / "huge.toml"
+    scenario.write_text(f"{'k' * 900_000} = 1\n" + ACTIVE.read_text())
+    done = cli(tmp_path, "run", str(scenario), "--out", "out", "--fmu-dir", str(fmu_dir))
+    line = _one_bounded_line(done)
+    assert str(scenario) in line and "kkk ... kkk" in line
+
+
+def test_a_huge_study_axis_name_gives_a_bounded_line(tmp_path, fmu_dir):
+    study = tmp_path / "huge.toml"
+    axis = f'[[axes]]\nname = "{"a" * 900_000}"\nsets = ["valve.k_v"]\nvalues = [1, 2]\n'
+    chart = '[chart]\nkind = "histogram"\nmetric = "peak_kPa"\nx = "other"\n'
+    study.write_text(f'scenario = "{ACTIVE}"\n{axis}{chart}')
+    done = cli(tmp_path, "sweep", str(study), "--out", "out", "--fmu-dir", str(fmu_dir))
+    line = _one_bounded_line(done)
+    assert str(study) in line and "chart.x" in line
+
+
+def test_a_scenario_error_is_bounded_however_long_its_parts():
+    error = ScenarioError("p" * 10**6, "k" * 10**6, "v" * 10**6, "e" * 10**6)
+    message = str(error)
+    assert len(message) <= MAX_MESSAGE and "\n" not in message
+    assert message.startswith("ppp") and "key 'kkk" in message and "expected eee" in message

@@ -46,12 +46,28 @@ class ScenarioError(ValueError):
 
     def __init__(self, path, key: str | None, value, expected: str):
         self.path, self.key, self.value, self.expected = path, key, value, expected
+        where, expected = cut(str(path), MAX_NAME_SHOWN), cut(str(expected), MAX_EXPECTED)
         if key is None:  # the file as a whole
-            super().__init__(f"{path}: {expected}")
+            message = f"{where}: {expected}"
         else:
-            super().__init__(
-                f"{path}: key '{key}' = {shown(value)} is invalid: expected {expected}"
-            )
+            key = cut(str(key), MAX_NAME_SHOWN)
+            message = f"{where}: key '{key}' = {shown(value)} is invalid: expected {expected}"
+        super().__init__(cut(message, MAX_MESSAGE))
+
+
+MAX_NAME_SHOWN = 240  # characters of a file name or key a message quotes (its head and tail)
+MAX_EXPECTED = 1200  # characters of what was expected (a list of names, a suggestion)
+MAX_MESSAGE = 2000  # characters of a whole message: a hostile name of megabytes cannot flood
+
+
+def cut(text: str, limit: int) -> str:
+    """text cut to at most limit characters, its head and tail kept around ' ... ', on one
+    line (a name may hold a newline)."""
+    text = text.replace("\r", "\\r").replace("\n", "\\n")
+    if len(text) <= limit:
+        return text
+    half = (limit - 5) // 2
+    return f"{text[:half]} ... {text[len(text) - half :]}"
 
 
 @dataclass(frozen=True)

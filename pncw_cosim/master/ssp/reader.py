@@ -21,7 +21,8 @@ from fmpy import read_model_description
 
 from ...fmu import archive as untrusted
 from ...fmu.trust import WRITTEN, scratch_folder, sha256_of
-from ..scenario import ScenarioError
+from ..scenario import MAX_NAME_SHOWN, ScenarioError, cut
+from ..schema import shown
 from . import FMU_TYPE, NAMESPACES, OSP_TYPE, PARAMETER_SET_TYPE, SCENARIO_TYPE, SSD_NAME
 
 _NS = {uri: prefix for prefix, uri in NAMESPACES.items()}
@@ -59,7 +60,9 @@ class _Archive:
         return {name: value for name, (value, _) in values.items()}
 
     def refuse(self, where: str, value, expected: str) -> ScenarioError:
-        """The error naming the element (and its value, when it has one)."""
+        """The error naming the element (and its value, when it has one), both cut (an
+        element's name or tag may be megabytes long)."""
+        where = cut(where, MAX_NAME_SHOWN)
         if value is None:
             return ScenarioError(self.path, None, None, f"{where} is not supported: {expected}")
         return ScenarioError(self.path, where, value, expected)
@@ -184,7 +187,7 @@ def _system(archive: _Archive, system: Element, data: dict, folder: Path) -> Non
 
 def _component(archive: _Archive, element: Element, data: dict, folder: Path) -> None:
     kind, name = _name(element), element.get("name")
-    where = f"ssd:Elements/{kind}[@name={name!r}]"
+    where = f"ssd:Elements/{kind}[@name={shown(name)}]"
     if kind != "ssd:Component":
         raise archive.refuse(where, name, "an FMU Component (nested systems: not supported)")
     if element.get("type", FMU_TYPE) != FMU_TYPE:
@@ -261,7 +264,7 @@ def _value(archive: _Archive, where: str, parameter: Element):
     name = parameter.get("name")
     typed = next(iter(parameter), None)
     kind = _name(typed) if typed is not None else None
-    at = f"{where}/ssv:Parameter[@name={name!r}]"
+    at = f"{where}/ssv:Parameter[@name={shown(name)}]"
     if kind == "ssv:Real":
         return _number(archive, f"{at}/ssv:Real/@value", typed), typed.get("unit")
     if kind == "ssv:Integer":
@@ -300,7 +303,7 @@ def _check_units(archive: _Archive, data: dict) -> None:
             by_instance[instance] = _units_of(archive, instance, data["instances"][instance])
         expected = by_instance[instance].get(name)
         if expected is not None and unit != expected:
-            at = f"{where}/ssv:Parameter[@name={name!r}]/@unit"
+            at = f"{where}/ssv:Parameter[@name={shown(name)}]/@unit"
             raise archive.refuse(at, unit, f"{expected!r}, the FMU's unit (no conversion here)")
 
 
@@ -310,7 +313,7 @@ def _units_of(archive: _Archive, instance: str, table: dict) -> dict[str, str]:
     try:
         md = read_model_description(table["fmu"], validate=False)
     except Exception as exc:  # fmpy and lxml raise many kinds for a malformed description
-        where = f"ssd:Elements/ssd:Component[@name={instance!r}]/@source"
+        where = f"ssd:Elements/ssd:Component[@name={shown(instance)}]/@source"
         expected = f"an FMU with a readable modelDescription.xml ({type(exc).__name__})"
         raise archive.refuse(where, Path(table["fmu"]).name, expected) from None
     return {v.name: v.unit or "1" for v in md.modelVariables}
