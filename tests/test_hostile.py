@@ -5,6 +5,7 @@ file planted by another user) are refused in one line, before any step, or made 
 from __future__ import annotations
 
 import io
+import os
 import subprocess
 import sys
 import zipfile
@@ -214,3 +215,44 @@ def test_a_scenario_error_is_bounded_however_long_its_parts():
     message = str(error)
     assert len(message) <= MAX_MESSAGE and "\n" not in message
     assert message.startswith("ppp") and "key 'kkk" in message and "expected eee" in message
+
+
+# --- export-ssp embeds trajectory files only ------------------------------------------------
+
+
+def _export(tmp_path: Path, fmu_dir: Path, trajectory: Path, umask: int = 0o022):
+    command = [sys.executable, "-m", "pncw_cosim.cli", "export-ssp", "cnc_cycle"]
+    command += [f"--set=drive.trajectory_file={trajectory}", "--out", "out.ssp"]
+    command += ["--fmu-dir", str(fmu_dir)]
+    return subprocess.run(
+        command,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+        check=False,
+        preexec_fn=lambda: os.umask(umask),
+    )
+
+
+def test_export_ssp_refuses_to_embed_a_file_that_is_no_trajectory(tmp_path, fmu_dir):
+    shadow = tmp_path / "shadow"
+    shadow.write_text(f"root:{SECRET}:19000:0:99999:7:::\n")
+    shadow.chmod(0o600)
+    done = _export(tmp_path, fmu_dir, shadow)
+    line = refused_in_one_line(done, f"trajectory_file {shadow}", "trajectory files only")
+    assert SECRET not in done.stdout + done.stderr and "expected" in line
+    assert not (tmp_path / "out.ssp").exists()
+
+
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_export_ssp_embeds_a_trajectory_under_the_user_s_umask(tmp_path, fmu_dir, umask, mode):
+    trajectory = tmp_path / "mine.csv"
+    trajectory.write_bytes((ROOT / "scenarios" / "cnc_cycle.csv").read_bytes())
+    done = _export(tmp_path, fmu_dir, trajectory, umask)
+    assert done.returncode == 0, done.stderr
+    archive = tmp_path / "out.ssp"
+    assert archive.stat().st_mode & 0o777 == mode
+    with zipfile.ZipFile(archive) as ssp, ssp.open("resources/drive.fmu") as fmu:
+        embedded = zipfile.ZipFile(io.BytesIO(fmu.read())).read("resources/mine.csv")
+    assert embedded == trajectory.read_bytes()

@@ -85,8 +85,13 @@ def load_trajectory(name: str, resources: str | None) -> SampledTrajectory:
 
 
 def _load(path: Path) -> SampledTrajectory:
+    return parsed_trajectory(read_bounded(path, "trajectory_file"), path)
+
+
+def parsed_trajectory(data: bytes, path: Path) -> SampledTrajectory:
+    """The trajectory of a file's bytes (read by :func:`read_bounded`); ComponentError naming
+    the file and the line that is wrong (never its text)."""
     where = f"trajectory_file {shown(str(path))}"
-    data = read_bounded(path, "trajectory_file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -10,9 +10,10 @@ from xml.etree.ElementTree import Element, ElementTree, SubElement, indent, regi
 from fmpy import read_model_description
 
 from ...fmu.build import ZIP_DATE
+from ...fmu.resources import ResourceRefused, with_trajectories
 from ...version import __version__
 from ..outputs import staged_file
-from ..scenario import Instance, Scenario
+from ..scenario import Instance, Scenario, ScenarioError
 from . import (
     ANNOTATION_VERSION,
     FMU_TYPE,
@@ -53,7 +54,7 @@ def write_ssp(scenario: Scenario, stop_time: float, out: Path) -> Path:
     units: dict[str, object] = {}
     for name, inst in scenario.instances.items():
         parameters, embedded = _embedded_files(inst)
-        source = _fmu_entry(entries, name, inst, embedded)
+        source = _fmu_entry(entries, scenario.path, name, inst, embedded)
         sources[name] = source
         md = read_model_description(str(inst.path), validate=False)
         units.update({u.name: u for u in md.unitDefinitions if u.baseUnit is not None})
@@ -80,18 +81,24 @@ def _embedded_files(inst: Instance) -> tuple[dict, dict[str, Path]]:
     parameters, embedded = dict(inst.parameters), {}
     for key, value in inst.parameters.items():
         string = inst.variables[key].type == "String"
-        if string and value and Path(value).is_absolute() and Path(value).is_file():
+        if string and value and Path(value).is_absolute():  # refused if no trajectory
             embedded[Path(value).name] = Path(value)
             parameters[key] = Path(value).name
     return parameters, embedded
 
 
-def _fmu_entry(entries: dict, name: str, inst: Instance, embedded: dict[str, Path]) -> str:
+def _fmu_entry(
+    entries: dict, path: Path, name: str, inst: Instance, embedded: dict[str, Path]
+) -> str:
     """The archive name of the instance's FMU: shared by the instances of one unchanged FMU
     file; its own copy when files are embedded into its resources."""
     if embedded:
         source = f"resources/{name}.fmu"
-        entries[source] = _with_resources(inst.path, embedded)
+        try:
+            entries[source] = with_trajectories(inst.path, embedded)
+        except ResourceRefused as exc:
+            embeds = "export-ssp embeds trajectory files only"
+            raise ScenarioError(path, None, None, f"instances.{name}: {exc} ({embeds})") from None
         return source
     source = f"resources/{inst.path.name}"
     data = inst.path.read_bytes()
@@ -99,21 +106,6 @@ def _fmu_entry(entries: dict, name: str, inst: Instance, embedded: dict[str, Pat
         source = f"resources/{name}.fmu"
     entries[source] = data
     return source
-
-
-def _with_resources(fmu: Path, files: dict[str, Path]) -> bytes:
-    """The FMU's bytes with the files added to (or replacing theirs in) resources/."""
-    buffer = io.BytesIO()
-    added = {f"resources/{n}": p.read_bytes() for n, p in files.items()}
-    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(buffer, "w") as target:
-        for info in source.infolist():
-            if info.filename not in added:
-                target.writestr(info, source.read(info))
-        for entry, data in sorted(added.items()):
-            info = zipfile.ZipInfo(entry, date_time=ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            target.writestr(info, data)
-    return buffer.getvalue()
 
 
 def _xml_bytes(root: Element) -> bytes:
