@@ -256,3 +256,49 @@ def test_export_ssp_embeds_a_trajectory_under_the_user_s_umask(tmp_path, fmu_dir
     with zipfile.ZipFile(archive) as ssp, ssp.open("resources/drive.fmu") as fmu:
         embedded = zipfile.ZipFile(io.BytesIO(fmu.read())).read("resources/mine.csv")
     assert embedded == trajectory.read_bytes()
+
+
+# --- the native runtime's start-up lock in a shared temporary folder ------------------------
+
+PLANT = """
+import fcntl, os, sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+from fmpy import extract
+from fmi_host import load
+fmu, folder, kind, target = Path(sys.argv[2]), sys.argv[3], sys.argv[4], Path(sys.argv[5])
+extract(fmu, folder)
+name = Path(os.environ["TMPDIR"]) / f"pncw-cosim-python-{os.getpid()}.lock"
+if kind == "a dangling link":
+    name.symlink_to(target)
+else:  # another user's file, held locked by them
+    name.write_text("")
+    os.chown(name, int(sys.argv[6]), int(sys.argv[6]))
+    held = open(name)
+    fcntl.flock(held, fcntl.LOCK_EX)
+inst = load(fmu, "probe", folder=folder)
+inst.fmu.freeInstance()
+print(name)
+"""
+OTHER_USER = 12345
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="planting another user's file needs root")
+@pytest.mark.parametrize("kind", ["a dangling link", "another user's locked file"])
+def test_a_planted_lock_file_neither_blocks_nor_creates_a_file(tmp_path, fmus, kind):
+    """The runtime's lock file is named after the process in TMPDIR, where anyone may plant
+    the name first: the FMU still instantiates at once (the subprocess's timeout bounds it),
+    nothing is created where a link points and the planted name is left alone."""
+    temporary, target = tmp_path / "tmp", tmp_path / "created-through-the-link"
+    temporary.mkdir()
+    command = [sys.executable, "-c", PLANT, str(ROOT / "tests"), str(fmus["Trajectory"])]
+    command += [str(tmp_path / "fmu"), kind, str(target), str(OTHER_USER)]
+    env = {**os.environ, "TMPDIR": str(temporary)}
+    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    planted = Path(done.stdout.strip().splitlines()[-1])
+    assert not target.exists()
+    assert (
+        planted.is_symlink() if kind == "a dangling link" else planted.stat().st_uid == OTHER_USER
+    )
+    assert [p.name for p in temporary.iterdir()] == [planted.name]  # its own lock: removed

@@ -28,6 +28,8 @@
 #include <string.h>
 #include <sys/file.h>
 #include <sys/stat.h>
+#include <sys/syscall.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "fmi2Functions.h"
@@ -244,21 +246,67 @@ static int find_python(const char *resources) {
 }
 
 /* Serialise start-up across the FMU binaries of the process (each has its own copy of this
- * file's statics): an exclusive lock on a file named after the process. */
+ * file's statics): an exclusive lock on a file named after the process, the one name every
+ * binary of the process derives alike. The folder is shared (TMPDIR, /tmp): another user may
+ * have planted the name, a link (opened, it would create a file wherever it points) or a
+ * file they hold locked (every start-up would wait on it). So the name is opened without
+ * following a link, kept only if it is a regular file of ours that no one else may write,
+ * else the next of a few names is tried, all taken: start-up goes on without the lock; and
+ * the lock is waited for a bounded time only. */
+#define LOCK_NAMES 4      /* names tried in turn, the same sequence in every binary */
+#define LOCK_WAIT_MS 60000 /* another binary's start-up copies and starts a Python: seconds */
 static char lock_path[PATH_MAX];
 
 static void remove_lock_file(void) {
     if (lock_path[0]) unlink(lock_path);
 }
 
+/* fstat as the system call: glibc's fstat symbol is glibc 2.33's (the kernel's struct stat
+ * is glibc's on Linux x86-64 and aarch64). */
+static int file_status(int fd, struct stat *info) {
+#if defined(__linux__) && defined(SYS_fstat)
+    return (int)syscall(SYS_fstat, fd, info);
+#else
+    return fstat(fd, info);
+#endif
+}
+
+static int own_lock_file(int fd) {
+    struct stat info;
+    return file_status(fd, &info) == 0 && S_ISREG(info.st_mode) && info.st_uid == geteuid() &&
+           info.st_nlink == 1 && (info.st_mode & (S_IWGRP | S_IWOTH)) == 0;
+}
+
+static int open_lock_file(void) {
+    for (int n = 0; n < LOCK_NAMES; n++) {
+        const char *root = temporary_root();
+        if (n == 0)
+            snprintf(lock_path, sizeof lock_path, "%s/pncw-cosim-python-%d.lock", root,
+                     (int)getpid());
+        else
+            snprintf(lock_path, sizeof lock_path, "%s/pncw-cosim-python-%d-%d.lock", root,
+                     (int)getpid(), n);
+        int fd = open(lock_path, O_RDWR | O_CREAT | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC, 0600);
+        if (fd >= 0 && own_lock_file(fd)) return fd;
+        if (fd >= 0) close(fd);
+    }
+    lock_path[0] = '\0'; /* none is ours: nothing to remove at exit */
+    return -1;
+}
+
 static int lock_process(void) {
-    snprintf(lock_path, sizeof lock_path, "%s/pncw-cosim-python-%d.lock", temporary_root(),
-             (int)getpid());
-    int fd = open(lock_path, O_RDWR | O_CREAT | O_CLOEXEC, 0600);
-    if (fd >= 0) atexit(remove_lock_file); /* once: start-up is looked for once per binary */
-    if (fd >= 0) {
-        while (flock(fd, LOCK_EX) != 0 && errno == EINTR) {
+    static int registered;
+    int fd = open_lock_file();
+    if (fd < 0) return -1;
+    if (!registered) atexit(remove_lock_file);
+    registered = 1;
+    const struct timespec pause = {0, 10 * 1000 * 1000};
+    for (int waited = 0; flock(fd, LOCK_EX | LOCK_NB) != 0; waited += 10) {
+        if ((errno != EWOULDBLOCK && errno != EINTR) || waited >= LOCK_WAIT_MS) {
+            close(fd); /* held by a process of ours for a minute: start without it */
+            return -1;
         }
+        nanosleep(&pause, NULL);
     }
     return fd;
 }
