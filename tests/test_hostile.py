@@ -23,7 +23,7 @@ from test_bounds import (
     refused_in_one_line,
 )
 
-from pncw_cosim.master.scenario import MAX_MESSAGE, ScenarioError
+from pncw_cosim.master.scenario import MAX_EXPECTED, MAX_MESSAGE, MAX_NAME_SHOWN, ScenarioError
 from pncw_cosim.params import default_parameters
 from pncw_cosim.physics.trajectory import TrajectoryError, check_trajectory, sampled_trajectory
 
@@ -302,3 +302,9 @@ def test_a_planted_lock_file_neither_blocks_nor_creates_a_file(tmp_path, fmus, k
         planted.is_symlink() if kind == "a dangling link" else planted.stat().st_uid == OTHER_USER
     )
     assert [p.name for p in temporary.iterdir()] == [planted.name]  # its own lock: removed
+
+
+def test_the_docs_state_the_message_bounds():
+    text = (ROOT / "docs" / "cosim.md").read_text()
+    assert f"the key to {MAX_NAME_SHOWN}" in text and f"expected to {MAX_EXPECTED}," in text
+    assert f"the whole message to {MAX_MESSAGE}:" in text
