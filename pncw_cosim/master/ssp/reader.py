@@ -12,6 +12,7 @@ else is refused with a ScenarioError naming the element.
 from __future__ import annotations
 
 import math
+import re
 import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree.ElementTree import Element, ParseError, fromstring
@@ -20,12 +21,15 @@ from fmpy import read_model_description
 
 from ...fmu import archive as untrusted
 from ...fmu.trust import WRITTEN, scratch_folder, sha256_of
-from ..scenario import ScenarioError
+from ..scenario import MAX_NAME_SHOWN, ScenarioError, cut
+from ..schema import shown
 from . import FMU_TYPE, NAMESPACES, OSP_TYPE, PARAMETER_SET_TYPE, SCENARIO_TYPE, SSD_NAME
 
 _NS = {uri: prefix for prefix, uri in NAMESPACES.items()}
 IGNORED = {"ssd:ElementGeometry", "ssd:SystemGeometry", "ssd:GraphicalElements"}
 IGNORED_IN_CONNECTION = {"ssd:ConnectionGeometry", "ssd:Annotations"}
+MAX_INTEGER_DIGITS = 18  # an FMI Integer is 32 bits: the FMU's range check refuses the rest
+_INTEGER = re.compile(rf"\s*[+-]?[0-9]{{1,{MAX_INTEGER_DIGITS}}}\s*", re.ASCII)
 
 
 def _name(element: Element) -> str:
@@ -56,7 +60,9 @@ class _Archive:
         return {name: value for name, (value, _) in values.items()}
 
     def refuse(self, where: str, value, expected: str) -> ScenarioError:
-        """The error naming the element (and its value, when it has one)."""
+        """The error naming the element (and its value, when it has one), both cut (an
+        element's name or tag may be megabytes long)."""
+        where = cut(where, MAX_NAME_SHOWN)
         if value is None:
             return ScenarioError(self.path, None, None, f"{where} is not supported: {expected}")
         return ScenarioError(self.path, where, value, expected)
@@ -110,9 +116,9 @@ def scenario_data(path: Path) -> dict:
 
 
 def _experiment(archive: _Archive, element: Element, data: dict) -> None:
-    start = float(element.get("startTime", "0"))
-    if start != 0.0:
-        raise archive.refuse("ssd:DefaultExperiment/@startTime", start, "0 (runs start at 0 s)")
+    where = "ssd:DefaultExperiment/@startTime"
+    if element.get("startTime") is not None and _number(archive, where, element) != 0.0:
+        raise archive.refuse(where, element.get("startTime"), "0 (runs start at 0 s)")
     if element.get("stopTime") is not None:
         data["stop_time"] = _number(archive, "ssd:DefaultExperiment/@stopTime", element)
     for annotation in _annotations(element, OSP_TYPE):
@@ -181,7 +187,7 @@ def _system(archive: _Archive, system: Element, data: dict, folder: Path) -> Non
 
 def _component(archive: _Archive, element: Element, data: dict, folder: Path) -> None:
     kind, name = _name(element), element.get("name")
-    where = f"ssd:Elements/{kind}[@name={name!r}]"
+    where = f"ssd:Elements/{kind}[@name={shown(name)}]"
     if kind != "ssd:Component":
         raise archive.refuse(where, name, "an FMU Component (nested systems: not supported)")
     if element.get("type", FMU_TYPE) != FMU_TYPE:
@@ -258,13 +264,14 @@ def _value(archive: _Archive, where: str, parameter: Element):
     name = parameter.get("name")
     typed = next(iter(parameter), None)
     kind = _name(typed) if typed is not None else None
-    at = f"{where}/ssv:Parameter[@name={name!r}]"
+    at = f"{where}/ssv:Parameter[@name={shown(name)}]"
     if kind == "ssv:Real":
         return _number(archive, f"{at}/ssv:Real/@value", typed), typed.get("unit")
     if kind == "ssv:Integer":
         text = typed.get("value", "")
-        if not text.strip().lstrip("+-").isdigit():
-            raise archive.refuse(f"{at}/ssv:Integer/@value", text, "an integer")
+        if not _INTEGER.fullmatch(text):
+            expected = f"an integer of at most {MAX_INTEGER_DIGITS} decimal digits"
+            raise archive.refuse(f"{at}/ssv:Integer/@value", text, expected)
         return int(text), None
     if kind == "ssv:String":
         return _file_name(archive, f"{at}/ssv:String/@value", typed.get("value", "")), None
@@ -293,13 +300,23 @@ def _check_units(archive: _Archive, data: dict) -> None:
     by_instance: dict[str, dict] = {}
     for (instance, name), (unit, where) in archive.units.items():
         if instance not in by_instance:
-            fmu = data["instances"][instance]["fmu"]
-            md = read_model_description(fmu, validate=False)
-            by_instance[instance] = {v.name: v.unit or "1" for v in md.modelVariables}
+            by_instance[instance] = _units_of(archive, instance, data["instances"][instance])
         expected = by_instance[instance].get(name)
         if expected is not None and unit != expected:
-            at = f"{where}/ssv:Parameter[@name={name!r}]/@unit"
+            at = f"{where}/ssv:Parameter[@name={shown(name)}]/@unit"
             raise archive.refuse(at, unit, f"{expected!r}, the FMU's unit (no conversion here)")
+
+
+def _units_of(archive: _Archive, instance: str, table: dict) -> dict[str, str]:
+    """The units of a Component's FMU's variables, read from its model description (an
+    unreadable one is refused naming the Component, never quoting the file)."""
+    try:
+        md = read_model_description(table["fmu"], validate=False)
+    except Exception as exc:  # fmpy and lxml raise many kinds for a malformed description
+        where = f"ssd:Elements/ssd:Component[@name={shown(instance)}]/@source"
+        expected = f"an FMU with a readable modelDescription.xml ({type(exc).__name__})"
+        raise archive.refuse(where, Path(table["fmu"]).name, expected) from None
+    return {v.name: v.unit or "1" for v in md.modelVariables}
 
 
 def _connection(archive: _Archive, element: Element) -> str:
