@@ -11,6 +11,17 @@ import tempfile
 from pathlib import Path
 
 
+def process_alive(pid: int) -> bool:
+    """Whether a process of that id exists (another user's too: signalling it is refused)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 class FileRefused(OSError):
     """A file that is not read: ``problem`` says why, without the path (the caller names the
     file its own way). ``opening``: it could not even be opened (missing, no permission)."""

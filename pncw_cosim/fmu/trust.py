@@ -26,6 +26,8 @@ import tempfile
 import threading
 from pathlib import Path
 
+from ..files import process_alive
+
 MANIFEST = ".pncw-cosim-manifest.json"
 CHUNK = 1 << 20  # bytes read at a time when hashing
 
@@ -155,20 +157,10 @@ def remove_stale(folder: Path, prefix: str) -> None:
     """Remove this user's folders ``<prefix><pid>-*`` in folder whose process is gone."""
     for path in folder.glob(f"{prefix}*"):
         pid = path.name[len(prefix) :].partition("-")[0]
-        if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+        if not pid.isdigit() or int(pid) == os.getpid() or process_alive(int(pid)):
             continue
         if privacy_problem(path) is None and path.is_dir():  # never another user's
             shutil.rmtree(path, ignore_errors=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def sha256_of(path: Path) -> str:

@@ -25,7 +25,14 @@ import shutil
 import zipfile
 from pathlib import Path
 
-from ..files import PlaceError, check_parents, probe_writable, refuse_protected, staged_name
+from ..files import (
+    PlaceError,
+    check_parents,
+    probe_writable,
+    process_alive,
+    refuse_protected,
+    staged_name,
+)
 from ..version import __version__
 from .ssp import SSD_NAME
 
@@ -318,7 +325,8 @@ def recover(out: Path) -> None:
     leftovers = []
     for path in out.parent.glob(f"{prefix}*"):
         pid, _, tail = path.name[len(prefix) :].partition("-")
-        if pid.isdigit() and tail in ("new", "old") and (int(pid) == mine or not _alive(int(pid))):
+        gone = pid.isdigit() and (int(pid) == mine or not process_alive(int(pid)))
+        if gone and tail in ("new", "old"):
             leftovers.append((tail, path))
     if not out.exists():
         for tail, path in sorted(leftovers):  # "old" after "new": the older result back
@@ -332,15 +340,5 @@ def recover(out: Path) -> None:
     if out.is_dir():
         for path in out.glob(".*"):
             pid = _leftover_pid(path.name)
-            if pid is not None and path.is_file() and (pid == mine or not _alive(pid)):
+            if pid is not None and path.is_file() and (pid == mine or not process_alive(pid)):
                 path.unlink(missing_ok=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
