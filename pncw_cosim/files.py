@@ -67,8 +67,25 @@ def staged_name(path: Path) -> Path:
     fd, staged = tempfile.mkstemp(
         prefix=f".{path.name}.", suffix=f".{os.getpid()}.tmp", dir=path.parent
     )
-    os.close(fd)
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # a result's mode as open() would give it (not 0600)
+    finally:
+        os.close(fd)
     return Path(staged)
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where Linux tells it (/proc)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and put back at once
+    os.umask(mask)
+    return mask
 
 
 def replace_file(path: Path, data: str | bytes) -> None:
