@@ -15,6 +15,7 @@ import time
 import warnings
 from pathlib import Path
 
+from .files import place_argument
 from .fmu.build import add_build_arguments
 from .master.scenario import ScenarioError, available_names
 from .master.schema import shown
@@ -290,7 +291,7 @@ def _add_set_option(parser) -> None:
 def _add_fmu_option(parser) -> None:
     parser.add_argument(
         "--fmu-dir",
-        type=Path,
+        type=place_argument,
         help="FMU folder (default: fmus/ beside the scenarios/ folder of a checkout, else a "
         "per-user cache folder)",
     )
@@ -322,7 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
         + ", ".join(available_names()),
     )
     run.add_argument(
-        "--out", type=Path, help="results folder (default: results/<scenario>-<date and time>)"
+        "--out",
+        type=place_argument,
+        help="results folder (default: results/<scenario>-<date and time>)",
     )
     run.add_argument(
         "--force", action="store_true", help="run even when the results would exceed 1 GB"
@@ -338,7 +341,9 @@ def build_parser() -> argparse.ArgumentParser:
         "at the base step. OMSimulator, libcosim, ecos, FMPy and 'pncw-cosim run' read it.",
     )
     export.add_argument("scenario", type=Path, help="scenario file, or a shipped one's name")
-    export.add_argument("--out", type=Path, required=True, help="the archive to write (.ssp)")
+    export.add_argument(
+        "--out", type=place_argument, required=True, help="the archive to write (.ssp)"
+    )
     _add_set_option(export)
     _add_fmu_option(export)
     export.set_defaults(handler=cmd_export_ssp)
@@ -356,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="study file, or a shipped one's name: conventional_sizing, active_robustness, "
         "gain_map",
     )
-    sweep.add_argument("--out", type=Path, required=True, help="results folder")
+    sweep.add_argument("--out", type=place_argument, required=True, help="results folder")
     sweep.add_argument(
         "--scheduler",
         type=_scheduler,
@@ -379,7 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run the conventional and the active method at 0.1-0.5 "
         "m/s; write paper.json, report.md and figures like Figs. 9 and 10.",
     )
-    paper.add_argument("--out", type=Path, required=True, help="results folder")
+    paper.add_argument("--out", type=place_argument, required=True, help="results folder")
     paper.add_argument(
         "--scenarios",
         type=Path,
@@ -412,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
         + ",".join(f"{v:g}" for v in SETTING_VELOCITIES)
         + ")",
     )
-    ref.add_argument("--out", type=Path, help="folder for CSV, JSON and PNG results")
+    ref.add_argument("--out", type=place_argument, help="folder for CSV, JSON and PNG results")
     ref.add_argument(
         "--tank",
         choices=TANK_MODELS.keys,

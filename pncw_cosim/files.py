@@ -4,6 +4,7 @@ build and the master (scenario files, results folders) use the same two checks."
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import stat
@@ -135,6 +136,17 @@ def _home() -> Path:
         return Path("/")
 
 
+def place_argument(text: str) -> Path:
+    """The argparse type of a path a command writes to (--out, --fmu-dir): a '~' the shell
+    did not expand (``--out=~/x``) is refused, as refuse_protected does from Python."""
+    if text.startswith("~"):
+        raise argparse.ArgumentTypeError(
+            f"{text[:200]!r} starts with a '~' the shell did not expand; expected a path such "
+            "as $HOME/... or a relative one"
+        )
+    return Path(text)
+
+
 def check_parents(out: Path, option: str) -> None:
     """Every existing ancestor of out must be a folder (out itself is the caller's); missing
     parents are created, as ``mkdir -p`` does."""
@@ -161,6 +173,16 @@ def probe_writable(folder: Path, out: Path, option: str) -> None:
     os.close(fd)
     with contextlib.suppress(OSError):
         os.unlink(probe)
+
+
+def own_folder(path: Path) -> Path:
+    """path, a real folder (made, with its parents, when missing) inside a folder this tool
+    writes: PlaceError for a link or a file there, which a write below would follow out."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    if path.is_symlink() or not path.is_dir():
+        raise PlaceError(f"{path}: is a link or a file, expected a folder of pncw-cosim's")
+    return path
 
 
 def check_writable_folder(out: Path, option: str = "--out") -> Path:

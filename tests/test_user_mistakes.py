@@ -68,8 +68,12 @@ def test_build_rebuilds_an_fmu_it_wrote(tmp_path):
 @pytest.mark.parametrize("out", ["~", "~/results", "~user/x"])
 def test_an_unexpanded_tilde_is_refused(out, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    line = _one_error(capsys, ["run", "conventional", "--out", out])
-    assert "starts with a '~' the shell did not expand" in line
+    with pytest.raises(SystemExit) as exit_:  # by the command line's option type
+        main(["run", "conventional", "--out", out])
+    assert exit_.value.code == 2
+    assert "starts with a '~' the shell did not expand" in capsys.readouterr().err
+    with pytest.raises(OutputError, match="starts with a '~' the shell did not expand"):
+        check_output_folder(Path(out), "run")  # and from Python
     assert not list(tmp_path.iterdir())
 
 
@@ -241,3 +245,41 @@ def test_a_cache_below_another_user_s_folder_is_refused(tmp_path, monkeypatch):
     (theirs / "xdg").mkdir()
     with pytest.raises(UntrustedFolder, match="owned by uid 12345"):
         cache_folder("fmus-x")
+
+
+def test_a_tmpdir_others_could_change_is_refused_before_any_work(tmp_path, fmu_dir):
+    shared = tmp_path / "shared-tmp"
+    shared.mkdir()
+    shared.chmod(0o777)  # not sticky: another user could swap a scratch folder inside it
+    env = {**ENV, "TMPDIR": str(shared)}
+    command = [sys.executable, "-m", "pncw_cosim", "run", "conventional", "--no-plots"]
+    command += ["--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "out")]
+    proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    line = proc.stderr.strip()
+    assert f"TMPDIR {shared}: the folder {shared} is writable by others" in line
+    assert "\n" not in line and not list(shared.iterdir()) and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("option", ["--out", "--fmu-dir"])
+def test_an_unexpanded_tilde_is_refused_by_every_writing_option(option, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    command = [sys.executable, "-m", "pncw_cosim", "export-ssp", "active", "--out", "x.ssp"]
+    command += [option, "~/x"]
+    proc = subprocess.run(command, capture_output=True, text=True, env=ENV, timeout=120)
+    assert proc.returncode == 2
+    assert "starts with a '~' the shell did not expand" in proc.stderr.splitlines()[-1]
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_reference_sweep_never_writes_through_a_planted_runs_link(tmp_path):
+    mine = tmp_path / "mine"
+    (mine / "conventional_v0.5").mkdir(parents=True)
+    (mine / "conventional_v0.5" / "results.csv").write_text("precious\n")
+    out = tmp_path / "ref"
+    out.mkdir()
+    (out / MARKER).write_text(json.dumps({"written_by": "pncw-cosim", "kind": "reference-sweep"}))
+    (out / "runs").symlink_to(mine)
+    args = ["reference-sweep", "--velocities", "0.5", "--no-plots", "--out", str(out)]
+    assert main(args) == 2
+    assert (mine / "conventional_v0.5" / "results.csv").read_text() == "precious\n"

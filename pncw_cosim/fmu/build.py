@@ -36,7 +36,7 @@ from xml.dom.minidom import parseString
 from xml.etree.ElementTree import tostring
 
 from ..components import COMPONENTS, component
-from ..files import PlaceError, check_writable_folder, refuse_protected
+from ..files import PlaceError, check_writable_folder, place_argument, refuse_protected
 from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
@@ -294,7 +294,7 @@ def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEF
         "--out",
         "--dest",
         dest="out",
-        type=Path,
+        type=place_argument,
         default=default_out,
         help=f"output folder (default: {default_out})",
     )

@@ -132,6 +132,21 @@ _SCRATCH: dict[tuple[str, int], Path] = {}  # (kind, pid): a forked child makes 
 _SCRATCH_LOCK = threading.Lock()
 
 
+def temp_root() -> Path:
+    """The temporary folder (TMPDIR) scratch folders are made in, checked: a folder others
+    can write to without the sticky bit (or one below such a folder) would let them swap a
+    scratch folder for one of theirs between its creation and its use; UntrustedFolder."""
+    root = Path(tempfile.gettempdir())
+    problem = ancestors_problem(root / "scratch")
+    if problem is not None:
+        raise UntrustedFolder(
+            f"TMPDIR {root}: {problem.replace(' above it', '')}; another user could swap "
+            "this tool's scratch folders there: set TMPDIR to a folder of your own (or a "
+            "sticky one, as /tmp)"
+        )
+    return root
+
+
 def scratch_folder(kind: str) -> Path:
     """This process's private scratch folder ``$TMPDIR/pncw-cosim-<kind>-<pid>-*`` (made by
     tempfile.mkdtemp, 0700), removed when the process exits; the folders of this user's
@@ -141,8 +156,9 @@ def scratch_folder(kind: str) -> Path:
         if folder is not None and privacy_problem(folder) is None:
             return folder
         prefix = f"pncw-cosim-{kind}-"
-        remove_stale(Path(tempfile.gettempdir()), prefix)
-        folder = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-"))
+        root = temp_root()
+        remove_stale(root, prefix)
+        folder = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=root))
         atexit.register(_remove_at_exit, folder, os.getpid())
         _SCRATCH[(kind, os.getpid())] = folder
         return folder

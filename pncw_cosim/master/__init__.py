@@ -126,7 +126,9 @@ def prepare_scenario(path, *, fmu_dir=None, overrides=None, build=True, progress
     """The loaded scenario of a run (with overrides), its FMUs built first when missing or
     older than their sources (build=True)."""
     from ..fmu.build import ensure_built
+    from ..fmu.trust import temp_root
 
+    temp_root()  # a TMPDIR others could swap scratch folders in is refused before any work
     path = resolve_scenario(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:

@@ -44,7 +44,7 @@ from fmpy.fmi2 import (
 )
 
 from ..fmu import archive as untrusted
-from ..fmu.trust import remove_stale
+from ..fmu.trust import remove_stale, temp_root
 from .scenario import Scenario
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -272,8 +272,9 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
     STOP.check()
     started = time.perf_counter()
     logs, folders, slaves = Logs(), {}, {}
-    remove_stale(Path(tempfile.gettempdir()), "pncw-run-")
-    tmp = Path(tempfile.mkdtemp(prefix=f"pncw-run-{os.getpid()}-"))
+    root = temp_root()  # before any FMU is unpacked there
+    remove_stale(root, "pncw-run-")
+    tmp = Path(tempfile.mkdtemp(prefix=f"pncw-run-{os.getpid()}-", dir=root))
     h = scenario.base_step
     n = math.ceil(stop_time / h - 1e-9)
     columns = [f"{i}.{v}" for i, v in scenario.record]

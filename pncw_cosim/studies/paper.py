@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import own_folder
 from ..master import RunError, ScenarioError, prepare_scenario, run_scenario
 from ..master.outputs import check_output_folder, recover, write_file, write_marker
 from ..master.results import mark_superseded, run_identity, unmark_superseded
@@ -73,6 +74,8 @@ def run_paper(out: Path, scenarios: Path, fmu_dir=None, progress=print, plots=Tr
     jobs = [(m, v) for m in methods for v in velocities]
     folders = {job: out / "runs" / f"{job[0]}_v{job[1]:g}" for job in jobs}
     check_output_folder(out, "paper")
+    if (out / "runs").is_symlink():  # the runs would land where the link points
+        own_folder(out / "runs")
     for folder in folders.values():
         check_output_folder(folder, "run")
     out.mkdir(parents=True, exist_ok=True)

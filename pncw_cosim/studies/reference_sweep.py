@@ -10,7 +10,7 @@ import json
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from ..files import replace_file
+from ..files import own_folder, replace_file
 from ..metrics import experiment_row, run_summary
 from ..params import ParameterSet
 from ..report.plots import figures_wanted
@@ -43,8 +43,7 @@ def reference_sweep(
         rows.append(experiment_row(strokes, method="conventional", velocity_m_s=v))
         traces.append((v, result.t, result["P_b"], result["z"]))
         if out is not None:
-            folder = out / "runs" / f"conventional_v{v:g}"
-            folder.mkdir(parents=True, exist_ok=True)
+            folder = own_folder(own_folder(out / "runs") / f"conventional_v{v:g}")
             write_signals(folder, result.t, {n: result[n] for n in RECORDED}, units)
             summary = {"engine": "reference", "velocity_m_s": v, "strokes": strokes}
             replace_file(folder / "summary.json", json.dumps(summary, indent=2) + "\n")

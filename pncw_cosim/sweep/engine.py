@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from ..files import replace_file
+from ..files import own_folder, replace_file
 from ..master import STOP, Interrupted
 from .cases import run_case
 from .study import Study
@@ -361,8 +361,7 @@ def _spec(study: Study, case, fmu_hash: str, scenario: tuple[str, str]) -> dict:
 def _keep_trace(row: dict, out: Path) -> None:
     trace = row.pop("_trace", None)
     if trace is not None:
-        folder = out / "traces"
-        folder.mkdir(parents=True, exist_ok=True)
+        folder = own_folder(out / "traces")
         replace_file(folder / f"case-{row['case']:06d}.csv", zlib.decompress(trace))
 
 
