@@ -1,6 +1,8 @@
-"""Files and folders as every layer meets them: a regular file read within a bound, a folder
-checked before anything is written there. Bottom layer: the FMUs (trajectory files), the
-build and the master (scenario files, results folders) use the same two checks."""
+"""Files and folders as every layer meets them: a regular file read within a bound, a file
+replaced whole through a staged file of a new name (never written through a planted link),
+a place checked before anything is written there (protected places, an unexpanded '~',
+parents that are files, a probe write). Bottom layer: the FMUs (trajectory files), the
+build and the master (scenario files, results folders) use the same checks."""
 
 from __future__ import annotations
 
