@@ -14,6 +14,16 @@ import tempfile
 from pathlib import Path
 
 
+def cut(text: str, limit: int) -> str:
+    """text cut to at most limit characters, its head and tail kept around ' ... ', on one
+    line (a name may hold a newline): how a message quotes a name or a path."""
+    text = text.replace("\r", "\\r").replace("\n", "\\n")
+    if len(text) <= limit:
+        return text
+    half = (limit - 5) // 2
+    return f"{text[:half]} ... {text[len(text) - half :]}"
+
+
 def process_alive(pid: int) -> bool:
     """Whether a process of that id exists (another user's too: signalling it is refused)."""
     try:

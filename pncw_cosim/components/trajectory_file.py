@@ -17,7 +17,7 @@ import io
 import math
 from pathlib import Path
 
-from ..files import FileRefused, read_regular_file
+from ..files import FileRefused, cut, read_regular_file
 from ..physics.parameters import Parameters
 from ..physics.trajectory import (
     SampledTrajectory,
@@ -36,10 +36,7 @@ EXPECTED_ROW = "expected two or more comma-separated numbers (time s, position m
 
 def shown(text: str, limit: int = MAX_SHOWN) -> str:
     """text cut to limit characters (its head and tail), for a message."""
-    if len(text) <= limit:
-        return text
-    half = (limit - 5) // 2
-    return f"{text[:half]} ... {text[-half:]}"
+    return cut(text, limit)
 
 
 def resolve(name: str, resources: str | None) -> Path:

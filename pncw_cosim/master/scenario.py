@@ -19,7 +19,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from ..files import FileRefused, read_regular_file
+from ..files import FileRefused, cut, read_regular_file
 from ..fmu import archive as untrusted
 from ..metrics import SIGNAL_UNITS
 from ..shipped import EXPERIMENTS_FILE, shipped_scenarios
@@ -58,16 +58,6 @@ class ScenarioError(ValueError):
 MAX_NAME_SHOWN = 240  # characters of a file name or key a message quotes (its head and tail)
 MAX_EXPECTED = 1200  # characters of what was expected (a list of names, a suggestion)
 MAX_MESSAGE = 2000  # characters of a whole message: a hostile name of megabytes cannot flood
-
-
-def cut(text: str, limit: int) -> str:
-    """text cut to at most limit characters, its head and tail kept around ' ... ', on one
-    line (a name may hold a newline)."""
-    text = text.replace("\r", "\\r").replace("\n", "\\n")
-    if len(text) <= limit:
-        return text
-    half = (limit - 5) // 2
-    return f"{text[:half]} ... {text[len(text) - half :]}"
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,10 @@ from xml.etree.ElementTree import Element, ParseError, fromstring
 
 from fmpy import read_model_description
 
+from ...files import cut
 from ...fmu import archive as untrusted
 from ...fmu.trust import WRITTEN, scratch_folder, sha256_of
-from ..scenario import MAX_NAME_SHOWN, ScenarioError, cut
+from ..scenario import MAX_NAME_SHOWN, ScenarioError
 from ..schema import shown
 from . import FMU_TYPE, NAMESPACES, OSP_TYPE, PARAMETER_SET_TYPE, SCENARIO_TYPE, SSD_NAME
 
