@@ -46,6 +46,7 @@ from fmpy.fmi2 import (
 from ..fmu import archive as untrusted
 from ..fmu.trust import remove_stale, temp_root
 from .scenario import Scenario
+from .streaming import Progress, RunView, overrides
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
@@ -246,6 +247,23 @@ def _parameters_used(slave: _Slave) -> dict[str, dict]:
     return used
 
 
+class _External:
+    """The values a streaming source sets, as a source of connections (its ``out_val``)."""
+
+    def __init__(self, size: int):
+        self.out_val = (ctypes.c_double * size)()
+
+
+def _attach(source, slaves: dict[str, _Slave]) -> _External | None:
+    """A streaming source's values as the inputs it sets (before :func:`_wire`)."""
+    if source is None:
+        return None
+    external = _External(len(source.inputs))
+    for index, (instance, variable) in enumerate(source.inputs):
+        slaves[instance].inputs.append((variable, external, index))
+    return external
+
+
 def _wire(scenario: Scenario, slaves: dict[str, _Slave]):
     """Connect the instances; returns the output block and the recorded (instance, index)."""
     for c in scenario.connections:
@@ -265,11 +283,19 @@ def _wire(scenario: Scenario, slaves: dict[str, _Slave]):
     return block, recorded
 
 
-def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> RunResult:
+def run_scenario_object(
+    scenario: Scenario, stop_time: float, progress=None, *, source=None, observers=()
+) -> RunResult:
     """Run a loaded scenario until stop_time [s]; raises RunError with a partial result.
     Asked to stop before its first step (a signal while the FMUs were built, the scenario
-    loaded or the FMUs set up), it raises Interrupted without a result: nothing computed."""
+    loaded or the FMUs set up), it raises Interrupted without a result: nothing computed.
+
+    progress: ``progress(k, n)`` every 100 macro steps. source: an
+    :class:`~.streaming.InputSource` pacing the loop and setting the inputs no connection
+    feeds; observers: :class:`~.streaming.Observer` objects watching it (module streaming).
+    """
     STOP.check()
+    observers = [*observers, *([Progress(progress)] if progress is not None else [])]
     started = time.perf_counter()
     logs, folders, slaves = Logs(), {}, {}
     root = temp_root()  # before any FMU is unpacked there
@@ -278,7 +304,7 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
     h = scenario.base_step
     n = math.ceil(stop_time / h - 1e-9)
     columns = [f"{i}.{v}" for i, v in scenario.record]
-    k, current, recording = 0, None, None
+    k, current, recording, complete = 0, None, None, False
     result = RunResult(scenario, np.arange(n + 1) * h, {}, {}, {})
     try:
         for name, inst in scenario.instances.items():
@@ -286,6 +312,7 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
             if inst.path not in folders:
                 folders[inst.path] = _extract(inst.path, tmp / inst.fmu)
             slaves[name] = _Slave(scenario, name, folders[inst.path], logs)
+        external = _attach(source, slaves)
         block, recorded = _wire(scenario, slaves)
         order = [slaves[name] for name in scenario.order]
         for slave in order:
@@ -311,23 +338,36 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
         early = set() if scenario.coupling == "jacobi" else {s for s in order if s.feedthrough}
         recording = _Recording(block, recorded, n + 1, early)
         recording.record(0)
+        view = RunView(recording, columns, h, n)
+        for observer in observers:
+            observer.started(view)
         loop_start = time.perf_counter()
         step = _jacobi_step if scenario.coupling == "jacobi" else _gauss_seidel_step
         multirate = [s for s in order if s.decimation > 1]
         record = recording.record
-        for k in range(n):
-            if STOP.signal is not None:
+        stepped = [o.stepped for o in observers if overrides(o, "stepped")]
+        batched = [o.batch for o in observers if overrides(o, "batch")]
+        set_inputs = None if source is None else source.set
+        while k < n:
+            end = n if source is None else source.advance(k, n)
+            while k < end:
+                if STOP.signal is not None:
+                    raise Interrupted(STOP.signal, k * h)
+                if set_inputs is not None:
+                    set_inputs(k, k * h, external.out_val)
+                step(order, k, n, h)
+                for slave in multirate:  # outputs of a multi-rate step become valid at its end
+                    if slave.due == k + 1:
+                        ctypes.memmove(slave.out_val, slave.pending, ctypes.sizeof(slave.pending))
+                k += 1
+                record(k)
+                for observe in stepped:
+                    observe(k)
+            if STOP.signal is not None and k < n:  # a source's wait ended by a stop request
                 raise Interrupted(STOP.signal, k * h)
-            step(order, k, n, h)
-            for slave in multirate:  # outputs of a multi-rate step become valid at its end
-                if slave.due == k + 1:
-                    ctypes.memmove(slave.out_val, slave.pending, ctypes.sizeof(slave.pending))
-            record(k + 1)
-            if progress is not None and k % 100 == 0:
-                progress(k, n)
-        if progress is not None:
-            progress(n, n)
-        k = n
+            for observe in batched:
+                observe(k)
+        complete = True
         _read_feedthrough_at_stop(order, early, n * h)
         record(n + 1)
         loop = time.perf_counter() - loop_start
@@ -342,6 +382,9 @@ def run_scenario_object(scenario: Scenario, stop_time: float, progress=None) -> 
     except RunError as exc:
         raise _fail(result, recording, k + 1, columns, exc.instance, h, exc.what, logs) from None
     finally:
+        if recording is not None:
+            for observer in observers:
+                observer.finished(k, complete)
         for slave in slaves.values():
             _close(slave)
         shutil.rmtree(tmp, ignore_errors=True)
