@@ -150,6 +150,7 @@ def _summary(result, reason: str | None, overrides: dict | None) -> dict:
         "identity": run_identity(result.scenario),
         "stop_time_s": float(result.t[-1]),
         "strokes": result.metrics,
+        **result.extra,
     }
 
 

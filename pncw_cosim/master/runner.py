@@ -104,6 +104,7 @@ class RunResult:
     metrics: dict = field(default_factory=dict)
     complete: bool = True
     timing: dict = field(default_factory=dict)  # wall seconds: setup, loop; macro steps
+    extra: dict = field(default_factory=dict)  # entries a caller adds to summary.json
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.t if name == "time" else self.columns[name]

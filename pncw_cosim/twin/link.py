@@ -1,0 +1,429 @@
+"""The OPC UA side of the twin, on an asyncio loop of its own thread: the client that follows
+the machine (checks at start, subscription, reconnection with backoff) and the server that
+publishes the predictions.
+
+The stepping loop runs in the main thread; it reads the samples this thread appends and
+hands its values over with :meth:`Link.submit`, never waiting for the network.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import calendar
+import contextlib
+import datetime
+import ipaddress
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from urllib.parse import urlparse
+
+from ..files import cut as _cut
+from .errors import TwinInputError
+from .signals import Samples
+from .units import ACCEPTED, PUBLISHED, SI_UNIT, UNECE_URI, code_of, unit_id
+
+#: how long a request to the machine's server may take at start [s]
+TIMEOUT = 3.0
+#: the subscription's publishing interval [ms] and each monitored item's queue (a 500 Hz
+#: signal fills 5 entries per interval; the rest absorbs a stalled publish)
+PUBLISHING_MS, QUEUE = 10.0, 1000
+#: reconnection backoff: first wait, factor, longest wait [s]
+BACKOFF = (0.25, 2.0, 4.0)
+#: numeric OPC UA data types a machine's signal may have (Double, Float)
+NUMERIC = {11: "Double", 10: "Float"}
+#: the server clock node (Server_ServerStatus_CurrentTime)
+CURRENT_TIME = 2258
+
+
+def cut(text: str) -> str:
+    return _cut(text, 120)
+
+
+for _name in ("asyncua", "asyncio"):  # their warnings and tracebacks are ours to say, once
+    logging.getLogger(_name).setLevel(logging.CRITICAL)
+
+
+def epoch(stamp: datetime.datetime | None) -> float | None:
+    """Seconds since 1970 of an OPC UA timestamp (naive ones are UTC)."""
+    if stamp is None:
+        return None
+    if stamp.tzinfo is None:
+        return calendar.timegm(stamp.timetuple()) + stamp.microsecond * 1e-6
+    return stamp.timestamp()
+
+
+def stamp_of(seconds: float) -> datetime.datetime:
+    return datetime.datetime.fromtimestamp(seconds, datetime.UTC)
+
+
+def check_url(url: str, option: str) -> str:
+    """opc.tcp://HOST:PORT, else TwinInputError."""
+    parsed = urlparse(url)
+    if parsed.scheme != "opc.tcp" or not parsed.hostname:
+        raise TwinInputError(f"{option} {cut(url)}: expected opc.tcp://HOST:PORT")
+    try:
+        parsed.port  # noqa: B018 - raises on a port that is no number
+    except ValueError:
+        raise TwinInputError(f"{option} {cut(url)}: expected opc.tcp://HOST:PORT") from None
+    return url
+
+
+def is_loopback(url: str) -> bool:
+    host = urlparse(url).hostname or ""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass
+class Security:
+    """The client's OPC UA security: policy None or Basic256Sha256 (mode Sign or
+    SignAndEncrypt, with the client's certificate and private key files, optionally the
+    server's certificate), and a user name and password (else anonymous)."""
+
+    policy: str = "None"
+    mode: str = "SignAndEncrypt"
+    certificate: str | None = None
+    private_key: str | None = None
+    server_certificate: str | None = None
+    user: str | None = None
+    password: str | None = None
+
+    def check(self) -> None:
+        if self.policy not in ("None", "Basic256Sha256"):
+            raise TwinInputError(f"--security {cut(self.policy)}: expected None or Basic256Sha256")
+        if self.mode not in ("Sign", "SignAndEncrypt"):
+            raise TwinInputError(f"--mode {cut(self.mode)}: expected Sign or SignAndEncrypt")
+        if self.policy != "None" and not (self.certificate and self.private_key):
+            raise TwinInputError(
+                f"--security {self.policy}: expected --certificate and --private-key files"
+            )
+
+    async def apply(self, client) -> None:
+        from asyncua import ua
+        from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
+
+        if self.user is not None:
+            client.set_user(self.user)
+            client.set_password(self.password or "")
+        if self.policy == "None":
+            return
+        mode = getattr(ua.MessageSecurityMode, self.mode)
+        await client.set_security(
+            SecurityPolicyBasic256Sha256,
+            self.certificate,
+            self.private_key,
+            server_certificate=self.server_certificate,
+            mode=mode,
+        )
+
+
+class _Handler:
+    """Data changes to samples, on the machine's clock."""
+
+    def __init__(self, signals: dict, offset):
+        self.signals, self.offset = signals, offset  # nodeid -> Samples; offset() [s]
+
+    def datachange_notification(self, node, val, data) -> None:
+        value = data.monitored_item.Value
+        samples = self.signals.get(node.nodeid)
+        if samples is None or value is None or not value.StatusCode.is_good():
+            return
+        at = epoch(value.SourceTimestamp) or epoch(value.ServerTimestamp)
+        if at is None:
+            at = time.time() + self.offset()
+        with contextlib.suppress(TypeError, ValueError):
+            samples.add(at, float(val))
+
+    def status_change_notification(self, status) -> None:
+        pass
+
+
+class Machine:
+    """The machine's OPC UA server as the twin follows it."""
+
+    def __init__(self, url: str, nodes: dict[str, tuple[str, str]], security: Security, say):
+        # nodes: quantity -> (option, node id text)
+        self.url, self.nodes, self.security, self.say = url, nodes, security, say
+        self.samples = {quantity: Samples() for quantity in nodes}
+        self.connected = False
+        self.offset = 0.0  # machine clock minus ours [s]
+        self.losses, self.reconnections = 0, 0
+        self._client = None
+        self._stopping = False
+
+    def clock(self) -> float:
+        """Now on the machine's clock [s since 1970]."""
+        return time.time() + self.offset
+
+    async def open(self) -> None:
+        """Connect, check every node, read the machine's clock: TwinInputError (one line)
+        for whatever is wrong at start."""
+        client = await self._connect(first=True)
+        try:
+            resolved = {}
+            for quantity, (option, text) in self.nodes.items():
+                resolved[quantity] = await self._check_node(client, quantity, option, text)
+            await self._read_clock(client)
+        except BaseException:
+            await _quietly(client.disconnect())
+            raise
+        self._client, self._resolved = client, resolved
+
+    async def subscribe(self) -> None:
+        """Subscribe to the checked nodes: the samples start to arrive."""
+        await self._subscribe(self._client, self._resolved)
+        self.connected = True
+
+    async def _connect(self, first: bool):
+        from asyncua import Client
+
+        client = Client(self.url, timeout=TIMEOUT, watchdog_intervall=0.5)
+        client.name = client.description = "pncw-cosim twin"
+        try:
+            await self.security.apply(client)
+            await asyncio.wait_for(client.connect(), TIMEOUT)
+        except Exception as exc:
+            await _quietly(client.disconnect())
+            if not first:
+                raise
+            reason = cut(str(exc) or type(exc).__name__)
+            raise TwinInputError(
+                f"--opcua {cut(self.url)}: unreachable ({reason}); expected a running OPC UA server"
+            ) from None
+        return client
+
+    async def _check_node(self, client, quantity: str, option: str, text: str):
+        from asyncua import ua
+
+        try:
+            node_id = ua.NodeId.from_string(text)
+        except Exception:
+            raise TwinInputError(
+                f"{option} {cut(text)}: not a node id; expected e.g. ns=2;s=Z.Position"
+            ) from None
+        node = client.get_node(node_id)
+        what = f"the variable of the machine's {quantity}"
+        try:
+            node_class = await node.read_node_class()
+        except ua.UaStatusCodeError as exc:
+            name = type(exc).__name__
+            raise TwinInputError(
+                f"{option} {cut(text)}: no such node on {cut(self.url)} ({name}); expected {what}"
+            ) from None
+        if node_class != ua.NodeClass.Variable:
+            raise TwinInputError(f"{option} {cut(text)}: a {node_class.name} node; expected {what}")
+        data_type = await node.read_data_type()
+        if data_type.NamespaceIndex != 0 or data_type.Identifier not in NUMERIC:
+            raise TwinInputError(
+                f"{option} {cut(text)}: of data type {data_type.to_string()}; expected "
+                f"{what} as Double or Float"
+            )
+        self.samples[quantity].scale = await self._unit_scale(node, quantity, option, text)
+        return node
+
+    async def _unit_scale(self, node, quantity: str, option: str, text: str) -> float:
+        """The factor to SI of the node's EngineeringUnits (SI when it has none)."""
+        from asyncua import ua
+
+        try:
+            units = await (await node.get_child("0:EngineeringUnits")).read_value()
+        except ua.UaStatusCodeError:
+            return 1.0
+        code = code_of(getattr(units, "UnitId", 0) or 0)
+        accepted = ACCEPTED[quantity]
+        if code not in accepted:
+            shown = getattr(getattr(units, "DisplayName", None), "Text", None) or code
+            names = ", ".join(accepted)
+            raise TwinInputError(
+                f"{option} {cut(text)}: in {cut(str(shown))}; expected the {quantity} in "
+                f"{SI_UNIT[quantity]} (UNECE codes {names})"
+            )
+        return accepted[code]
+
+    async def _read_clock(self, client) -> None:
+        """The machine clock's offset from ours, from its server's CurrentTime (half the
+        round trip taken off)."""
+        before = time.time()
+        server_time = epoch(await client.get_node(CURRENT_TIME).read_value())
+        after = time.time()
+        if server_time is not None:
+            self.offset = server_time - (before + after) / 2
+
+    async def _subscribe(self, client, resolved: dict) -> None:
+        signals = {node.nodeid: self.samples[q] for q, node in resolved.items()}
+        handler = _Handler(signals, lambda: self.offset)
+        subscription = await client.create_subscription(PUBLISHING_MS, handler)
+        await subscription.subscribe_data_change(
+            list(resolved.values()), queuesize=QUEUE, sampling_interval=0.0
+        )
+        lost = asyncio.Event()
+
+        async def on_loss(exc) -> None:
+            lost.set()
+
+        client.connection_lost_callback = on_loss
+        self._lost = lost
+
+    async def follow(self) -> None:
+        """Wait for the link to drop; then reconnect with backoff, subscribe again, go on."""
+        while not self._stopping:
+            await self._lost.wait()
+            if self._stopping:
+                return
+            self.connected = False
+            self.losses += 1
+            self.say(f"link to {cut(self.url)} lost: inputs held, outputs Uncertain; reconnecting")
+            await _quietly(self._client.disconnect())
+            delay = BACKOFF[0]
+            while not self._stopping:
+                await asyncio.sleep(delay)
+                try:
+                    client = await self._connect(first=False)
+                    nodes = {q: client.get_node(n.nodeid) for q, n in self._resolved.items()}
+                    await self._subscribe(client, nodes)
+                except Exception:
+                    delay = min(delay * BACKOFF[1], BACKOFF[2])
+                    continue
+                self._client = client
+                self.connected = True
+                self.reconnections += 1
+                self.say(f"link to {cut(self.url)} back: following the machine again")
+                break
+
+    async def close(self) -> None:
+        self._stopping = True
+        if hasattr(self, "_lost"):
+            self._lost.set()
+        if self._client is not None:
+            await _quietly(self._client.disconnect())
+
+
+async def _quietly(awaitable) -> None:
+    with contextlib.suppress(Exception):
+        await asyncio.wait_for(awaitable, 2.0)
+
+
+@dataclass
+class Published:
+    """A variable the twin's server publishes: its node name, the value's unit (SI text)
+    and what it is."""
+
+    name: str
+    unit: str
+    description: str
+
+
+class TwinServer:
+    """The twin's own OPC UA server: namespace urn:pncw-cosim, one object per twin instance,
+    a variable per prediction with its EngineeringUnits, the CounterweightFault event."""
+
+    NAMESPACE = "urn:pncw-cosim"
+
+    def __init__(self, url: str, instance: str, variables: list[Published]):
+        self.url, self.instance, self.variables = url, instance, variables
+        self.nodes: dict[str, object] = {}
+
+    async def start(self) -> None:
+        from asyncua import Server, ua
+
+        server = Server()
+        await server.init()
+        server.set_endpoint(self.url)
+        server.set_server_name("pncw-cosim twin")
+        server.set_security_policy([ua.SecurityPolicyType.NoSecurity])
+        index = await server.register_namespace(self.NAMESPACE)
+        objects = server.nodes.objects
+        folder = await objects.add_object(ua.NodeId(self.instance, index), self.instance)
+        for variable in self.variables:
+            node_id = ua.NodeId(f"{self.instance}.{variable.name}", index)
+            initial = False if variable.unit == "bool" else 0.0
+            node = await folder.add_variable(node_id, variable.name, initial)
+            await node.write_attribute(
+                ua.AttributeIds.Description,
+                ua.DataValue(ua.Variant(ua.LocalizedText(variable.description))),
+            )
+            if variable.unit in PUBLISHED:
+                code, shown, long_name = PUBLISHED[variable.unit]
+                units = ua.EUInformation(
+                    NamespaceUri=UNECE_URI,
+                    UnitId=unit_id(code),
+                    DisplayName=ua.LocalizedText(shown),
+                    Description=ua.LocalizedText(long_name),
+                )
+                await node.add_property(
+                    ua.NodeId(f"{self.instance}.{variable.name}.EngineeringUnits", index),
+                    ua.QualifiedName("EngineeringUnits", 0),
+                    units,
+                )
+            self.nodes[variable.name] = node
+        try:
+            await server.start()
+        except OSError as exc:
+            raise TwinInputError(
+                f"--serve {cut(self.url)}: cannot listen ({cut(exc.strerror or str(exc))}); "
+                "expected a free local address and port"
+            ) from None
+        self.fault = await server.get_event_generator(ua.ObjectIds.BaseEventType, folder)
+        self.server = server
+
+    async def publish(self, values: dict[str, float | bool], at: float, good: bool) -> None:
+        """Write values stamped with the machine time at [s since 1970]; Good or Uncertain."""
+        from asyncua import ua
+
+        status = ua.StatusCode(
+            ua.StatusCodes.Good if good else ua.StatusCodes.UncertainLastUsableValue
+        )
+        source, now = stamp_of(at), datetime.datetime.now(datetime.UTC)
+        for name, value in values.items():
+            node = self.nodes.get(name)
+            if node is None:
+                continue
+            kind = ua.VariantType.Boolean if isinstance(value, bool) else ua.VariantType.Double
+            datavalue = ua.DataValue(
+                ua.Variant(value, kind), status, SourceTimestamp=source, ServerTimestamp=now
+            )
+            await self.server.write_attribute_value(node.nodeid, datavalue)
+
+    async def alarm(self, message: str, at: float) -> None:
+        from asyncua import ua
+
+        self.fault.event.Message = ua.LocalizedText(f"CounterweightFault: {message}")
+        self.fault.event.Severity = 800
+        await self.fault.trigger(time_attr=stamp_of(at))
+
+    async def stop(self) -> None:
+        await _quietly(self.server.stop())
+
+
+class Link:
+    """An asyncio loop in a daemon thread; coroutines run there from the main thread."""
+
+    def __init__(self):
+        self.loop = asyncio.new_event_loop()
+        self.thread = threading.Thread(target=self.loop.run_forever, daemon=True)
+        self.thread.start()
+
+    def call(self, coroutine, timeout: float = 30.0):
+        """Run coroutine on the link's loop and wait for its result."""
+        return asyncio.run_coroutine_threadsafe(coroutine, self.loop).result(timeout)
+
+    def submit(self, coroutine):
+        return asyncio.run_coroutine_threadsafe(coroutine, self.loop)
+
+    def close(self) -> None:
+        async def cancel_all() -> None:
+            tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+
+        with contextlib.suppress(Exception):
+            self.call(cancel_all(), 5.0)
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join(5.0)

@@ -1,0 +1,227 @@
+"""A stand-in machine: an OPC UA server playing a recorded cycle in real time, as a machine
+tool's control publishes its Z axis (the test suite's, the benchmark's and the docs' server).
+
+``python -m pncw_cosim.twin.playback [--serve URL] [--repeat]`` runs the drilling cycle
+offline (``pncw-cosim run cnc_cycle``) and plays its drive reference (position, velocity)
+and its chamber pressure as the machine's, each sample stamped with the machine time it
+belongs to. A pass starts LEAD seconds after the first client subscribes.
+
+Nodes (namespace ``urn:pncw-cosim:machine``, index 2 on a fresh server): ``Z.Position`` [m],
+``Z.Velocity`` [m/s], ``Z.Acceleration`` [m/s2], ``Counterweight.Pressure`` [Pa], Double,
+each with EngineeringUnits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import math
+import sys
+import time
+
+import numpy as np
+
+from .link import Link, stamp_of
+from .units import UNECE_URI, unit_id
+
+NAMESPACE = "urn:pncw-cosim:machine"
+#: node name, unit code, display name
+SIGNALS = {
+    "position": ("Z.Position", "MTR", "m"),
+    "velocity": ("Z.Velocity", "MTS", "m/s"),
+    "acceleration": ("Z.Acceleration", "MSK", "m/s2"),
+    "pressure": ("Counterweight.Pressure", "PAL", "Pa"),
+}
+#: seconds from the first subscription to the start of a pass
+LEAD = 2.0
+#: a pass starts on a whole multiple of TICK [s] of the machine's clock
+TICK = 0.01
+#: the machine's sample period [s]
+PERIOD = 0.002
+
+
+def node_id(quantity: str, index: int = 2) -> str:
+    return f"ns={index};s={SIGNALS[quantity][0]}"
+
+
+class Playback:
+    """Plays ``signals`` ({quantity: values at t}) from time 0 of ``t`` [s] at the wall
+    clock's pace, from LEAD after a client subscribes (or from :meth:`start_pass`)."""
+
+    def __init__(self, url: str, t, signals: dict, repeat: bool = False, lead: float = LEAD):
+        self.url, self.t = url, np.asarray(t, dtype=float)
+        self.signals = {q: np.asarray(v, dtype=float) for q, v in signals.items()}
+        self.repeat, self.lead = repeat, lead
+        self.pass_start: float | None = None  # epoch of the current pass's t = 0
+        self.passes: list[float] = []
+        self.server = None
+        self.link = Link()
+        self._task = None
+        self.on_pass = None  # called with each pass's start
+
+    # --- the server, which may be stopped and started again (a machine going away) ----
+    def start(self) -> None:
+        self.link.call(self._start_server())
+        if self._task is None:
+            self._task = self.link.submit(self._play())
+
+    def stop_server(self) -> None:
+        self.link.call(self._stop_server())
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.link.call(self._stop_server(), 10.0)
+        self.link.close()
+
+    def start_pass(self, at: float | None = None) -> float:
+        """Start a pass at the first tick from epoch at (default: now + lead); returns it."""
+        at = at if at is not None else time.time() + self.lead
+        self.pass_start = math.ceil(at / TICK) * TICK
+        self.passes.append(self.pass_start)
+        if self.on_pass is not None:
+            self.on_pass(self.pass_start)
+        return self.pass_start
+
+    async def _start_server(self) -> None:
+        from asyncua import Server, ua
+
+        server = Server()
+        await server.init()
+        server.set_endpoint(self.url)
+        server.set_server_name("pncw-cosim playback machine")
+        server.set_security_policy([ua.SecurityPolicyType.NoSecurity])
+        self.index = await server.register_namespace(NAMESPACE)
+        self.nodes = {}
+        for quantity in self.signals:
+            name, code, shown = SIGNALS[quantity]
+            node = await server.nodes.objects.add_variable(
+                ua.NodeId(name, self.index), name, float(self.signals[quantity][0])
+            )
+            units = ua.EUInformation(
+                NamespaceUri=UNECE_URI, UnitId=unit_id(code), DisplayName=ua.LocalizedText(shown)
+            )
+            await node.add_property(
+                ua.NodeId(f"{name}.EngineeringUnits", self.index),
+                ua.QualifiedName("EngineeringUnits", 0),
+                units,
+            )
+            self.nodes[quantity] = node
+        await server.start()
+        self.server = server
+
+    async def _stop_server(self) -> None:
+        server, self.server = self.server, None
+        if server is not None:
+            await server.stop()
+
+    def _subscribed(self) -> bool:
+        server = self.server
+        if server is None:
+            return False
+        return bool(server.iserver.subscription_service.subscriptions)
+
+    async def _play(self) -> None:
+        """Write every due sample with its machine time as source timestamp."""
+        from asyncua import ua
+
+        written = 0
+        duration = float(self.t[-1])
+        while True:
+            await asyncio.sleep(PERIOD / 2)
+            if self.pass_start is None:
+                if self._subscribed():
+                    self.start_pass()
+                continue
+            due = np.searchsorted(self.t, time.time() - self.pass_start, side="right")
+            if self.server is not None:
+                for i in range(written, due):
+                    stamp = stamp_of(self.pass_start + self.t[i])
+                    for quantity, node in self.nodes.items():
+                        value = ua.DataValue(
+                            ua.Variant(float(self.signals[quantity][i]), ua.VariantType.Double),
+                            SourceTimestamp=stamp,
+                            ServerTimestamp=stamp,
+                        )
+                        await self.server.write_attribute_value(node.nodeid, value)
+            written = max(written, due)
+            if written >= len(self.t) and time.time() - self.pass_start > duration:
+                written = 0
+                self.pass_start = None
+                if self.repeat:
+                    self.start_pass(time.time() + 0.5)
+                else:
+                    return
+
+
+def cycle_signals(result, period: float = PERIOD):
+    """(t, {quantity: values}) of a recorded run sampled at period: the drive's reference as
+    the machine's axis (position, velocity, acceleration), the chamber pressure as its
+    measurement."""
+    step = max(1, round(period / (result.t[1] - result.t[0])))
+    t = result.t[::step]
+    columns = {
+        "position": "drive.z_ref",
+        "velocity": "drive.v_ref",
+        "acceleration": "drive.a_ref",
+        "pressure": "plant.P_b",
+    }
+    return t, {q: result[c][::step] for q, c in columns.items()}
+
+
+def _commands(playback: Playback, lines) -> None:
+    """Commands on stdin, one a line: ``pressure NAME`` (the column played as the measured
+    pressure from the next pass on), ``restart SECONDS`` (the server away that long, the
+    clock going on), ``quit``. Each pass's start is printed as ``pass EPOCH``."""
+    for line in lines:
+        word, _, rest = line.strip().partition(" ")
+        if word == "pressure":
+            playback.signals["pressure"] = playback.columns[rest]
+        elif word == "restart":
+            playback.stop_server()
+            time.sleep(float(rest))
+            playback.start()
+            print("restarted", flush=True)
+        elif word == "quit":
+            return
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--serve", default="opc.tcp://127.0.0.1:4840")
+    parser.add_argument("--repeat", action="store_true", help="play the cycle again and again")
+    parser.add_argument(
+        "--data",
+        help="an .npz of t and the signals (position, velocity, [acceleration], pressure and "
+        "other pressures to choose from); default: the drilling cycle run now",
+    )
+    parser.add_argument("--commands", action="store_true", help="read commands on stdin")
+    args = parser.parse_args(argv)
+    if args.data:
+        with np.load(args.data) as data:
+            columns = {name: data[name] for name in data.files}
+        t = columns.pop("t")
+    else:
+        from ..master import run_scenario
+
+        t, columns = cycle_signals(run_scenario("cnc_cycle", plots=False))
+    signals = {q: columns[q] for q in SIGNALS if q in columns}
+    playback = Playback(args.serve, t, signals, repeat=args.repeat)
+    playback.columns = columns
+    playback.on_pass = lambda at: print(f"pass {at!r}", flush=True)
+    playback.start()
+    print(f"serving {args.serve}: {', '.join(map(node_id, signals))}", flush=True)
+    try:
+        if args.commands:
+            _commands(playback, sys.stdin)
+        else:
+            while True:
+                time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        playback.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,253 @@
+"""A twin run: the scenario's rig with its drive following the machine, on the master's one
+run loop, written like any run (a stop by a signal keeps what was received and predicted,
+marked incomplete)."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..master import RunError, prepare_scenario
+from ..master.experiment import summary_of
+from ..master.results import (
+    check_output_folder,
+    mark_superseded,
+    unmark_superseded,
+    write_results,
+)
+from ..master.runner import run_scenario_object
+from ..master.scenario import resolve_scenario
+from .errors import TwinInputError
+from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher
+from .link import Link, Machine, Published, Security, TwinServer, check_url, cut, is_loopback
+from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
+
+#: the twin's server unless told otherwise
+DEFAULT_SERVE = "opc.tcp://127.0.0.1:4841"
+#: the extra columns of a twin's results.csv: name, unit
+TWIN_COLUMNS = (
+    ("twin.P_measured", "Pa"),
+    ("twin.residual", "Pa"),
+    ("twin.residual_filtered", "Pa"),
+    ("twin.fault", "1"),
+)
+
+
+@dataclass
+class TwinRun:
+    """What a twin run did: the recorded run, the real-time figures, the alarm, the link."""
+
+    result: object
+    timing: dict = field(default_factory=dict)
+    alarm: dict | None = None
+    link: dict = field(default_factory=dict)
+    written: Path | None = None
+
+
+def _stderr(message: str) -> None:
+    print(f"pncw-cosim twin: {message}", file=sys.stderr, flush=True)
+
+
+def run_twin(
+    scenario,
+    *,
+    opcua: str,
+    position: str,
+    velocity: str | None = None,
+    acceleration: str | None = None,
+    pressure: str | None = None,
+    serve: str | None = DEFAULT_SERVE,
+    out=None,
+    duration: float | None = None,
+    name: str | None = None,
+    security: Security | None = None,
+    threshold: float = THRESHOLD,
+    hold: float = HOLD,
+    tau: float = TAU,
+    fmu_dir=None,
+    say=_stderr,
+) -> TwinRun:
+    """Follow a machine over OPC UA with a scenario's rig for duration [s] (default: the
+    scenario's stop time); returns a TwinRun. Bad input at start (the server, a node, an
+    option): TwinInputError, one line. Stopped by a signal: Interrupted, with the run so far
+    written to out (marked incomplete) and its TwinRun as ``exc.twin``."""
+    check_url(opcua, "--opcua")
+    if serve is not None:
+        check_url(serve, "--serve")
+        if not is_loopback(serve):
+            say(f"warning: --serve {cut(serve)} off this machine without security (None)")
+    security = security or Security()
+    security.check()
+    if security.policy == "None" and not is_loopback(opcua):
+        say(f"warning: --opcua {cut(opcua)} off this machine without security (None)")
+    if out is not None:
+        out = check_output_folder(Path(out), "run", "--out")
+    sc = _scenario(scenario, fmu_dir)
+    stop = float(duration) if duration is not None else float(sc.stop_time or 0.0)
+    if not stop > 0:
+        raise TwinInputError(f"--duration {duration}: expected a positive number of seconds")
+    drive = _instance(sc, "LinearMotor")
+    columns = _prediction_columns(sc)
+    nodes = {"position": ("--position", position)}
+    for quantity, option, node in (
+        ("velocity", "--velocity", velocity),
+        ("acceleration", "--acceleration", acceleration),
+        ("pressure", "--pressure", pressure),
+    ):
+        if node is not None:
+            nodes[quantity] = (option, node)
+    machine = Machine(opcua, nodes, security, say)
+    link = Link()
+    server = None
+    try:
+        link.call(machine.open(), 30.0)
+        if serve is not None:
+            published = [
+                Published(n, sc.unit(*columns[n].split(".")), d)
+                for n, *_, d in PREDICTIONS
+                if n in columns
+            ]
+            published += [Published(n, u, d) for n, u, d in TIMING]
+            if pressure is not None:
+                published += [Published(n, u, d) for n, u, d in RESIDUALS]
+            server = TwinServer(serve, name or Path(sc.path).stem, published)
+            link.call(server.start(), 30.0)
+        link.call(machine.subscribe(), 30.0)
+        link.submit(machine.follow())
+        return _run(
+            sc,
+            stop,
+            machine,
+            link,
+            server,
+            drive,
+            columns,
+            pressure,
+            out,
+            say,
+            (threshold, hold, tau),
+        )
+    finally:
+        if server is not None and hasattr(server, "server"):
+            with contextlib.suppress(Exception):
+                link.call(server.stop(), 5.0)
+        with contextlib.suppress(Exception):
+            link.call(machine.close(), 5.0)
+        link.close()
+
+
+def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, alarm):
+    grid = max(inst.step for inst in sc.instances.values())
+    source = MachineSource(machine, drive, sc.base_step, grid, say)
+    watch = ResidualWatch(sc.base_step, *alarm) if pressure is not None else None
+    publisher = Publisher(source, link, server, columns, watch, say)
+    overrides = {f"{drive}.reference": 1}
+    previous = mark_superseded(out) if out is not None else None
+    replaced = False  # whether out now holds this run (else an older one gets its note back)
+    try:
+        try:
+            result = run_scenario_object(sc, stop, source=source, observers=[publisher])
+        except RunError as exc:
+            if exc.result is None:
+                raise
+            exc.twin = twin = _finish(exc.result, source, publisher, machine)
+            if out is not None:
+                twin.written = write_results(exc.result, out, False, str(exc), overrides)
+                exc.written, replaced = twin.written, twin.written == out
+            raise
+        twin = _finish(result, source, publisher, machine)
+        if out is not None:
+            twin.written = write_results(result, out, plots=False, overrides=overrides)
+            replaced = twin.written == out
+    finally:
+        if out is not None and not replaced:
+            with contextlib.suppress(OSError):
+                unmark_superseded(out, previous)
+    return twin
+
+
+def _finish(result, source, publisher, machine) -> TwinRun:
+    """The twin's columns and summary entries added to the recorded run."""
+    rows = len(result.t)
+    if publisher.watch is not None:
+        for (column, unit), key in zip(TWIN_COLUMNS, publisher.log, strict=True):
+            values = np.full(rows, np.nan)
+            logged = publisher.log[key][: rows - 1]
+            values[: len(logged)] = logged
+            if len(logged) == rows - 1 and logged:
+                values[-1] = logged[-1]
+            result.columns[column] = values
+            result.units[column] = unit
+    good = np.zeros(rows)
+    flags = source.good[:rows]
+    good[: len(flags)] = flags
+    result.columns["twin.input_good"], result.units["twin.input_good"] = good, "1"
+    try:
+        result.metrics = summary_of(result)
+    except Exception:  # a motion without strokes the metrics can cut
+        result.metrics = {}
+    timing = publisher.timing()
+    twin = TwinRun(
+        result,
+        timing={
+            "overruns": source.overruns,
+            "batches": source.batches,
+            "worst_lag_s": source.worst_lag,
+            "latency_p50_s": timing["LatencyP50"],
+            "latency_p99_s": timing["LatencyP99"],
+            "latency_samples": len(publisher.latencies),
+            "input_delay_s": source.delay,
+            "batch_s": source.batch_period,
+            "policy_when_behind": "catch up: every step computed, published late",
+        },
+        alarm=publisher.alarm,
+        link={"losses": machine.losses, "reconnections": machine.reconnections},
+    )
+    result.extra = {
+        "twin": {
+            "origin_machine_time_s": source.origin,
+            "timing": twin.timing,
+            "alarm": twin.alarm,
+            "link": twin.link,
+        }
+    }
+    return twin
+
+
+def _scenario(path, fmu_dir):
+    """The scenario with its drive switched to follow inputs (its reference = inputs), its
+    time windows dropped (the twin's time is the machine's, not the scenario's)."""
+    sc = prepare_scenario(resolve_scenario(path), fmu_dir=fmu_dir, progress=_stderr_plain)
+    drive = _instance(sc, "LinearMotor")
+    sc.instances[drive].parameters["reference"] = 1
+    sc.overrides = {**sc.overrides, f"{drive}.reference": 1}
+    sc.segments = []
+    for model, variable in [(m, v) for _, v, m, _ in PREDICTIONS]:
+        with contextlib.suppress(TwinInputError):
+            pair = (_instance(sc, model), variable)
+            if pair not in sc.record:
+                sc.record.append(pair)
+    return sc
+
+
+def _stderr_plain(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _instance(sc, model: str) -> str:
+    for name, inst in sc.instances.items():
+        if inst.fmu == model:
+            return name
+    raise TwinInputError(f"scenario {cut(str(sc.path))}: no {model} instance; expected the rig's")
+
+
+def _prediction_columns(sc) -> dict[str, str]:
+    columns = {}
+    for node, variable, model, _ in PREDICTIONS:
+        with contextlib.suppress(TwinInputError):
+            columns[node] = f"{_instance(sc, model)}.{variable}"
+    return columns
