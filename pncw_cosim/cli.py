@@ -27,6 +27,7 @@ from .params import (
 )
 from .physics.choices import TANK_MODELS
 from .shipped import EXPERIMENTS_FILE
+from .twin.errors import TwinInputError
 from .version import __version__
 
 
@@ -270,6 +271,89 @@ def cmd_paper(args) -> None:
     _stderr(f"paper.json, report.md{figures} written to {args.out}/")
 
 
+def cmd_twin(args) -> None:
+    import os
+
+    from .twin import run_twin
+    from .twin.link import Security
+
+    if args.out is None:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        args.out = Path("results") / f"twin-{Path(args.scenario).stem}-{stamp}"
+    security = Security(
+        policy=args.security,
+        mode=args.mode,
+        certificate=args.certificate,
+        private_key=args.private_key,
+        server_certificate=args.server_certificate,
+        user=args.user,
+        password=os.environ.get("PNCW_OPCUA_PASSWORD") if args.user else None,
+    )
+    twin = run_twin(
+        args.scenario,
+        opcua=args.opcua,
+        position=args.position,
+        velocity=args.velocity,
+        acceleration=args.acceleration,
+        pressure=args.pressure,
+        serve=None if args.no_serve else args.serve,
+        out=args.out,
+        duration=args.duration,
+        name=args.name,
+        security=security,
+        threshold=args.threshold,
+        hold=args.hold,
+        tau=args.tau,
+        fmu_dir=args.fmu_dir,
+    )
+    timing = twin.timing
+    _stderr(
+        f"twin: {timing['overruns']} overruns in {timing['batches']} batches, worst lag "
+        f"{timing['worst_lag_s'] * 1e3:.1f} ms, latency p50 {timing['latency_p50_s'] * 1e3:.1f} "
+        f"ms, p99 {timing['latency_p99_s'] * 1e3:.1f} ms; "
+        + (f"CounterweightFault at t = {twin.alarm['t_s']:.3f} s" if twin.alarm else "no alarm")
+    )
+    _stderr(f"results written to {args.out}/")
+
+
+def _add_twin_parser(sub) -> None:
+    from .twin.signals import HOLD, TAU, THRESHOLD
+
+    twin = sub.add_parser(
+        "twin",
+        help="follow a running machine over OPC UA in real time (digital twin)",
+        description="Follow a machine's Z axis over OPC UA with a scenario's rig in real "
+        "time (the drive's reference = inputs), publish the predicted chamber pressure, valve "
+        "command, spool position, motor force and air supplied on an OPC UA server of its own, "
+        "and with --pressure raise a CounterweightFault when the measured pressure parts from "
+        "the prediction (docs/twin.md). Needs the [twin] extra.",
+    )
+    twin.add_argument("scenario", type=Path, help="scenario file, or a shipped one's name")
+    twin.add_argument("--opcua", required=True, help="the machine's server, opc.tcp://HOST:PORT")
+    twin.add_argument("--position", required=True, metavar="NODE", help="axis position node")
+    twin.add_argument("--velocity", metavar="NODE", help="axis velocity (else derived)")
+    twin.add_argument("--acceleration", metavar="NODE", help="axis acceleration (else derived)")
+    twin.add_argument("--pressure", metavar="NODE", help="measured chamber pressure: the alarm")
+    twin.add_argument("--serve", default="opc.tcp://127.0.0.1:4841", help="the twin's server")
+    twin.add_argument("--no-serve", action="store_true", help="publish nothing")
+    twin.add_argument("--out", type=place_argument, help="results folder")
+    twin.add_argument("--duration", type=float, help="seconds to follow (default: stop_time)")
+    twin.add_argument("--name", help="the twin's object on its server (default: the scenario)")
+    twin.add_argument(
+        "--threshold", type=float, default=THRESHOLD, help=f"alarm threshold [Pa] ({THRESHOLD:g})"
+    )
+    twin.add_argument("--hold", type=float, default=HOLD, help=f"alarm hold time [s] ({HOLD:g})")
+    twin.add_argument("--tau", type=float, default=TAU, help=f"residual filter [s] ({TAU:g})")
+    twin.add_argument("--security", default="None", help="None or Basic256Sha256")
+    twin.add_argument("--mode", default="SignAndEncrypt", help="Sign or SignAndEncrypt")
+    twin.add_argument("--certificate", help="the client's certificate file (DER or PEM)")
+    twin.add_argument("--private-key", help="the client's private key file (PEM)")
+    twin.add_argument("--server-certificate", help="the server's certificate file")
+    twin.add_argument("--user", help="user name (the password from $PNCW_OPCUA_PASSWORD)")
+    _add_fmu_option(twin)
+    twin.set_defaults(handler=cmd_twin)
+
+
 def cmd_build(args) -> None:
     from .fmu.build import run_build
 
@@ -393,6 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_fmu_and_plot_options(paper)
     paper.set_defaults(handler=cmd_paper)
+    _add_twin_parser(sub)
     build = sub.add_parser(
         "build",
         help="build the FMUs",
@@ -502,7 +587,7 @@ def _run_command(args) -> int:
             kept = f"; what had finished is in {out}/" if out and Path(out).exists() else ""
             _stderr(f"pncw-cosim: {_signal_name(STOP.signal)}{kept}")
             return 128 + STOP.signal
-        if isinstance(exc, (ParameterError, ScenarioError, SetupError, OSError)):
+        if isinstance(exc, (ParameterError, ScenarioError, SetupError, OSError, TwinInputError)):
             _stderr(f"pncw-cosim: error: {exc}")
             return 2
         if isinstance(exc, (RunError, RuntimeError)):  # SweepError too

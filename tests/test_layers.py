@@ -24,6 +24,7 @@ LAYERS = (
     ("master",),
     ("studies",),
     ("sweep",),
+    ("twin",),
     ("cli", "__init__"),
     ("__main__",),  # the console script: signal handlers first, then the cli
 )

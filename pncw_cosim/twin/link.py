@@ -361,6 +361,8 @@ class TwinServer:
                     ua.QualifiedName("EngineeringUnits", 0),
                     units,
                 )
+            waiting = ua.StatusCode(ua.StatusCodes.BadWaitingForInitialData)
+            await server.write_attribute_value(node.nodeid, ua.DataValue(initial, waiting))
             self.nodes[variable.name] = node
         try:
             await server.start()

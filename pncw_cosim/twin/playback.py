@@ -4,7 +4,7 @@ tool's control publishes its Z axis (the test suite's, the benchmark's and the d
 ``python -m pncw_cosim.twin.playback [--serve URL] [--repeat]`` runs the drilling cycle
 offline (``pncw-cosim run cnc_cycle``) and plays its drive reference (position, velocity)
 and its chamber pressure as the machine's, each sample stamped with the machine time it
-belongs to. A pass starts LEAD seconds after the first client subscribes.
+belongs to. A pass starts LEAD seconds after a client subscribes.
 
 Nodes (namespace ``urn:pncw-cosim:machine``, index 2 on a fresh server): ``Z.Position`` [m],
 ``Z.Velocity`` [m/s], ``Z.Acceleration`` [m/s2], ``Counterweight.Pressure`` [Pa], Double,
@@ -55,10 +55,11 @@ class Playback:
         self.repeat, self.lead = repeat, lead
         self.pass_start: float | None = None  # epoch of the current pass's t = 0
         self.passes: list[float] = []
-        self.server = None
+        self.server, self.serving = None, False
         self.link = Link()
         self._task = None
         self.on_pass = None  # called with each pass's start
+        self._seen: set = set()
 
     # --- the server, which may be stopped and started again (a machine going away) ----
     def start(self) -> None:
@@ -86,6 +87,11 @@ class Playback:
     async def _start_server(self) -> None:
         from asyncua import Server, ua
 
+        if self.server is not None:  # started again after a stop: the same address space
+            await self.server.start()
+            self.serving = True
+            return
+
         server = Server()
         await server.init()
         server.set_endpoint(self.url)
@@ -108,18 +114,21 @@ class Playback:
             )
             self.nodes[quantity] = node
         await server.start()
-        self.server = server
+        self.server, self.serving = server, True
 
     async def _stop_server(self) -> None:
-        server, self.server = self.server, None
-        if server is not None:
-            await server.stop()
+        if self.serving:
+            self.serving = False
+            await self.server.stop()
 
-    def _subscribed(self) -> bool:
+    def _new_subscription(self) -> bool:
+        """Whether a client has subscribed since the last look (a new follower)."""
         server = self.server
-        if server is None:
+        if not self.serving:
             return False
-        return bool(server.iserver.subscription_service.subscriptions)
+        ids = set(server.iserver.subscription_service.subscriptions)
+        new, self._seen = bool(ids - self._seen), self._seen | ids
+        return new
 
     async def _play(self) -> None:
         """Write every due sample with its machine time as source timestamp."""
@@ -130,11 +139,11 @@ class Playback:
         while True:
             await asyncio.sleep(PERIOD / 2)
             if self.pass_start is None:
-                if self._subscribed():
+                if self._new_subscription():
                     self.start_pass()
                 continue
             due = np.searchsorted(self.t, time.time() - self.pass_start, side="right")
-            if self.server is not None:
+            if self.serving:  # samples while the server is away are lost
                 for i in range(written, due):
                     stamp = stamp_of(self.pass_start + self.t[i])
                     for quantity, node in self.nodes.items():
@@ -149,9 +158,7 @@ class Playback:
                 written = 0
                 self.pass_start = None
                 if self.repeat:
-                    self.start_pass(time.time() + 0.5)
-                else:
-                    return
+                    self.start_pass(time.time() + 0.5)  # else at the next new follower
 
 
 def cycle_signals(result, period: float = PERIOD):
@@ -167,6 +174,43 @@ def cycle_signals(result, period: float = PERIOD):
         "pressure": "plant.P_b",
     }
     return t, {q: result[c][::step] for q, c in columns.items()}
+
+
+#: the stand-in leak: effective area [m2] of an orifice from chamber B to ambient (a worn
+#: rod seal, about a 0.6 mm hole), and when it opens in the cycle [s] (during the feed)
+LEAK_AREA, LEAK_ONSET = 3e-7, 1.0
+
+
+def leaky_pressure(result, area: float = LEAK_AREA, onset: float = LEAK_ONSET):
+    """The chamber pressure of a recorded run with a leak to ambient opening at onset: the
+    chamber's equation (eq. 3) integrated along the recorded motion and flows twice, with
+    and without the leak's orifice flow (eq. 4), the difference added to the recorded
+    pressure (so that without a leak it is the recorded one, bit for bit)."""
+    from ..master.experiment import physical_parameters
+    from ..physics.chamber import pressure_rate
+    from ..physics.geometry import annulus_area, chamber_volume
+    from ..physics.orifice import FlowFunction
+
+    p = physical_parameters(result.scenario)
+    flow = FlowFunction(p.k, p.R, p.r_lam)
+    A_b = annulus_area(p.D_bore, p.d_rod)
+    z, z_dot = result["plant.z"], result["plant.z_dot"]
+    inflow = result["valve.mdot_v"] - result["plant.mdot_t"]
+    t = result.t
+
+    def rate(i: int, P: float, leaking: bool) -> float:
+        leak = flow.mass_flow(P, p.P_e, area, p.T) if leaking else 0.0
+        V_b = chamber_volume(z[i], p.V_b0, A_b)
+        return pressure_rate(P, V_b, A_b, z_dot[i], inflow[i] - leak, p.k, p.R, p.T)
+
+    with_leak = without = result["plant.P_b"][0]
+    difference = np.zeros(len(t))
+    for i in range(len(t) - 1):
+        h, leaking = t[i + 1] - t[i], t[i] >= onset
+        with_leak += h * rate(i, with_leak, leaking)
+        without += h * rate(i, without, False)
+        difference[i + 1] = with_leak - without
+    return result["plant.P_b"] + difference
 
 
 def _commands(playback: Playback, lines) -> None:

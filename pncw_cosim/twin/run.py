@@ -182,9 +182,11 @@ def _finish(result, source, publisher, machine) -> TwinRun:
                 values[-1] = logged[-1]
             result.columns[column] = values
             result.units[column] = unit
-    good = np.zeros(rows)
+    good = np.zeros(rows)  # row k: the link was up for the step from t_k (the last: held)
     flags = source.good[:rows]
     good[: len(flags)] = flags
+    if flags and len(flags) < rows:
+        good[len(flags) :] = flags[-1]
     result.columns["twin.input_good"], result.units["twin.input_good"] = good, "1"
     try:
         result.metrics = summary_of(result)
