@@ -482,7 +482,7 @@ def render(results: dict) -> str:
         "",
         targets(results),
     ]
-    return "\n".join(lines) + "\n\n" + _sweep_section()
+    return "\n".join(lines) + "\n\n" + _sweep_section() + _twin_section()
 
 
 def _spread(s, unit: str) -> str:
@@ -506,6 +506,17 @@ def _sweep_section() -> str:
         else "## Design studies on Dask\n\nRun `python benchmarks/sweep_throughput.py`."
     )
     return f"<!-- sweep:begin -->\n{text}\n<!-- sweep:end -->\n"
+
+
+def _twin_section() -> str:
+    """The twin's real-time figures of benchmarks/twin_latency.py, kept likewise."""
+    from twin_latency import BEGIN, END
+    from twin_latency import OUT_JSON as TWIN_JSON
+    from twin_latency import render as render_twin
+
+    if not TWIN_JSON.is_file():
+        return ""
+    return f"\n{BEGIN}\n{render_twin(json.loads(TWIN_JSON.read_text()))}{END}\n"
 
 
 def targets(results: dict) -> str:

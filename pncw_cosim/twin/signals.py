@@ -17,8 +17,9 @@ import threading
 
 #: half-width of the centred differences [s]: one sample interval of a 500 Hz stream
 DERIVATIVE_SPAN = 0.002
-#: samples older than this behind the newest are dropped [s]
-HISTORY = 1.0
+#: samples older than this behind the newest are dropped [s] (a twin further behind than
+#: this holds the oldest kept)
+HISTORY = 10.0
 
 
 class Samples:
