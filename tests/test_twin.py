@@ -359,3 +359,20 @@ def test_the_alarm_needs_the_threshold_for_the_hold_time():
 
 def test_unit_ids_are_the_unece_codes():
     assert unit_id("MTR") == 5067858 and code_of(unit_id("PAL")) == "PAL"
+
+
+def test_security_settings_are_checked_before_connecting():
+    from pncw_cosim.twin import TwinInputError
+    from pncw_cosim.twin.link import Security, check_url, is_loopback
+
+    with pytest.raises(TwinInputError, match="--certificate and --private-key"):
+        Security(policy="Basic256Sha256").check()
+    with pytest.raises(TwinInputError, match="--security Aes128: expected None or Basic256"):
+        Security(policy="Aes128").check()
+    with pytest.raises(TwinInputError, match="--mode Encrypt: expected Sign or SignAndEncrypt"):
+        Security(mode="Encrypt").check()
+    Security(policy="Basic256Sha256", certificate="c.der", private_key="k.pem").check()
+    with pytest.raises(TwinInputError, match=r"--opcua http://x: expected opc\.tcp://HOST"):
+        check_url("http://x", "--opcua")
+    assert is_loopback("opc.tcp://127.0.0.1:4840") and is_loopback("opc.tcp://localhost:1")
+    assert not is_loopback("opc.tcp://192.0.2.1:4840")  # None there warns (docs/twin.md)
