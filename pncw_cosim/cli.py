@@ -274,6 +274,7 @@ def cmd_paper(args) -> None:
 def cmd_twin(args) -> None:
     import os
 
+    from .master import RunError
     from .twin import run_twin
     from .twin.link import Security
 
@@ -289,7 +290,23 @@ def cmd_twin(args) -> None:
         user=args.user,
         password=os.environ.get("PNCW_OPCUA_PASSWORD") if args.user else None,
     )
-    twin = run_twin(
+    try:
+        twin = _follow_machine(args, run_twin, security)
+    except RunError as exc:
+        _say_where_kept(exc, args.out)
+        raise
+    timing = twin.timing
+    _stderr(
+        f"twin: {timing['overruns']} overruns in {timing['batches']} batches, worst lag "
+        f"{timing['worst_lag_s'] * 1e3:.1f} ms, latency p50 {timing['latency_p50_s'] * 1e3:.1f} "
+        f"ms, p99 {timing['latency_p99_s'] * 1e3:.1f} ms; "
+        + (f"CounterweightFault at t = {twin.alarm['t_s']:.3f} s" if twin.alarm else "no alarm")
+    )
+    _stderr(f"results written to {args.out}/")
+
+
+def _follow_machine(args, run_twin, security):
+    return run_twin(
         args.scenario,
         opcua=args.opcua,
         position=args.position,
@@ -306,14 +323,6 @@ def cmd_twin(args) -> None:
         tau=args.tau,
         fmu_dir=args.fmu_dir,
     )
-    timing = twin.timing
-    _stderr(
-        f"twin: {timing['overruns']} overruns in {timing['batches']} batches, worst lag "
-        f"{timing['worst_lag_s'] * 1e3:.1f} ms, latency p50 {timing['latency_p50_s'] * 1e3:.1f} "
-        f"ms, p99 {timing['latency_p99_s'] * 1e3:.1f} ms; "
-        + (f"CounterweightFault at t = {twin.alarm['t_s']:.3f} s" if twin.alarm else "no alarm")
-    )
-    _stderr(f"results written to {args.out}/")
 
 
 def _add_twin_parser(sub) -> None:
@@ -606,7 +615,7 @@ def _interrupted_text(exc, args) -> str:
     summary = getattr(exc, "summary", None)
     if summary:
         return summary
-    if exc.result is None and args.command == "run":
+    if exc.result is None and args.command in ("run", "twin"):
         return f"{exc.what} before the run's first step; nothing written"
     out = getattr(args, "out", None)
     when = f" at t = {exc.time:.6g} s" if exc.result is not None else ""

@@ -107,7 +107,7 @@ class MachineSource(InputSource):
 PREDICTIONS = (
     ("ChamberPressure", "P_b", "CylinderTank", "predicted chamber-B pressure, absolute"),
     ("ValveCommand", "u", "FuzzySMC", "predicted valve command"),
-    ("SpoolPosition", "x_v", "ServoValve", "predicted valve spool position"),
+    ("SpoolPosition", "x_v", "ServoValve", "predicted valve spool position, 1 = fully open"),
     ("MotorForce", "F_m", "LinearMotor", "predicted linear-motor force, up positive"),
     ("AirSupplied", "m_supply", "ServoValve", "predicted air mass supplied since start"),
 )
