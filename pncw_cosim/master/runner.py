@@ -314,6 +314,8 @@ def run_scenario_object(
                 folders[inst.path] = _extract(inst.path, tmp / inst.fmu)
             slaves[name] = _Slave(scenario, name, folders[inst.path], logs)
         external = _attach(source, slaves)
+        if source is not None:  # the start values, for the initialisation
+            source.set(0, 0.0, external.out_val)
         block, recorded = _wire(scenario, slaves)
         order = [slaves[name] for name in scenario.order]
         for slave in order:

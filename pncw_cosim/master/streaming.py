@@ -28,7 +28,8 @@ class InputSource:
         return n
 
     def set(self, k: int, t: float, values) -> None:
-        """Write the inputs of macro step k (time t) into values (indexable floats)."""
+        """Write the inputs of macro step k (time t) into values (indexable floats); called
+        once more for step 0 before the initialisation (the start values)."""
 
 
 class Observer:
@@ -36,7 +37,7 @@ class Observer:
 
     ``started(view)``: after initialisation, row 0 recorded; ``stepped(k)``: after every
     macro step, row k recorded; ``batch(k)``: after each batch of steps (one for a file
-    run); ``finished(k, complete)``: at the end, also after a failure or a stop (k: the rows
+    run; also after an empty one, when a source had no step due yet); ``finished(k, complete)``: at the end, also after a failure or a stop (k: the rows
     recorded less one).
     """
 
