@@ -376,3 +376,54 @@ def test_security_settings_are_checked_before_connecting():
         check_url("http://x", "--opcua")
     assert is_loopback("opc.tcp://127.0.0.1:4840") and is_loopback("opc.tcp://localhost:1")
     assert not is_loopback("opc.tcp://192.0.2.1:4840")  # None there warns (docs/twin.md)
+
+
+def test_basic256sha256_sign_and_encrypt_with_certificate_files(fmu_dir, tmp_path):
+    """A machine's server that accepts Basic256Sha256 SignAndEncrypt only: followed with the
+    twin's certificate files; with security None refused in one line."""
+    from asyncua import Server, ua
+    from asyncua.crypto.cert_gen import setup_self_signed_certificate
+    from cryptography.x509.oid import ExtendedKeyUsageOID
+
+    from pncw_cosim.twin import TwinInputError
+    from pncw_cosim.twin.link import APPLICATION_URI, Link, Security
+
+    url = f"opc.tcp://127.0.0.1:{free_port()}"
+    link = Link()
+
+    async def serve():
+        for name, uri, use in (
+            ("server", "urn:pncw-cosim:test-machine", ExtendedKeyUsageOID.SERVER_AUTH),
+            ("twin", APPLICATION_URI, ExtendedKeyUsageOID.CLIENT_AUTH),
+        ):
+            key, cert = tmp_path / f"{name}.pem", tmp_path / f"{name}.der"
+            await setup_self_signed_certificate(
+                key, cert, uri, "localhost", [use], {"commonName": name}
+            )
+        server = Server()
+        await server.init()
+        server.set_endpoint(url)
+        server.set_security_policy([ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt])
+        await server.load_certificate(str(tmp_path / "server.der"))
+        await server.load_private_key(str(tmp_path / "server.pem"))
+        index = await server.register_namespace("urn:pncw-cosim:machine")
+        await server.nodes.objects.add_variable(ua.NodeId("Z.Position", index), "Z", 0.19)
+        await server.start()
+        return server
+
+    server = link.call(serve())
+    try:
+        secure = Security(
+            policy="Basic256Sha256",
+            mode="SignAndEncrypt",
+            certificate=str(tmp_path / "twin.der"),
+            private_key=str(tmp_path / "twin.pem"),
+        )
+        options = dict(opcua=url, position=node_id("position"), serve=None, fmu_dir=fmu_dir)
+        twin = run_twin("cnc_cycle", duration=0.1, security=secure, **options)
+        assert twin.result["drive.z_ref"][-1] == pytest.approx(0.19)
+        with pytest.raises(TwinInputError, match=r"refused the connection .* --security None"):
+            run_twin("cnc_cycle", duration=0.1, **options)
+    finally:
+        link.call(server.stop())
+        link.close()

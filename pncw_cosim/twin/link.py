@@ -33,6 +33,8 @@ PUBLISHING_MS, QUEUE = 10.0, 1000
 BACKOFF = (0.25, 2.0, 4.0)
 #: numeric OPC UA data types a machine's signal may have (Double, Float)
 NUMERIC = {11: "Double", 10: "Float"}
+#: the twin's application URI as an OPC UA client (its certificate's subjectAltName URI)
+APPLICATION_URI = "urn:pncw-cosim:twin"
 #: the server clock node (Server_ServerStatus_CurrentTime)
 CURRENT_TIME = 2258
 
@@ -185,6 +187,7 @@ class Machine:
 
         client = Client(self.url, timeout=TIMEOUT, watchdog_intervall=0.5)
         client.name = client.description = "pncw-cosim twin"
+        client.application_uri = APPLICATION_URI  # the URI its certificate names
         try:
             await self.security.apply(client)
             await asyncio.wait_for(client.connect(), TIMEOUT)
@@ -193,8 +196,19 @@ class Machine:
             if not first:
                 raise
             reason = cut(str(exc) or type(exc).__name__)
+            if isinstance(exc, (OSError, asyncio.TimeoutError)):
+                raise TwinInputError(
+                    f"--opcua {cut(self.url)}: unreachable ({reason}); "
+                    "expected a running OPC UA server"
+                ) from None
+            security = f"--security {self.security.policy}"
+            if self.security.policy != "None":
+                security += f" --mode {self.security.mode}"
+            if self.security.user:
+                security += f" and the user {cut(self.security.user)}"
             raise TwinInputError(
-                f"--opcua {cut(self.url)}: unreachable ({reason}); expected a running OPC UA server"
+                f"--opcua {cut(self.url)}: refused the connection ({reason}); expected a "
+                f"server that accepts {security}"
             ) from None
         return client
 
