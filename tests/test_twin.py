@@ -266,6 +266,8 @@ def test_a_bad_link_at_start_is_one_line_and_exit_2(machine, fmu_dir, tmp_path):
         "unreachable": (["--opcua", f"opc.tcp://127.0.0.1:{free_port()}"], "--opcua"),
         "no such node": (["--opcua", machine.url, "--position", "ns=2;s=Z.Nothing"], "--position"),
         "in Pa": (["--opcua", machine.url, "--position", node_id("pressure")], "--position"),
+        # the server's state, an enumeration: no number of a quantity
+        "of data type": (["--opcua", machine.url, "--velocity", "i=2259"], "--velocity"),
     }
     procs = {}
     for expected, (args, option) in cases.items():
