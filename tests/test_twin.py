@@ -34,7 +34,12 @@ from pncw_cosim.twin.units import code_of, unit_id
 
 CYCLE = 2.824  # s: scenarios/cnc_cycle.toml's stop time
 DURATION = LEAD + CYCLE + 0.6  # a twin started before the pass follows all of it
-ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def env() -> dict:
+    """The environment of a process started now (this test's TMPDIR included)."""
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
 def free_port() -> int:
@@ -70,7 +75,7 @@ class Machine:
         command = [sys.executable, "-m", "pncw_cosim.twin.playback", "--serve", self.url]
         command += ["--data", str(data), "--commands"]
         self.proc = subprocess.Popen(
-            command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=ENV
+            command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env()
         )
         first = self.proc.stdout.readline()
         assert first.startswith("serving"), first
@@ -257,7 +262,7 @@ def test_the_machine_server_restarted_mid_cycle_is_followed_again(machine, fmu_d
 
 def _cli(*args: str) -> subprocess.Popen:
     command = [sys.executable, "-m", "pncw_cosim", "twin", "cnc_cycle", *args]
-    return subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env=ENV)
+    return subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env=env())
 
 
 def test_a_bad_link_at_start_is_one_line_and_exit_2(machine, fmu_dir, tmp_path):
