@@ -23,7 +23,8 @@ from ..master.runner import run_scenario_object
 from ..master.scenario import resolve_scenario
 from .errors import TwinInputError
 from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher
-from .link import Link, Machine, Published, Security, TwinServer, check_url, cut, is_loopback
+from .link import Link, Machine, Security, check_url, cut, is_loopback
+from .server import Published, TwinServer
 from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 
 #: the twin's server unless told otherwise
