@@ -37,8 +37,8 @@ class Observer:
 
     ``started(view)``: after initialisation, row 0 recorded; ``stepped(k)``: after every
     macro step, row k recorded; ``batch(k)``: after each batch of steps (one for a file
-    run; also after an empty one, when a source had no step due yet); ``finished(k, complete)``: at the end, also after a failure or a stop (k: the rows
-    recorded less one).
+    run; also after an empty one, when a source had no step due yet); ``finished(k,
+    complete)``: at the end, also after a failure or a stop (k: the rows recorded less one).
     """
 
     def started(self, view: RunView) -> None:
