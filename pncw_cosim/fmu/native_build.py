@@ -25,7 +25,22 @@ from functools import cache
 from pathlib import Path
 
 RUNTIME = Path(__file__).resolve().parent / "runtime"
-C_SOURCES = ("fmi2_runtime.c", "bundled.c", "python_api.h", "glibc_compat.h")
+#: the runtime's C, in rooms (runtime/contract.h: the contract with fmu/native.py)
+C_SOURCES = (
+    "fmi2_api.c",
+    "slave_bridge.c",
+    "interpreter.c",
+    "platform_posix.c",
+    "bundled.c",
+    "contract.h",
+    "slave_bridge.h",
+    "interpreter.h",
+    "platform.h",
+    "python_api.h",
+    "glibc_compat.h",
+)
+#: every runtime binary's SONAME: a binary finds the process's shared state by it
+SONAME = "libpncw-cosim-runtime.so.1"
 BOOTSTRAP = RUNTIME / "bootstrap.py"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: everything Py_Initialize reads besides frozen modules: the codecs
@@ -93,7 +108,13 @@ def runtime_binary() -> bytes:
             str(fmi_headers()),
             "-I",
             str(RUNTIME),
-            str(RUNTIME / "fmi2_runtime.c"),
+            "-fvisibility=hidden",  # exported: fmi2* and pncw_runtime_shared only
+            f"-Wl,-soname,{SONAME}",
+            *(
+                str(RUNTIME / name)
+                for name in C_SOURCES
+                if name.endswith(".c") and name != "bundled.c"
+            ),
         ]
         headers = python_headers()
         if headers is not None and can_bundle():

@@ -13,7 +13,8 @@
 #include <stdio.h>
 #include <string.h>
 
-int pncw_start_bundled(void *handle, const char *folder, char *why, size_t why_size);
+int pncw_start_bundled(void *handle, const char *home, const char *const entries[], int n,
+                       const char *after_start, char *why, size_t why_size);
 
 #define RESOLVE(name)                                                                      \
     __typeof__(name) *p_##name = (__typeof__(name) *)dlsym(handle, #name);                 \
@@ -28,7 +29,8 @@ static int failed(PyStatus status, const char *step, char *why, size_t why_size)
     return -1;
 }
 
-int pncw_start_bundled(void *handle, const char *folder, char *why, size_t why_size) {
+int pncw_start_bundled(void *handle, const char *home, const char *const entries[], int n,
+                       const char *after_start, char *why, size_t why_size) {
     RESOLVE(PyConfig_InitIsolatedConfig)
     RESOLVE(PyConfig_SetBytesString)
     RESOLVE(PyConfig_Clear)
@@ -38,6 +40,7 @@ int pncw_start_bundled(void *handle, const char *folder, char *why, size_t why_s
     RESOLVE(Py_DecodeLocale)
     RESOLVE(PyMem_RawFree)
     RESOLVE(PyEval_SaveThread)
+    RESOLVE(PyRun_SimpleStringFlags)
 
     PyConfig config;
     p_PyConfig_InitIsolatedConfig(&config); /* no signal handlers, locale and env untouched */
@@ -45,16 +48,14 @@ int pncw_start_bundled(void *handle, const char *folder, char *why, size_t why_s
     config.write_bytecode = 0;
     config.user_site_directory = 0;
     config.buffered_stdio = 0; /* nothing waits in a buffer for a Py_Finalize that never comes */
-    PyStatus status = p_PyConfig_SetBytesString(&config, &config.home, folder);
+    PyStatus status = p_PyConfig_SetBytesString(&config, &config.home, home);
     if (p_PyStatus_Exception(status)) {
         p_PyConfig_Clear(&config);
         return failed(status, "home", why, why_size);
     }
-    const char *entries[] = {"python311.zip", "lib-dynload"};
-    config.module_search_paths_set = 1;
-    for (size_t i = 0; i < sizeof entries / sizeof entries[0]; i++) {
-        char path[4096];
-        snprintf(path, sizeof path, "%s/%s", folder, entries[i]);
+    config.module_search_paths_set = 1; /* entries: paths, or /proc/self/fd/N of a zip */
+    for (int i = 0; i < n; i++) {
+        const char *path = entries[i];
         wchar_t *wide = p_Py_DecodeLocale(path, NULL);
         if (!wide) {
             p_PyConfig_Clear(&config);
@@ -72,6 +73,11 @@ int pncw_start_bundled(void *handle, const char *folder, char *why, size_t why_s
     p_PyConfig_Clear(&config);
     if (p_PyStatus_Exception(status)) {
         return failed(status, "Py_InitializeFromConfig", why, why_size);
+    }
+    if (after_start && p_PyRun_SimpleStringFlags(after_start, NULL) != 0) {
+        snprintf(why, why_size, "the bundled Python started, but its module finder failed");
+        p_PyEval_SaveThread();
+        return -1;
     }
     p_PyEval_SaveThread(); /* the GIL is taken per call, by any thread */
     return 0;

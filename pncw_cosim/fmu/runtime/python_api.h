@@ -71,8 +71,11 @@ typedef struct {
  * function, or NULL when all were found. */
 const char *pncw_resolve_python(void *handle, PythonApi *api);
 
-/* Start the bundled interpreter whose files are in folder (libpython already dlopen'ed as
- * handle, RTLD_GLOBAL); 0 on success, else -1 with the reason in why. */
-int pncw_start_bundled(void *handle, const char *folder, char *why, size_t why_size);
+/* Start the bundled interpreter (libpython loaded as handle, in a namespace of its own)
+ * with home as its prefix and the n entries as its whole module search path, then run
+ * after_start (Python source, may be NULL) in it; 0 on success, else -1 with the reason in
+ * why. */
+int pncw_start_bundled(void *handle, const char *home, const char *const entries[], int n,
+                       const char *after_start, char *why, size_t why_size);
 
 #endif

@@ -1,0 +1,557 @@
+/* The FMI 2.0 co-simulation API of the pncw-cosim FMUs, over their Python slave.
+ *
+ * Python is the process's own when it has a started one (fmpy, libcosimpy, a Dask worker),
+ * else the interpreter the FMU carries, started once per process in a namespace of its own,
+ * shared by every FMU binary built this way and never finalised (interpreter.h).
+ *
+ * Safety: every call checks its component against the live instances before touching it;
+ * FMU states are keys into the Python side's registry, never pointers followed here; a
+ * Python exception becomes fmi2Error with a logged message; every value handed to Python is
+ * checked (a conversion that fails, such as text that is not UTF-8, is fmi2Error naming the
+ * value, with no exception left pending), and so is every count (nvr larger than the FMU's
+ * variables is refused before any array is read); fmi2Fatal only when the interpreter is
+ * unusable (then no call touches Python), but fmi2Terminate and fmi2FreeInstance succeed
+ * quietly while the host's interpreter is finalised; the host's logger is called with the
+ * GIL released.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "glibc_compat.h"
+#include "interpreter.h"
+#include "slave_bridge.h"
+
+#define MAX_CATEGORIES 1024         /* fmi2SetDebugLogging: more categories than any FMU has */
+#define MAX_STATE_BYTES (64u << 20) /* fmi2DeSerializeFMUstate: far above any state's size */
+
+#define ENTER(component, call)                                                             \
+    Instance *c = registered(component);                                                   \
+    if (!c) return fmi2Error; /* not a live instance of this FMU: touch nothing */         \
+    PyGILState_STATE gil;                                                                  \
+    if (!pncw_gil_take(&gil)) {                                                            \
+        const char *why = pncw_python_why();                                               \
+        log_now(c, fmi2Fatal, "logStatusFatal", "%s: the Python interpreter is unusable%s%s", \
+                call, why[0] ? ": " : "", why);                                            \
+        return fmi2Fatal;                                                                  \
+    }
+
+#define LEAVE(status)                                                                      \
+    P.PyGILState_Release(gil);                                                             \
+    flush_log(c);                                                                          \
+    return status;
+
+/* --- FMI 2.0: the common functions ---------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+/* fmuResourceLocation as a path: file:/, file:// and file:/// URIs, every %XX decoded. */
+static char *resource_path(const char *uri) {
+    if (!uri) return NULL;
+    const char *path = uri;
+    if (!strncmp(path, "file:", 5)) {
+        path += 5;
+        if (!strncmp(path, "//", 2)) {
+            path += 2;
+            if (!strncmp(path, "localhost/", 10)) path += 9;
+            else if (*path != '/') return NULL; /* a remote host */
+        }
+    }
+    char *out = malloc(strlen(path) + 1);
+    if (!out) return NULL;
+    size_t n = 0;
+    for (const char *p = path; *p; p++) {
+        unsigned int byte;
+        if (p[0] == '%' && p[1] && p[2] && sscanf(p + 1, "%2x", &byte) == 1) {
+            out[n++] = (char)byte;
+            p += 2;
+        } else {
+            out[n++] = *p;
+        }
+    }
+    while (n > 1 && out[n - 1] == '/') n--;
+    out[n] = '\0';
+    return out;
+}
+
+/* The model identifier: the binary's own file name without its extension. */
+static void model_identifier(char *identifier, size_t size) {
+    Dl_info self;
+    identifier[0] = '\0';
+    if (dladdr((void *)fmi2Instantiate, &self) && self.dli_fname) {
+        const char *base = strrchr(self.dli_fname, '/');
+        snprintf(identifier, size, "%s", base ? base + 1 : self.dli_fname);
+        identifier[strcspn(identifier, ".")] = '\0';
+    }
+}
+
+/* Whether the arguments of fmi2Instantiate can make an instance (else logged). */
+static int instantiable(Instance *c, fmi2String instanceName, fmi2Type fmuType,
+                        fmi2String fmuGUID) {
+    if (instanceName && *instanceName && fmuGUID && fmuType == fmi2CoSimulation) return 1;
+    log_now(c, fmi2Error, "logStatusError", "fmi2Instantiate: %s",
+            fmuType != fmi2CoSimulation
+                ? "this FMU supports co-simulation only (fmuType = fmi2CoSimulation)"
+                : "instanceName and fmuGUID must be given");
+    return 0;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn) {
+    Instance *c = calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->name = copy_text(instanceName);
+    if (functions) {
+        c->logger = functions->logger;
+        c->environment = functions->componentEnvironment;
+    }
+    int arguments_ok = instantiable(c, instanceName, fmuType, fmuGUID);
+    char *resources = arguments_ok ? resource_path(fmuResourceLocation) : NULL;
+    if (arguments_ok && !resources)
+        log_now(c, fmi2Error, "logStatusError",
+                "fmi2Instantiate: fmuResourceLocation %s is not a local file URI",
+                fmuResourceLocation ? fmuResourceLocation : "(null)");
+    char start_line[4096] = "";
+    int usable = resources && pncw_python_ensure(resources, start_line, sizeof start_line) == 1;
+    if (start_line[0]) log_now(c, fmi2OK, "logStatusOK", "fmi2Instantiate: %s", start_line);
+    if (resources && !usable)
+        log_now(c, fmi2Fatal, "logStatusFatal", "fmi2Instantiate: %s", pncw_python_why());
+    PyGILState_STATE gil;
+    if (usable && !pncw_gil_take(&gil)) {
+        log_now(c, fmi2Fatal, "logStatusFatal",
+                "fmi2Instantiate: the Python interpreter is unusable");
+        usable = 0;
+    }
+    int made = 0;
+    if (usable) {
+        char identifier[256];
+        model_identifier(identifier, sizeof identifier);
+        made = bridge_adapter(c, resources, instanceName, fmuGUID, identifier, loggingOn,
+                              visible) == 0;
+        P.PyGILState_Release(gil);
+    }
+    free(resources);
+    flush_log(c);
+    if (!made || !registry_add(c)) {
+        if (made) log_now(c, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+        free_instance_memory(c);
+        return NULL;
+    }
+    return c;
+}
+
+/* While the host's interpreter is finalised the instance's Python objects are left to it:
+ * only the C side is freed, quietly. */
+void fmi2FreeInstance(fmi2Component component) {
+    Instance *c = registered(component);
+    if (!c || !registry_remove(c)) return; /* NULL, freed already or not ours: nothing */
+    PyGILState_STATE gil;
+    if (!pncw_python_gone() && pncw_gil_take(&gil)) {
+        bridge_release(c);
+        P.PyGILState_Release(gil);
+    }
+    flush_log(c);
+    free_instance_memory(c);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn,
+                               size_t nCategories, const fmi2String categories[]) {
+    ENTER(component, "fmi2SetDebugLogging")
+    fmi2Status status = fmi2Error;
+    if (nCategories > MAX_CATEGORIES) {
+        log_later(c, "fmi2SetDebugLogging: nCategories = %zu, expected at most %d", nCategories,
+                  MAX_CATEGORIES);
+    } else if (nCategories > 0 && !categories) {
+        log_later(c, "fmi2SetDebugLogging: categories is NULL for nCategories = %zu", nCategories);
+    } else {
+        PyObject *list = text_list(c, categories, nCategories, NULL, "fmi2SetDebugLogging",
+                                   "category");
+        if (list) {
+            PyObject *items[] = {P.PyLong_FromLong(loggingOn), list};
+            status = invoke_with(c, M_SET_DEBUG_LOGGING, 2, items, NULL);
+        }
+    }
+    LEAVE(status)
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    ENTER(component, "fmi2SetupExperiment")
+    PyObject *items[] = {P.PyLong_FromLong(toleranceDefined), P.PyFloat_FromDouble(tolerance),
+                         P.PyFloat_FromDouble(startTime), P.PyLong_FromLong(stopTimeDefined),
+                         P.PyFloat_FromDouble(stopTime)};
+    fmi2Status status = invoke_with(c, M_SETUP_EXPERIMENT, 5, items, NULL);
+    LEAVE(status)
+}
+
+static fmi2Status simple_call(fmi2Component component, int method, const char *call) {
+    ENTER(component, call)
+    fmi2Status status = invoke(c, method, NULL, NULL);
+    LEAVE(status)
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    return simple_call(c, M_ENTER_INIT, "fmi2EnterInitializationMode");
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    return simple_call(c, M_EXIT_INIT, "fmi2ExitInitializationMode");
+}
+
+/* While the host's interpreter is finalised (libcosim freeing its execution as Python
+ * exits, say) there is nothing left to end: fmi2OK, Python untouched, nothing logged. */
+fmi2Status fmi2Terminate(fmi2Component c) {
+    if (registered(c) && pncw_python_gone()) return fmi2OK;
+    return simple_call(c, M_TERMINATE, "fmi2Terminate");
+}
+
+fmi2Status fmi2Reset(fmi2Component component) {
+    ENTER(component, "fmi2Reset")
+    drop_plans(c);
+    fmi2Status status = invoke(c, M_RESET, NULL, NULL);
+    LEAVE(status)
+}
+
+/* --- values --------------------------------------------------------------------------------- */
+
+static PyObject *view(const void *memory, size_t bytes, int flags) {
+    return P.PyMemoryView_FromMemory((char *)memory, (Py_ssize_t)bytes, flags);
+}
+
+/* Whether a call with nvr values lacks its arrays (then an error is queued). */
+static int missing_arrays(Instance *c, size_t nvr, const void *vr, const void *values) {
+    if (nvr == 0 || (vr && values)) return 0;
+    queue_message(c, fmi2Error, "logStatusError", "NULL value-reference or value array");
+    return 1;
+}
+
+/* fmi2Get/SetInteger and Boolean: the references and the host's buffer, writable for a get. */
+static fmi2Status int_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                             const void *values, int method, int writable, const char *call) {
+    ENTER(component, call)
+    fmi2Status status = fmi2OK;
+    if (missing_arrays(c, nvr, vr, values) || !count_fits(c, nvr, call)) {
+        status = fmi2Error;
+    } else if (nvr > 0) {
+        int flags = writable ? PNCW_PYBUF_WRITE : PNCW_PYBUF_READ;
+        PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ),
+                             view(values, nvr * sizeof(fmi2Integer), flags)};
+        status = invoke_with(c, method, 2, items, NULL);
+    }
+    LEAVE(status)
+}
+
+static fmi2Status real_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                              const fmi2Real *values, int kind, const char *call) {
+    ENTER(component, call)
+    fmi2Status status = fmi2OK;
+    if (missing_arrays(c, nvr, vr, values) || !count_fits(c, nvr, call)) {
+        status = fmi2Error;
+    } else if (nvr > 0) {
+        PyObject *plan = real_plan(c, kind, vr, nvr);
+        PyObject *buffer = plan ? view(values, nvr * sizeof *values, kind ? PNCW_PYBUF_READ : PNCW_PYBUF_WRITE) : NULL;
+        PyObject *items[] = {buffer};
+        PyObject *args = buffer ? tuple_of(1, items) : NULL;
+        PyObject *result = args ? P.PyObject_CallObject(plan, args) : NULL;
+        if (args) P.Py_DecRef(args);
+        status = python_status(c, result, call, NULL);
+    }
+    LEAVE(status)
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+    return real_values(c, vr, nvr, value, 0, "fmi2GetReal");
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[]) {
+    return int_values(c, vr, nvr, value, M_GET_INTEGER, 1, "fmi2GetInteger");
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[]) {
+    return int_values(c, vr, nvr, value, M_GET_BOOLEAN, 1, "fmi2GetBoolean");
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    return real_values(c, vr, nvr, value, 1, "fmi2SetReal");
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[]) {
+    return int_values(c, vr, nvr, value, M_SET_INTEGER, 0, "fmi2SetInteger");
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[]) {
+    return int_values(c, vr, nvr, value, M_SET_BOOLEAN, 0, "fmi2SetBoolean");
+}
+
+fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+    ENTER(component, "fmi2GetString")
+    fmi2Status status = fmi2OK;
+    if (missing_arrays(c, nvr, vr, value) || !count_fits(c, nvr, "fmi2GetString")) {
+        status = fmi2Error;
+    } else if (nvr > 0) {
+        PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ)};
+        status = invoke_with(c, M_GET_STRING, 1, items, NULL);
+        PyObject *strings = status <= fmi2Warning ? P.PyObject_GetAttrString(c->adapter, "strings") : NULL;
+        Py_ssize_t n = strings ? P.PyList_Size(strings) : -1;
+        if (status <= fmi2Warning && (n != (Py_ssize_t)nvr || !copy_strings(c, strings, nvr))) {
+            P.PyErr_Clear();
+            queue_message(c, fmi2Error, "logStatusError",
+                          "fmi2GetString: the slave's strings could not be read (or memory is short)");
+            status = fmi2Error;
+        } else if (strings) {
+            for (size_t i = 0; i < nvr; i++) value[i] = c->strings[i];
+        }
+        if (strings) P.Py_DecRef(strings);
+    }
+    LEAVE(status)
+}
+
+fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+    ENTER(component, "fmi2SetString")
+    fmi2Status status = fmi2OK;
+    if (missing_arrays(c, nvr, vr, value) || !count_fits(c, nvr, "fmi2SetString")) {
+        status = fmi2Error;
+    } else if (nvr > 0) {
+        PyObject *list = text_list(c, value, nvr, vr, "fmi2SetString", "value");
+        status = fmi2Error;
+        if (list) {
+            PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ), list};
+            status = invoke_with(c, M_SET_STRING, 2, items, NULL);
+        }
+    }
+    LEAVE(status)
+}
+
+/* --- stepping ------------------------------------------------------------------------------- */
+
+fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    ENTER(component, "fmi2DoStep")
+    PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
+                         P.PyFloat_FromDouble(communicationStepSize),
+                         P.PyLong_FromLong(noSetFMUStatePriorToCurrentPoint)};
+    fmi2Status status = invoke_with(c, M_DO_STEP, 3, items, NULL);
+    LEAVE(status)
+}
+
+fmi2Status fmi2CancelStep(fmi2Component component) {
+    Instance *c = registered(component);
+    if (!c) return fmi2Error;
+    log_now(c, fmi2Error, "logStatusError", "fmi2CancelStep: doStep never returns fmi2Pending");
+    return fmi2Error;
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component component, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[],
+                                       const fmi2Real value[]) {
+    (void)vr, (void)nvr, (void)order, (void)value;
+    Instance *c = registered(component);
+    if (!c) return fmi2Error;
+    log_now(c, fmi2Error, "logStatusError",
+            "fmi2SetRealInputDerivatives: the FMU does not interpolate inputs "
+            "(canInterpolateInputs = false)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
+    (void)vr, (void)nvr, (void)order, (void)value;
+    Instance *c = registered(component);
+    if (!c) return fmi2Error;
+    log_now(c, fmi2Error, "logStatusError",
+            "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder = 0)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown[],
+                                        size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    (void)vUnknown, (void)nUnknown, (void)vKnown, (void)nKnown, (void)dvKnown, (void)dvUnknown;
+    Instance *c = registered(component);
+    if (!c) return fmi2Error;
+    log_now(c, fmi2Error, "logStatusError",
+            "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative = false)");
+    return fmi2Error;
+}
+
+/* --- FMU states: keys into the Python side's registry ---------------------------------------- */
+
+static PyObject *key_object(fmi2FMUstate state) {
+    return P.PyLong_FromUnsignedLongLong((unsigned long long)(uintptr_t)state);
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *state) {
+    ENTER(component, "fmi2GetFMUstate")
+    fmi2Status status;
+    if (!state) {
+        queue_message(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: state is NULL");
+        status = fmi2Error;
+    } else if (*state) { /* the host reuses a state it holds */
+        PyObject *items[] = {key_object(*state)};
+        status = invoke_with(c, M_UPDATE_STATE, 1, items, NULL);
+    } else {
+        PyObject *key = NULL;
+        status = invoke(c, M_GET_STATE, NULL, &key);
+        if (key) status = state_of_key(c, status, key, state, "fmi2GetFMUstate");
+    }
+    LEAVE(status)
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate state) {
+    ENTER(component, "fmi2SetFMUstate")
+    PyObject *items[] = {key_object(state)};
+    fmi2Status status = invoke_with(c, M_SET_STATE, 1, items, NULL);
+    LEAVE(status)
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *state) {
+    ENTER(component, "fmi2FreeFMUstate")
+    fmi2Status status = fmi2OK;
+    if (state && *state) {
+        PyObject *items[] = {key_object(*state)};
+        status = invoke_with(c, M_FREE_STATE, 1, items, NULL);
+        if (status <= fmi2Warning) *state = NULL;
+    }
+    LEAVE(status)
+}
+
+/* With the GIL held: the serialized bytes of state into c->serialized. */
+static fmi2Status serialize(Instance *c, fmi2FMUstate state) {
+    if (c->serialized && c->serialized_key == (uintptr_t)state) return fmi2OK;
+    PyObject *items[] = {key_object(state)};
+    PyObject *bytes = NULL;
+    fmi2Status status = invoke_with(c, M_SERIALIZE_STATE, 1, items, &bytes);
+    if (bytes) {
+        char *data = NULL;
+        Py_ssize_t size = 0;
+        if (status <= fmi2Warning && P.PyBytes_AsStringAndSize(bytes, &data, &size) == 0) {
+            free(c->serialized);
+            c->serialized = malloc(size > 0 ? (size_t)size : 1);
+            if (c->serialized) {
+                memcpy(c->serialized, data, (size_t)size);
+                c->serialized_size = (size_t)size;
+                c->serialized_key = (uintptr_t)state;
+            } else {
+                status = fmi2Error;
+            }
+        }
+        P.PyErr_Clear();
+        P.Py_DecRef(bytes);
+    }
+    return status;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate state, size_t *size) {
+    ENTER(component, "fmi2SerializedFMUstateSize")
+    free(c->serialized);
+    c->serialized = NULL; /* the state may have changed since: measure it now */
+    fmi2Status status = size ? serialize(c, state) : fmi2Error;
+    if (status <= fmi2Warning) *size = c->serialized_size;
+    LEAVE(status)
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate state, fmi2Byte serialized[],
+                                 size_t size) {
+    ENTER(component, "fmi2SerializeFMUstate")
+    fmi2Status status = serialized ? serialize(c, state) : fmi2Error;
+    if (status <= fmi2Warning && size < c->serialized_size) {
+        queue_message(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: the buffer is too small");
+        status = fmi2Error;
+    } else if (status <= fmi2Warning) {
+        memcpy(serialized, c->serialized, c->serialized_size);
+    }
+    free(c->serialized);
+    c->serialized = NULL;
+    LEAVE(status)
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serialized[], size_t size,
+                                   fmi2FMUstate *state) {
+    ENTER(component, "fmi2DeSerializeFMUstate")
+    fmi2Status status = fmi2Error;
+    if (!state || (!serialized && size)) {
+        queue_message(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: NULL argument");
+    } else if (size > MAX_STATE_BYTES) {
+        log_later(c, "fmi2DeSerializeFMUstate: size = %zu bytes, more than any state of this FMU "
+                  "(at most %u)", size, MAX_STATE_BYTES);
+    } else {
+        PyObject *items[] = {P.PyBytes_FromStringAndSize(serialized ? serialized : "", (Py_ssize_t)size)};
+        PyObject *key = NULL;
+        status = invoke_with(c, M_DESERIALIZE_STATE, 1, items, &key);
+        if (key) status = state_of_key(c, status, key, state, "fmi2DeSerializeFMUstate");
+    }
+    LEAVE(status)
+}
+
+/* --- status queries ------------------------------------------------------------------------- */
+
+fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value) {
+    (void)s, (void)value;
+    Instance *c = registered(component);
+    if (!c) return fmi2Error;
+    log_now(c, fmi2Error, "logStatusError", "fmi2GetStatus: no asynchronous step is pending");
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
+    ENTER(component, "fmi2GetRealStatus")
+    fmi2Status status = fmi2Error;
+    if (!value) {
+        log_later(c, "fmi2GetRealStatus: value is NULL");
+    } else {
+        PyObject *items[] = {P.PyLong_FromLong((long)s)};
+        PyObject *time = NULL;
+        status = invoke_with(c, M_REAL_STATUS, 1, items, &time);
+        if (time) {
+            double t = P.PyFloat_AsDouble(time);
+            if (t == -1.0 && P.PyErr_Occurred()) {
+                P.PyErr_Clear();
+                log_later(c, "fmi2GetRealStatus: the slave's time is not a number");
+                status = fmi2Error;
+            } else if (status <= fmi2Warning) {
+                *value = t;
+            }
+            P.Py_DecRef(time);
+        }
+    }
+    LEAVE(status)
+}
+
+static fmi2Status no_status(fmi2Component component, const char *call) {
+    Instance *c = registered(component);
+    if (!c) return fmi2Error;
+    log_now(c, fmi2Error, "logStatusError", "%s: no asynchronous step is pending", call);
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetIntegerStatus");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetBooleanStatus");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetStringStatus");
+}

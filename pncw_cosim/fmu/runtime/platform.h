@@ -1,0 +1,61 @@
+/* What the runtime needs of the operating system, behind one small interface (POSIX here,
+ * platform_posix.c; the win64 port adds platform_win32.c): loading libraries into a
+ * namespace of their own, files in memory, private folders, process liveness. */
+#ifndef PNCW_PLATFORM_H
+#define PNCW_PLATFORM_H
+
+#include <stddef.h>
+
+#define PNCW_WHY 512 /* room for one reason */
+
+/* --- libraries ---------------------------------------------------------------------------- */
+
+/* A new link-map namespace whose first object (its global scope) loads, in order, the
+ * libraries at paths (each a path another process cannot change under us); the handle of
+ * that first object, its namespace in *namespace_id, or NULL with the reason in why. */
+void *pncw_load_namespace(const char *const paths[], int n, long *namespace_id, char *why,
+                          size_t why_size);
+
+/* The handle of path, already loaded in namespace namespace_id; NULL if it is not. */
+void *pncw_loaded_in(long namespace_id, const char *path);
+
+/* --- files in memory ---------------------------------------------------------------------- */
+
+/* Whether an executable memfd can be made here; else 0 with the reason in why. */
+int pncw_memory_usable(char *why, size_t why_size);
+
+/* A sealed, executable in-memory copy of the file at path: its descriptor (close-on-exec),
+ * or -1 with errno set. */
+int pncw_memory_copy(const char *path, const char *name);
+
+/* The path through which a descriptor of this process is opened: /proc/self/fd/N. */
+void pncw_descriptor_path(int fd, char *path, size_t size);
+
+/* --- folders ------------------------------------------------------------------------------ */
+
+/* Whether folder can hold a private copy that runs (exists, writable, not read-only, not
+ * mounted noexec, not writable by others without the sticky bit); else 0, why says so. */
+int pncw_folder_usable(const char *folder, char *why, size_t why_size);
+
+/* Whether folder's files can be mapped executable (not mounted noexec); else 0, why. */
+int pncw_folder_executable(const char *folder, char *why, size_t why_size);
+
+/* Remove the private folders named prefix<pid>-XXXXXX in root that the current user's dead
+ * processes left (pid gone, or its process started after the folder changed last: a reused
+ * pid), and their lock files prefix<pid>[-n].lock; never following a link, never another
+ * user's entry. The count removed. */
+int pncw_reclaim(const char *root, const char *prefix);
+
+/* A new folder root/prefix<pid>-XXXXXX, mode 0700, into folder; 0, or -1 with errno. */
+int pncw_private_folder(const char *root, const char *prefix, char *folder, size_t size);
+
+/* Copy the tree from into the existing folder to (files and folders only, links skipped). */
+int pncw_copy_tree(const char *from, const char *to);
+
+/* Remove the tree at path, never following a link. */
+void pncw_remove_tree(const char *path);
+
+/* Whether path names a readable file. */
+int pncw_readable(const char *path);
+
+#endif
