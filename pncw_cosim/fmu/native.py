@@ -1,5 +1,8 @@
 """The Python half of the native FMI 2.0 runtime: what its C binary calls on each instance.
 
+The methods the C side calls, their arguments and what they return are written once, in
+runtime/contract.h (tests/test_runtime_contract.py checks this module against it).
+
 Every method returns an fmi2Status code, with :data:`LOG_PENDING` added while log messages
 wait for :meth:`Adapter.take_log`, and never raises: a refused call is fmi2Error with a
 logged message naming the call, the variable and the value, and nothing changed. Value

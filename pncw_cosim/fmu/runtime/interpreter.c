@@ -52,6 +52,10 @@ __attribute__((visibility("default"))) PncwShared pncw_runtime_shared = {
 
 PythonApi P;
 static int api_ready = 0;                 /* P filled from the shared libpython handle */
+/* The namespace's own libc sets up its per-thread ctype tables only in threads it starts:
+ * a host's thread calls this before it first runs the bundled Python (else isalpha & co.
+ * read through a NULL table). NULL for a host's interpreter. */
+static void (*namespace_thread_init)(void);
 static __thread int thread_has_state = 0; /* this thread's Python thread state is kept */
 
 static PncwShared *shared(void) {
@@ -435,6 +439,8 @@ int pncw_python_ensure(const char *resources, char *start_line, size_t size) {
         api_ready = missing == NULL;
         if (missing) state = UNUSABLE;
     }
+    if (state == USABLE && s->kind == BUNDLED && !namespace_thread_init)
+        namespace_thread_init = (void (*)(void))dlsym(s->libpython, "__ctype_init");
     pthread_mutex_unlock(&s->lock);
     return state;
 }
@@ -453,6 +459,7 @@ static int python_usable(void) {
 int pncw_gil_take(PyGILState_STATE *gil) {
     if (!python_usable()) return 0;
     if (!thread_has_state) {
+        if (namespace_thread_init) namespace_thread_init();
         PyGILState_STATE first = P.PyGILState_Ensure();
         thread_has_state = 1;
         if (first == PNCW_GIL_UNLOCKED) P.PyEval_SaveThread(); /* keep it, release the GIL */
