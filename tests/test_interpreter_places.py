@@ -19,19 +19,40 @@ import numpy as np
 import pytest
 from fmi_host import ROOT
 from fmpy import read_model_description
-from test_no_crash import probe_host as _probe_host_fixture  # noqa: F401  (probe_host)
-from test_standalone import CC, _extract, _plan
-from test_standalone import csv_host as _csv_host_fixture  # noqa: F401  (csv_host)
+from test_standalone import CC, HOSTS, _extract, _plan
 
 from pncw_cosim.studies.reference_results import CASES, read_csv
 
 NAME = "ServoValve"
 MEMFD_SYSCTL = Path("/proc/sys/vm/memfd_noexec")
+HOLD = Path("/media")  # a mount point outside /tmp, used only inside the test's namespaces
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler for the test hosts")
+
+
+def _compiled(folder: Path, source: str) -> Path:
+    import fmpy
+
+    exe = folder / Path(source).stem
+    headers = Path(fmpy.__file__).parent / "c-code"
+    command = [CC, "-O2", "-I", str(headers), "-o", str(exe), str(HOSTS / source)]
+    subprocess.run([*command, "-ldl", "-lpthread"], check=True)
+    return exe
+
+
+@pytest.fixture(scope="module")
+def csv_host(tmp_path_factory):
+    return _compiled(tmp_path_factory.mktemp("hosts"), "csv_host.c")
+
+
+@pytest.fixture(scope="module")
+def probe_host(tmp_path_factory):
+    return _compiled(tmp_path_factory.mktemp("hosts"), "probe_host.c")
 
 
 def _can_unshare() -> bool:
     if os.geteuid() != 0 or shutil.which("unshare") is None or not MEMFD_SYSCTL.exists():
+        return False
+    if not HOLD.is_dir():
         return False
     probe = ["unshare", "-m", "-p", "-f", "--mount-proc", "true"]
     return subprocess.run(probe, capture_output=True).returncode == 0
@@ -47,11 +68,11 @@ def _servo(fmus, folder: Path) -> tuple[list[str], Path]:
     md = read_model_description(str(fmus[NAME]))
     _extract(fmus[NAME], folder)
     variables = {v.name: v for v in md.modelVariables}
-    expected = read_csv(ROOT / "fmus" / NAME / "out.csv")
     inputs = [k for k in read_csv(ROOT / "fmus" / NAME / "in.csv") if k != "time"]
-    outputs = [k for k in expected if k != "time"]
+    outputs = _real_outputs(fmus)
     out = folder.parent / "out.csv"
-    assert not CASES[NAME][0]  # no start values to pass
+    options = [f"{variables[k].valueReference}={v}" for k, v in CASES[NAME][0].items()]
+    assert all(variables[k].type == "Integer" for k in CASES[NAME][0])
     return [
         str(folder / "binaries" / "linux64" / f"{NAME}.so"),
         "file://" + urllib.parse.quote(str(folder / "resources")),
@@ -62,13 +83,21 @@ def _servo(fmus, folder: Path) -> tuple[list[str], Path]:
         str(CASES[NAME][1]),
         ",".join(str(variables[k].valueReference) for k in inputs),
         ",".join(str(variables[k].valueReference) for k in outputs),
+        *options,
     ], out
 
 
-def _equals_reference(out: Path) -> None:
+def _real_outputs(fmus) -> list[str]:
+    types = {v.name: v.type for v in read_model_description(str(fmus[NAME])).modelVariables}
+    expected = read_csv(ROOT / "fmus" / NAME / "out.csv")
+    return [k for k in expected if k != "time" and types[k] == "Real"]
+
+
+def _equals_reference(out: Path, fmus) -> None:
     expected = read_csv(ROOT / "fmus" / NAME / "out.csv")
     got = np.loadtxt(out, delimiter=",", ndmin=2)
-    for j, key in enumerate([k for k in expected if k != "time"], start=1):
+    np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)
+    for j, key in enumerate(_real_outputs(fmus), start=1):
         np.testing.assert_allclose(got[:, j], expected[key], rtol=1e-9, atol=1e-12, err_msg=key)
 
 
@@ -99,6 +128,18 @@ def _hardened(lines: list[str], tmp_path: Path) -> subprocess.CompletedProcess:
     return proc
 
 
+def _fresh_tmp(tmp_path: Path, read_only: bool = False) -> list[str]:
+    """Shell lines putting a fresh tmpfs on /tmp (read-only if asked), the test's own folder
+    (below /tmp) kept visible and writable."""
+    lines = [
+        f"mount --bind {tmp_path} {HOLD}",
+        "mount -t tmpfs tmpfs /tmp",
+        f"mkdir -p {tmp_path}",
+        f"mount --bind {HOLD} {tmp_path}",
+    ]
+    return lines + (["mount -o remount,ro /tmp"] if read_only else [])
+
+
 def _no_lock_files(*folders: Path) -> None:
     for folder in folders:
         assert not list(folder.glob("pncw-cosim-python-*.lock")), folder
@@ -112,7 +153,7 @@ def test_the_default_start_is_from_memory_and_leaves_nothing(fmus, csv_host, tmp
     proc = subprocess.run([str(csv_host), *args], env=env, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stderr.count("runs from memory (sealed memfds): nothing of it on disk") == 1
-    _equals_reference(out)
+    _equals_reference(out, fmus)
     assert list(tmpdir.iterdir()) == []  # nothing written to the host's TMPDIR
 
 
@@ -120,19 +161,19 @@ def test_the_default_start_is_from_memory_and_leaves_nothing(fmus, csv_host, tmp
 PLACES = {
     "TMPDIR": ([], ["runs from the private folder {tmpdir}/pncw-cosim-python-"]),
     "/tmp as TMPDIR is noexec": (
-        ["mount -t tmpfs -o noexec tmpfs {tmpdir}", "mount -t tmpfs tmpfs /tmp"],
+        ["fresh /tmp", "mount -t tmpfs -o noexec tmpfs {tmpdir}"],
         ["runs from the private folder /tmp/pncw-cosim-python-", "TMPDIR {tmpdir}: mounted noexec"],
     ),
     "/tmp as TMPDIR is missing": (
-        ["mount -t tmpfs tmpfs /tmp"],
+        ["fresh /tmp"],
         ["runs from the private folder /tmp/", "TMPDIR {tmpdir}/missing: missing"],
     ),
     "XDG_RUNTIME_DIR as /tmp is read-only": (
-        ["mount -t tmpfs -o noexec tmpfs {tmpdir}", "mount -t tmpfs -o ro tmpfs /tmp"],
+        ["read-only /tmp", "mount -t tmpfs -o noexec tmpfs {tmpdir}"],
         ["runs from the private folder {xdg}/pncw-cosim-python-", "; /tmp: read-only"],
     ),
     "the extraction folder": (
-        ["mount -t tmpfs -o noexec tmpfs {tmpdir}", "mount -t tmpfs -o ro tmpfs /tmp"],
+        ["read-only /tmp", "mount -t tmpfs -o noexec tmpfs {tmpdir}"],
         ["runs from the FMU's extraction folder", "do not delete it", "XDG_RUNTIME_DIR: not set"],
     ),
 }
@@ -148,7 +189,14 @@ def test_without_memfd_the_next_place_that_works_serves(fmus, csv_host, tmp_path
     mounts, expected = PLACES[case]
     given = tmpdir / "missing" if "missing" in case else tmpdir
     keep = xdg if "XDG" in case else None
-    lines = [m.format(tmpdir=tmpdir) for m in mounts] + [_host([str(csv_host), *args], given, keep)]
+    lines = []
+    for mount in mounts:
+        if mount.endswith("/tmp"):
+            lines += _fresh_tmp(tmp_path, read_only=mount.startswith("read-only"))
+        else:
+            lines.append(mount.format(tmpdir=tmpdir))
+    host = shutil.copy(csv_host, tmp_path)  # the session's hosts are below the covered /tmp
+    lines.append(_host([str(host), *args], given, keep))
     proc = _hardened(lines, tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     start = [line for line in proc.stderr.splitlines() if "the bundled CPython" in line]
@@ -156,7 +204,7 @@ def test_without_memfd_the_next_place_that_works_serves(fmus, csv_host, tmp_path
     assert "not from memory: vm.memfd_noexec = 2 forbids an executable memfd" in start[0]
     for part in expected:
         assert part.format(tmpdir=tmpdir, xdg=xdg) in start[0], start[0]
-    _equals_reference(out)
+    _equals_reference(out, fmus)
     for folder in (tmpdir, xdg):  # removed at exit (the tmpfs mounts are gone with the host)
         assert not list(folder.glob("pncw-cosim-python-*")), folder
     _no_lock_files(tmpdir, xdg)
@@ -167,12 +215,14 @@ def test_when_no_place_works_one_refusal_names_each(fmus, csv_host, tmp_path):
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()
     args, _ = _servo(fmus, tmp_path / "fmu")
+    host = shutil.copy(csv_host, tmp_path)
+    python = tmp_path / "fmu" / "resources" / "python"
     lines = [
+        *_fresh_tmp(tmp_path, read_only=True),
         f"mount -t tmpfs -o noexec tmpfs {tmpdir}",
-        "mount -t tmpfs -o ro tmpfs /tmp",
-        f"mount --bind {tmp_path / 'fmu'} {tmp_path / 'fmu'}",
-        f"mount -o remount,bind,noexec {tmp_path / 'fmu'}",
-        _host([str(csv_host), *args], tmpdir),
+        f"mount --bind {python} {python}",  # the binary runs, its interpreter's folder does not
+        f"mount -o remount,bind,noexec {python}",
+        _host([str(host), *args], tmpdir),
     ]
     proc = _hardened(lines, tmp_path)
     assert proc.returncode == 4, proc.stderr[-2000:]  # csv_host: fmi2Instantiate failed
@@ -219,7 +269,7 @@ def test_a_killed_hosts_folder_is_reclaimed_but_no_other_users_nor_a_link(
     ]
     proc = _hardened(lines, tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    _equals_reference(out)
+    _equals_reference(out, fmus)
     killed = Path((tmp_path / "killed.txt").read_text().strip())
     pid = (tmp_path / "pid.txt").read_text().strip()
     assert killed.name.startswith(f"pncw-cosim-python-{pid}-") and not killed.exists()
@@ -232,20 +282,23 @@ def test_a_killed_hosts_folder_is_reclaimed_but_no_other_users_nor_a_link(
 
 
 def test_five_binaries_in_one_host_share_one_bundled_interpreter(fmu_dir, tmp_path):
-    import fmpy
-
     from pncw_cosim.master import load_scenario
 
-    exe = tmp_path / "rig_master"
-    headers = Path(fmpy.__file__).parent / "c-code"
-    source = Path(__file__).parent / "hosts" / "rig_master.c"
-    subprocess.run([CC, "-O2", "-I", str(headers), "-o", str(exe), str(source), "-ldl"], check=True)
+    exe = _compiled(tmp_path, "rig_master.c")
     scenario = load_scenario(ROOT / "scenarios" / "active.toml", fmu_dir=fmu_dir)
     folders = {n: _extract(i.path, tmp_path / n) for n, i in scenario.instances.items()}
     binaries = {i.model_identifier for i in scenario.instances.values()}
-    assert len(binaries) == 5
+    lines = _plan(scenario, folders, 50).splitlines()
+    n, h, count = lines[0].split()
+    # the fifth binary: a Trajectory player beside the rig, stepped last, wired to nothing
+    player = _extract(fmu_dir / "Trajectory.fmu", tmp_path / "player")
+    uri = "file://" + urllib.parse.quote(str(player / "resources"))
+    guid = read_model_description(str(fmu_dir / "Trajectory.fmu")).guid
+    block = [f"{player / 'binaries' / 'linux64' / 'Trajectory.so'} {uri} {guid} 1 0", "0", "0", "0"]
+    lines = [f"{n} {h} {int(count) + 1}", *lines[1:-2], *block, f"{lines[-2]} {count}", lines[-1]]
+    assert len(binaries | {"Trajectory"}) == 5
     plan = tmp_path / "plan.txt"
-    plan.write_text(_plan(scenario, folders, 50))
+    plan.write_text("\n".join(lines) + "\n")
     env = {"PATH": "/usr/bin:/bin", "TMPDIR": str(tmp_path)}
     proc = subprocess.run(
         [str(exe), str(plan), "product"], env=env, capture_output=True, text=True, timeout=300
