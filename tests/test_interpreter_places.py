@@ -9,6 +9,7 @@ executable memfd, tmpfs mounts make a folder noexec or read-only."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -332,3 +333,36 @@ def test_a_python_host_freeing_its_execution_at_exit_logs_no_fatal(fmu_dir, tmp_
     report = proc.stdout + proc.stderr
     assert proc.returncode == 0 and "simulated" in proc.stdout, report[-2000:]
     assert "Fatal" not in report and "unusable" not in report, report[-2000:]
+
+
+def _a_system_libz() -> Path | None:
+    found = [Path(p) / "libz.so.1" for p in ("/lib/x86_64-linux-gnu", "/usr/lib64", "/lib64")]
+    return next((p for p in found if p.is_file()), None)
+
+
+@pytest.mark.skipif(_a_system_libz() is None, reason="no libz.so.1 to carry")
+@pytest.mark.parametrize("place", ["memory", "folder"])
+def test_carried_libraries_are_loaded_into_the_namespace_first(fmus, csv_host, tmp_path, place):
+    if place == "folder" and not _can_unshare():
+        pytest.skip("needs root, unshare -m -p and vm.memfd_noexec (Linux 6.3)")
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    args, out = _servo(fmus, tmp_path / "fmu")
+    python = tmp_path / "fmu" / "resources" / "python"
+    (python / "lib").mkdir()
+    shutil.copy(_a_system_libz(), python / "lib" / "libz.so.1")  # as the build carries them
+    (python / "libraries.txt").write_text("libz.so.1\n")
+    command = _host([str(csv_host), *args], tmpdir).replace("env -i", "env -i LD_DEBUG=files")
+    if place == "memory":
+        proc = subprocess.run(["sh", "-c", command], capture_output=True, text=True)
+    else:
+        proc = _hardened([command], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    _equals_reference(out, fmus)
+    # the first object of the new namespace [1] needs the carried library, then libpython
+    loads = re.findall(r"file=(\S+) \[1\];\s+needed by (\S+) \[1\]", proc.stderr)
+    anchor = loads[0][1]
+    needed = list(dict.fromkeys(f for f, by in loads if by == anchor))
+    assert anchor.startswith("/proc/self/fd/") and len(needed) == 2, loads[:4]
+    if place == "folder":
+        assert needed[0].endswith("/lib/libz.so.1") and needed[1].endswith("libpython3.11.so.1.0")
