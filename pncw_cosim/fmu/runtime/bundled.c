@@ -16,11 +16,11 @@
 int pncw_start_bundled(void *handle, const char *home, const char *const entries[], int n,
                        const char *after_start, char *why, size_t why_size);
 
-#define RESOLVE(name)                                                                      \
-    __typeof__(name) *p_##name = (__typeof__(name) *)dlsym(handle, #name);                 \
-    if (!p_##name) {                                                                       \
-        snprintf(why, why_size, "the bundled libpython has no %s", #name);               \
-        return -1;                                                                         \
+#define RESOLVE(name)                                                      \
+    __typeof__(name) *p_##name = (__typeof__(name) *)dlsym(handle, #name); \
+    if (!p_##name) {                                                       \
+        snprintf(why, why_size, "the bundled libpython has no %s", #name); \
+        return -1;                                                         \
     }
 
 static int failed(PyStatus status, const char *step, char *why, size_t why_size) {

@@ -15,8 +15,8 @@
 #ifndef PNCW_CONTRACT_H
 #define PNCW_CONTRACT_H
 
-#define PNCW_LOG_PENDING 0x100 /* added to a status while take_log has messages */
-#define PNCW_INSTANTIATE_ARGUMENTS 6 /* bootstrap.instantiate's parameters */
+#define PNCW_LOG_PENDING           0x100 /* added to a status while take_log has messages */
+#define PNCW_INSTANTIATE_ARGUMENTS 6     /* bootstrap.instantiate's parameters */
 
 /* X(id, method name, parameter count, "the arguments", "what it returns") */
 #define PNCW_ADAPTER_METHODS(X)                                                                \
@@ -49,12 +49,12 @@
     X(M_REAL_STATUS, "real_status", 1, "(kind: int)", "(status, time: float)")                 \
     X(M_TAKE_LOG, "take_log", 0, "()", "list of (status: int, category: str, text: str)")      \
     X(M_REAL_PLAN, "real_plan", 2, "(vrs: view of uint32, call: 'get' or 'set')",              \
-      "a callable plan(values: view of double), writable for 'get', returning a status")      \
+      "a callable plan(values: view of double), writable for 'get', returning a status")       \
     X(M_FREE_INSTANCE, "free_instance", 0, "()", "status")
 
 /* X(attribute name, "what it holds"): read once after instantiate, and after get_string */
-#define PNCW_ADAPTER_ATTRIBUTES(X)                                                             \
-    X("n_variables", "int: the FMU's variable count (a larger nvr is refused in C)")           \
+#define PNCW_ADAPTER_ATTRIBUTES(X)                                                   \
+    X("n_variables", "int: the FMU's variable count (a larger nvr is refused in C)") \
     X("strings", "list[bytes]: get_string's results")
 
 #define PNCW_METHOD_ID(id, name, n, args, returns) id,

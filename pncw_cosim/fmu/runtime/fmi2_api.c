@@ -26,23 +26,23 @@
 #include "interpreter.h"
 #include "slave_bridge.h"
 
-#define MAX_CATEGORIES 1024         /* fmi2SetDebugLogging: more categories than any FMU has */
+#define MAX_CATEGORIES  1024        /* fmi2SetDebugLogging: more categories than any FMU has */
 #define MAX_STATE_BYTES (64u << 20) /* fmi2DeSerializeFMUstate: far above any state's size */
 
-#define ENTER(component, call)                                                             \
-    Instance *c = registered(component);                                                   \
-    if (!c) return fmi2Error; /* not a live instance of this FMU: touch nothing */         \
-    PyGILState_STATE gil;                                                                  \
-    if (!pncw_gil_take(&gil)) {                                                            \
-        const char *why = pncw_python_why();                                               \
+#define ENTER(component, call)                                                                \
+    Instance *c = registered(component);                                                      \
+    if (!c) return fmi2Error; /* not a live instance of this FMU: touch nothing */            \
+    PyGILState_STATE gil;                                                                     \
+    if (!pncw_gil_take(&gil)) {                                                               \
+        const char *why = pncw_python_why();                                                  \
         log_now(c, fmi2Fatal, "logStatusFatal", "%s: the Python interpreter is unusable%s%s", \
-                call, why[0] ? ": " : "", why);                                            \
-        return fmi2Fatal;                                                                  \
+                call, why[0] ? ": " : "", why);                                               \
+        return fmi2Fatal;                                                                     \
     }
 
-#define LEAVE(status)                                                                      \
-    P.PyGILState_Release(gil);                                                             \
-    flush_log(c);                                                                          \
+#define LEAVE(status)          \
+    P.PyGILState_Release(gil); \
+    flush_log(c);              \
     return status;
 
 /* --- FMI 2.0: the common functions ---------------------------------------------------------- */
@@ -59,8 +59,10 @@ static char *resource_path(const char *uri) {
         path += 5;
         if (!strncmp(path, "//", 2)) {
             path += 2;
-            if (!strncmp(path, "localhost/", 10)) path += 9;
-            else if (*path != '/') return NULL; /* a remote host */
+            if (!strncmp(path, "localhost/", 10))
+                path += 9;
+            else if (*path != '/')
+                return NULL; /* a remote host */
         }
     }
     char *out = malloc(strlen(path) + 1);
@@ -162,8 +164,8 @@ void fmi2FreeInstance(fmi2Component component) {
     free_instance_memory(c);
 }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn,
-                               size_t nCategories, const fmi2String categories[]) {
+fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
     ENTER(component, "fmi2SetDebugLogging")
     fmi2Status status = fmi2Error;
     if (nCategories > MAX_CATEGORIES) {
@@ -172,8 +174,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn,
     } else if (nCategories > 0 && !categories) {
         log_later(c, "fmi2SetDebugLogging: categories is NULL for nCategories = %zu", nCategories);
     } else {
-        PyObject *list = text_list(c, categories, nCategories, NULL, "fmi2SetDebugLogging",
-                                   "category");
+        PyObject *list =
+            text_list(c, categories, nCategories, NULL, "fmi2SetDebugLogging", "category");
         if (list) {
             PyObject *items[] = {P.PyLong_FromLong(loggingOn), list};
             status = invoke_with(c, M_SET_DEBUG_LOGGING, 2, items, NULL);
@@ -183,8 +185,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn,
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined,
-                               fmi2Real tolerance, fmi2Real startTime,
-                               fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+                               fmi2Real tolerance, fmi2Real startTime, fmi2Boolean stopTimeDefined,
+                               fmi2Real stopTime) {
     ENTER(component, "fmi2SetupExperiment")
     PyObject *items[] = {P.PyLong_FromLong(toleranceDefined), P.PyFloat_FromDouble(tolerance),
                          P.PyFloat_FromDouble(startTime), P.PyLong_FromLong(stopTimeDefined),
@@ -258,7 +260,9 @@ static fmi2Status real_values(fmi2Component component, const fmi2ValueReference 
         status = fmi2Error;
     } else if (nvr > 0) {
         PyObject *plan = real_plan(c, kind, vr, nvr);
-        PyObject *buffer = plan ? view(values, nvr * sizeof *values, kind ? PNCW_PYBUF_READ : PNCW_PYBUF_WRITE) : NULL;
+        PyObject *buffer =
+            plan ? view(values, nvr * sizeof *values, kind ? PNCW_PYBUF_READ : PNCW_PYBUF_WRITE)
+                 : NULL;
         PyObject *items[] = {buffer};
         PyObject *args = buffer ? tuple_of(1, items) : NULL;
         PyObject *result = args ? P.PyObject_CallObject(plan, args) : NULL;
@@ -307,12 +311,14 @@ fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[],
     } else if (nvr > 0) {
         PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ)};
         status = invoke_with(c, M_GET_STRING, 1, items, NULL);
-        PyObject *strings = status <= fmi2Warning ? P.PyObject_GetAttrString(c->adapter, "strings") : NULL;
+        PyObject *strings =
+            status <= fmi2Warning ? P.PyObject_GetAttrString(c->adapter, "strings") : NULL;
         Py_ssize_t n = strings ? P.PyList_Size(strings) : -1;
         if (status <= fmi2Warning && (n != (Py_ssize_t)nvr || !copy_strings(c, strings, nvr))) {
             P.PyErr_Clear();
-            queue_message(c, fmi2Error, "logStatusError",
-                          "fmi2GetString: the slave's strings could not be read (or memory is short)");
+            queue_message(
+                c, fmi2Error, "logStatusError",
+                "fmi2GetString: the slave's strings could not be read (or memory is short)");
             status = fmi2Error;
         } else if (strings) {
             for (size_t i = 0; i < nvr; i++) value[i] = c->strings[i];
@@ -342,7 +348,8 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
 /* --- stepping ------------------------------------------------------------------------------- */
 
 fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoint,
-                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+                      fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     ENTER(component, "fmi2DoStep")
     PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
                          P.PyFloat_FromDouble(communicationStepSize),
@@ -380,9 +387,10 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2Value
     return fmi2Error;
 }
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown[],
-                                        size_t nUnknown, const fmi2ValueReference vKnown[],
-                                        size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component component,
+                                        const fmi2ValueReference vUnknown[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
     (void)vUnknown, (void)nUnknown, (void)vKnown, (void)nKnown, (void)dvKnown, (void)dvUnknown;
     Instance *c = registered(component);
     if (!c) return fmi2Error;
@@ -472,7 +480,8 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate state, fm
     ENTER(component, "fmi2SerializeFMUstate")
     fmi2Status status = serialized ? serialize(c, state) : fmi2Error;
     if (status <= fmi2Warning && size < c->serialized_size) {
-        queue_message(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: the buffer is too small");
+        queue_message(c, fmi2Error, "logStatusError",
+                      "fmi2SerializeFMUstate: the buffer is too small");
         status = fmi2Error;
     } else if (status <= fmi2Warning) {
         memcpy(serialized, c->serialized, c->serialized_size);
@@ -482,17 +491,20 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate state, fm
     LEAVE(status)
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serialized[], size_t size,
-                                   fmi2FMUstate *state) {
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serialized[],
+                                   size_t size, fmi2FMUstate *state) {
     ENTER(component, "fmi2DeSerializeFMUstate")
     fmi2Status status = fmi2Error;
     if (!state || (!serialized && size)) {
         queue_message(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: NULL argument");
     } else if (size > MAX_STATE_BYTES) {
-        log_later(c, "fmi2DeSerializeFMUstate: size = %zu bytes, more than any state of this FMU "
-                  "(at most %u)", size, MAX_STATE_BYTES);
+        log_later(c,
+                  "fmi2DeSerializeFMUstate: size = %zu bytes, more than any state of this FMU "
+                  "(at most %u)",
+                  size, MAX_STATE_BYTES);
     } else {
-        PyObject *items[] = {P.PyBytes_FromStringAndSize(serialized ? serialized : "", (Py_ssize_t)size)};
+        PyObject *items[] = {
+            P.PyBytes_FromStringAndSize(serialized ? serialized : "", (Py_ssize_t)size)};
         PyObject *key = NULL;
         status = invoke_with(c, M_DESERIALIZE_STATE, 1, items, &key);
         if (key) status = state_of_key(c, status, key, state, "fmi2DeSerializeFMUstate");

@@ -23,12 +23,12 @@
 #include "platform.h"
 
 #define BUNDLED_LIBRARY "libpython3.11.so.1.0"
-#define BUNDLED_ZIP "python311.zip"
+#define BUNDLED_ZIP     "python311.zip"
 #define BUNDLED_VERSION "3.11."
-#define FOLDER_PREFIX "pncw-cosim-python-"
-#define MAX_CARRIED 64     /* libraries.txt: more than any interpreter needs */
-#define MAX_EXTENSIONS 256 /* lib-dynload: idem */
-#define SHARED_ABI 1       /* raise with the SONAME's number when PncwShared changes */
+#define FOLDER_PREFIX   "pncw-cosim-python-"
+#define MAX_CARRIED     64  /* libraries.txt: more than any interpreter needs */
+#define MAX_EXTENSIONS  256 /* lib-dynload: idem */
+#define SHARED_ABI      1   /* raise with the SONAME's number when PncwShared changes */
 
 enum { NOT_LOOKED_FOR = 0, USABLE = 1, UNUSABLE = -1 };
 enum { HOST = 1, BUNDLED = 2 };
@@ -40,18 +40,17 @@ typedef struct {
     pthread_mutex_t lock; /* start-up, across binaries */
     int state;
     int kind;
-    long namespace_id;      /* the bundled interpreter's */
-    void *libpython;        /* its handle there, or the host's (RTLD_DEFAULT included) */
-    char why[2048];         /* state UNUSABLE: why */
-    char folder[PATH_MAX];  /* a private copy, removed at exit */
+    long namespace_id;     /* the bundled interpreter's */
+    void *libpython;       /* its handle there, or the host's (RTLD_DEFAULT included) */
+    char why[2048];        /* state UNUSABLE: why */
+    char folder[PATH_MAX]; /* a private copy, removed at exit */
 } PncwShared;
 
 __attribute__((visibility("default"))) PncwShared pncw_runtime_shared = {
-    SHARED_ABI, sizeof(PncwShared), PTHREAD_MUTEX_INITIALIZER, NOT_LOOKED_FOR, 0, 0, NULL,
-    "", ""};
+    SHARED_ABI, sizeof(PncwShared), PTHREAD_MUTEX_INITIALIZER, NOT_LOOKED_FOR, 0, 0, NULL, "", ""};
 
 PythonApi P;
-static int api_ready = 0;                 /* P filled from the shared libpython handle */
+static int api_ready = 0; /* P filled from the shared libpython handle */
 /* The namespace's own libc sets up its per-thread ctype tables only in threads it starts:
  * a host's thread calls this before it first runs the bundled Python (else isalpha & co.
  * read through a NULL table). NULL for a host's interpreter. */
@@ -72,8 +71,8 @@ static PncwShared *shared(void) {
 const char *pncw_python_why(void) { return shared()->why; }
 
 const char *pncw_resolve_python(void *handle, PythonApi *api) {
-#define PNCW_RESOLVE(ret, name, args)                                                          \
-    api->name = (ret(*) args)dlsym(handle, #name);                                             \
+#define PNCW_RESOLVE(ret, name, args)              \
+    api->name = (ret(*) args)dlsym(handle, #name); \
     if (!api->name) return #name;
     PNCW_PYTHON_FUNCTIONS(PNCW_RESOLVE)
 #undef PNCW_RESOLVE
@@ -168,8 +167,10 @@ static int read_carried(Plan *plan, char *why, size_t why_size) {
         line[strcspn(line, "\r\n")] = '\0';
         if (!line[0]) continue;
         if (strchr(line, '/') || line[0] == '.' || plan->n_carried == MAX_CARRIED) {
-            snprintf(why, why_size, "resources/python/libraries.txt: entry %.60s is not a file "
-                     "name in resources/python/lib (or more than %d entries)", line, MAX_CARRIED);
+            snprintf(why, why_size,
+                     "resources/python/libraries.txt: entry %.60s is not a file "
+                     "name in resources/python/lib (or more than %d entries)",
+                     line, MAX_CARRIED);
             ok = 0;
         } else {
             snprintf(plan->carried[plan->n_carried++], sizeof plan->carried[0], "%s", line);
@@ -296,8 +297,10 @@ static int start_from_memory(PncwShared *s, Plan *plan, char *why, size_t why_si
     const char *list[MAX_CARRIED + 1];
     for (int i = 0; i <= plan->n_carried; i++) {
         const char *name = i < plan->n_carried ? plan->carried[i] : BUNDLED_LIBRARY;
-        if (i < plan->n_carried) snprintf(file, sizeof file, "%s/lib/%s", plan->source, name);
-        else snprintf(file, sizeof file, "%s/%s", plan->source, name);
+        if (i < plan->n_carried)
+            snprintf(file, sizeof file, "%s/lib/%s", plan->source, name);
+        else
+            snprintf(file, sizeof file, "%s/%s", plan->source, name);
         int fd = pncw_memory_copy(file, name);
         if (fd < 0) {
             snprintf(why, why_size, "cannot copy %s into memory: %s", name, strerror(errno));
@@ -316,8 +319,8 @@ static int start_from_memory(PncwShared *s, Plan *plan, char *why, size_t why_si
     char *finder = finder_source(plan->source, why, why_size);
     if (!finder) return 0;
     const char *entries[] = {zip};
-    int result = start_from(s, list, plan->n_carried + 1, plan->source, entries, 1, finder, why,
-                            why_size);
+    int result =
+        start_from(s, list, plan->n_carried + 1, plan->source, entries, 1, finder, why, why_size);
     free(finder);
     return result;
 }
@@ -375,8 +378,10 @@ static int start_bundled(PncwShared *s, const char *resources, char *line, size_
     } else if ((result = start_from_memory(s, &plan, why, sizeof why)) == 0) {
         tried(&plan, "memory", why);
     } else if (result == USABLE) {
-        snprintf(line, size, "the bundled CPython %s runs from memory (sealed memfds): "
-                 "nothing of it on disk", version_number());
+        snprintf(line, size,
+                 "the bundled CPython %s runs from memory (sealed memfds): "
+                 "nothing of it on disk",
+                 version_number());
     }
     const char *tmpdir = getenv("TMPDIR"), *runtime = getenv("XDG_RUNTIME_DIR");
     const char *labels[] = {"TMPDIR", "/tmp", "XDG_RUNTIME_DIR"};
@@ -389,9 +394,10 @@ static int start_bundled(PncwShared *s, const char *resources, char *line, size_
             continue; /* TMPDIR was /tmp */
         } else if ((result = start_from_copy(s, &plan, i == 1 ? NULL : labels[i], roots[i])) ==
                    USABLE) {
-            snprintf(line, size, "the bundled CPython %s runs from the private folder %s "
-                     "(removed at exit)%s%s", version_number(), s->folder,
-                     plan.tried[0] ? "; not from " : "", plan.tried);
+            snprintf(line, size,
+                     "the bundled CPython %s runs from the private folder %s "
+                     "(removed at exit)%s%s",
+                     version_number(), s->folder, plan.tried[0] ? "; not from " : "", plan.tried);
         }
     }
     if (result == 0) {
@@ -400,7 +406,8 @@ static int start_bundled(PncwShared *s, const char *resources, char *line, size_
         } else if ((result = start_from_folder(s, &plan, plan.source, why, sizeof why)) == 0) {
             tried(&plan, "the extraction folder", why);
         } else if (result == USABLE) {
-            snprintf(line, size, "the bundled CPython %s runs from the FMU's extraction folder "
+            snprintf(line, size,
+                     "the bundled CPython %s runs from the FMU's extraction folder "
                      "%s: do not delete it while this process runs; not from %s",
                      version_number(), plan.source, plan.tried);
         }

@@ -14,7 +14,7 @@
 
 #include "python_api.h"
 
-#define PNCW_SONAME "libpncw-cosim-runtime.so.1" /* .1: the ABI of PncwShared */
+#define PNCW_SONAME          "libpncw-cosim-runtime.so.1" /* .1: the ABI of PncwShared */
 #define PNCW_PYTHON_VARIABLE "PNCW_COSIM_PYTHON"
 
 /* This binary's copy of the Python functions (valid once pncw_python_ensure answered 1). */

@@ -26,7 +26,7 @@
 #include "platform.h"
 
 #ifndef MFD_CLOEXEC
-#define MFD_CLOEXEC 0x0001U
+#define MFD_CLOEXEC       0x0001U
 #define MFD_ALLOW_SEALING 0x0002U
 #endif
 #ifndef MFD_NOEXEC_SEAL
@@ -36,11 +36,11 @@
 #define MFD_EXEC 0x0010U
 #endif
 #ifndef F_ADD_SEALS
-#define F_ADD_SEALS 1033
-#define F_SEAL_SEAL 0x0001
+#define F_ADD_SEALS   1033
+#define F_SEAL_SEAL   0x0001
 #define F_SEAL_SHRINK 0x0002
-#define F_SEAL_GROW 0x0004
-#define F_SEAL_WRITE 0x0008
+#define F_SEAL_GROW   0x0004
+#define F_SEAL_WRITE  0x0008
 #endif
 
 /* --- the stat family as system calls (the kernel's struct stat is glibc's on x86-64) ------- */
@@ -107,9 +107,11 @@ int pncw_memory_usable(char *why, size_t why_size) {
                     ? mmap(NULL, (size_t)page, PROT_READ | PROT_EXEC, MAP_PRIVATE, fd, 0)
                     : MAP_FAILED;
     int mapped = map != MAP_FAILED;
-    if (mapped) munmap(map, (size_t)page);
-    else snprintf(why, why_size, "an in-memory file cannot be mapped executable: %s",
-                  strerror(errno));
+    if (mapped)
+        munmap(map, (size_t)page);
+    else
+        snprintf(why, why_size, "an in-memory file cannot be mapped executable: %s",
+                 strerror(errno));
     close(fd);
     return mapped;
 }
@@ -182,8 +184,14 @@ static unsigned char *anchor_image(const char *const paths[], int n, size_t *siz
     Elf64_Phdr *ph = (Elf64_Phdr *)(image + sizeof(Elf64_Ehdr));
     /* writable: the loader relocates the dynamic section's addresses in place */
     ph[0] = (Elf64_Phdr){PT_LOAD, PF_R | PF_W, 0, 0, 0, *size, *size, 0x1000};
-    ph[1] = (Elf64_Phdr){PT_DYNAMIC, PF_R | PF_W, dyn_at, dyn_at, dyn_at,
-                         n_dyn * sizeof(Elf64_Dyn), n_dyn * sizeof(Elf64_Dyn), 8};
+    ph[1] = (Elf64_Phdr){PT_DYNAMIC,
+                         PF_R | PF_W,
+                         dyn_at,
+                         dyn_at,
+                         dyn_at,
+                         n_dyn * sizeof(Elf64_Dyn),
+                         n_dyn * sizeof(Elf64_Dyn),
+                         8};
     ph[2] = (Elf64_Phdr){PT_GNU_STACK, PF_R | PF_W, 0, 0, 0, 0, 0, 16}; /* no executable stack */
     uint32_t *hash = (uint32_t *)(image + hash_at);
     hash[0] = hash[1] = 1; /* one bucket, one (the null) symbol */
@@ -211,7 +219,8 @@ static int anchor_file(const char *const paths[], int n) {
     if (!image) return -1;
     int fd = new_memory_file("pncw-cosim-anchor", MFD_CLOEXEC | MFD_ALLOW_SEALING);
     if (fd < 0 && errno == EACCES)
-        fd = new_memory_file("pncw-cosim-anchor", MFD_CLOEXEC | MFD_ALLOW_SEALING | MFD_NOEXEC_SEAL);
+        fd =
+            new_memory_file("pncw-cosim-anchor", MFD_CLOEXEC | MFD_ALLOW_SEALING | MFD_NOEXEC_SEAL);
     int ok = fd >= 0 && write(fd, image, size) == (ssize_t)size;
     free(image);
     if (!ok && fd >= 0) close(fd);
@@ -441,8 +450,7 @@ int pncw_reclaim(const char *root, const char *prefix) {
     while ((entry = readdir(dir))) {
         int folder = 0, pid = entry_pid(entry->d_name, prefix, &folder);
         struct stat info;
-        if (!pid || status_at(fd, entry->d_name, &info) != 0 || info.st_uid != geteuid())
-            continue;
+        if (!pid || status_at(fd, entry->d_name, &info) != 0 || info.st_uid != geteuid()) continue;
         if (folder ? !S_ISDIR(info.st_mode) : !S_ISREG(info.st_mode)) continue; /* links too */
         if (folder && !made_here(fd, entry->d_name)) continue; /* another pid namespace's */
         if (!process_gone(pid, (double)info.st_mtime)) continue;

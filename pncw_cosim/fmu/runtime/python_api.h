@@ -17,47 +17,47 @@ typedef struct _ts PyThreadState;
 typedef enum { PNCW_GIL_LOCKED, PNCW_GIL_UNLOCKED } PyGILState_STATE;
 
 #define PNCW_PY_FILE_INPUT 257 /* Py_file_input */
-#define PNCW_PYBUF_READ 0x100
-#define PNCW_PYBUF_WRITE 0x200
+#define PNCW_PYBUF_READ    0x100
+#define PNCW_PYBUF_WRITE   0x200
 
 /* X(return type, name, parameter list): every function the runtime calls */
-#define PNCW_PYTHON_FUNCTIONS(X)                                                           \
-    X(int, Py_IsInitialized, (void))                                                       \
-    X(const char *, Py_GetVersion, (void))                                                 \
-    X(PyGILState_STATE, PyGILState_Ensure, (void))                                         \
-    X(void, PyGILState_Release, (PyGILState_STATE))                                        \
-    X(PyThreadState *, PyEval_SaveThread, (void))                                          \
-    X(PyObject *, Py_CompileString, (const char *, const char *, int))                     \
-    X(PyObject *, PyEval_EvalCode, (PyObject *, PyObject *, PyObject *))                   \
-    X(PyObject *, PyEval_GetBuiltins, (void))                                              \
-    X(PyObject *, PyDict_New, (void))                                                      \
-    X(int, PyDict_SetItemString, (PyObject *, const char *, PyObject *))                   \
-    X(PyObject *, PyDict_GetItemString, (PyObject *, const char *))                        \
-    X(PyObject *, PyObject_GetAttrString, (PyObject *, const char *))                      \
-    X(PyObject *, PyObject_CallObject, (PyObject *, PyObject *))                           \
-    X(PyObject *, PyObject_Str, (PyObject *))                                              \
-    X(PyObject *, PyTuple_New, (Py_ssize_t))                                               \
-    X(int, PyTuple_SetItem, (PyObject *, Py_ssize_t, PyObject *))                          \
-    X(PyObject *, PyTuple_GetItem, (PyObject *, Py_ssize_t))                               \
-    X(PyObject *, PyList_New, (Py_ssize_t))                                                \
-    X(int, PyList_SetItem, (PyObject *, Py_ssize_t, PyObject *))                           \
-    X(Py_ssize_t, PyList_Size, (PyObject *))                                               \
-    X(PyObject *, PyList_GetItem, (PyObject *, Py_ssize_t))                                \
-    X(PyObject *, PyLong_FromLong, (long))                                                 \
-    X(PyObject *, PyLong_FromUnsignedLongLong, (unsigned long long))                       \
-    X(long, PyLong_AsLong, (PyObject *))                                                   \
-    X(unsigned long long, PyLong_AsUnsignedLongLong, (PyObject *))                         \
-    X(PyObject *, PyFloat_FromDouble, (double))                                            \
-    X(double, PyFloat_AsDouble, (PyObject *))                                              \
-    X(PyObject *, PyUnicode_FromString, (const char *))                                    \
-    X(const char *, PyUnicode_AsUTF8AndSize, (PyObject *, Py_ssize_t *))                   \
-    X(PyObject *, PyBytes_FromStringAndSize, (const char *, Py_ssize_t))                   \
-    X(int, PyBytes_AsStringAndSize, (PyObject *, char **, Py_ssize_t *))                   \
-    X(PyObject *, PyMemoryView_FromMemory, (char *, Py_ssize_t, int))                      \
-    X(PyObject *, PyErr_Occurred, (void))                                                  \
-    X(void, PyErr_Fetch, (PyObject **, PyObject **, PyObject **))                          \
-    X(void, PyErr_Clear, (void))                                                           \
-    X(void, Py_IncRef, (PyObject *))                                                       \
+#define PNCW_PYTHON_FUNCTIONS(X)                                         \
+    X(int, Py_IsInitialized, (void))                                     \
+    X(const char *, Py_GetVersion, (void))                               \
+    X(PyGILState_STATE, PyGILState_Ensure, (void))                       \
+    X(void, PyGILState_Release, (PyGILState_STATE))                      \
+    X(PyThreadState *, PyEval_SaveThread, (void))                        \
+    X(PyObject *, Py_CompileString, (const char *, const char *, int))   \
+    X(PyObject *, PyEval_EvalCode, (PyObject *, PyObject *, PyObject *)) \
+    X(PyObject *, PyEval_GetBuiltins, (void))                            \
+    X(PyObject *, PyDict_New, (void))                                    \
+    X(int, PyDict_SetItemString, (PyObject *, const char *, PyObject *)) \
+    X(PyObject *, PyDict_GetItemString, (PyObject *, const char *))      \
+    X(PyObject *, PyObject_GetAttrString, (PyObject *, const char *))    \
+    X(PyObject *, PyObject_CallObject, (PyObject *, PyObject *))         \
+    X(PyObject *, PyObject_Str, (PyObject *))                            \
+    X(PyObject *, PyTuple_New, (Py_ssize_t))                             \
+    X(int, PyTuple_SetItem, (PyObject *, Py_ssize_t, PyObject *))        \
+    X(PyObject *, PyTuple_GetItem, (PyObject *, Py_ssize_t))             \
+    X(PyObject *, PyList_New, (Py_ssize_t))                              \
+    X(int, PyList_SetItem, (PyObject *, Py_ssize_t, PyObject *))         \
+    X(Py_ssize_t, PyList_Size, (PyObject *))                             \
+    X(PyObject *, PyList_GetItem, (PyObject *, Py_ssize_t))              \
+    X(PyObject *, PyLong_FromLong, (long))                               \
+    X(PyObject *, PyLong_FromUnsignedLongLong, (unsigned long long))     \
+    X(long, PyLong_AsLong, (PyObject *))                                 \
+    X(unsigned long long, PyLong_AsUnsignedLongLong, (PyObject *))       \
+    X(PyObject *, PyFloat_FromDouble, (double))                          \
+    X(double, PyFloat_AsDouble, (PyObject *))                            \
+    X(PyObject *, PyUnicode_FromString, (const char *))                  \
+    X(const char *, PyUnicode_AsUTF8AndSize, (PyObject *, Py_ssize_t *)) \
+    X(PyObject *, PyBytes_FromStringAndSize, (const char *, Py_ssize_t)) \
+    X(int, PyBytes_AsStringAndSize, (PyObject *, char **, Py_ssize_t *)) \
+    X(PyObject *, PyMemoryView_FromMemory, (char *, Py_ssize_t, int))    \
+    X(PyObject *, PyErr_Occurred, (void))                                \
+    X(void, PyErr_Fetch, (PyObject **, PyObject **, PyObject **))        \
+    X(void, PyErr_Clear, (void))                                         \
+    X(void, Py_IncRef, (PyObject *))                                     \
     X(void, Py_DecRef, (PyObject *))
 
 typedef struct {

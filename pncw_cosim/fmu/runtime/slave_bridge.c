@@ -257,8 +257,9 @@ PyObject *real_plan(Instance *c, int kind, const fmi2ValueReference vr[], size_t
         Plan *p = &c->plans[kind][i];
         if (p->plan && p->n == nvr && !memcmp(p->refs, vr, nvr * sizeof *vr)) return p->plan;
     }
-    PyObject *items[] = {P.PyMemoryView_FromMemory((char *)vr, (Py_ssize_t)(nvr * sizeof *vr), PNCW_PYBUF_READ),
-                         P.PyUnicode_FromString(kind ? "set" : "get")};
+    PyObject *items[] = {
+        P.PyMemoryView_FromMemory((char *)vr, (Py_ssize_t)(nvr * sizeof *vr), PNCW_PYBUF_READ),
+        P.PyUnicode_FromString(kind ? "set" : "get")};
     PyObject *args = tuple_of(2, items);
     PyObject *plan = args ? P.PyObject_CallObject(c->methods[M_REAL_PLAN], args) : NULL;
     if (args) P.Py_DecRef(args);
@@ -291,8 +292,8 @@ void log_later(Instance *c, const char *format, ...) {
 /* With the GIL held: a new list of the n C strings as Python str, or NULL with a message
  * naming the first that is NULL or not valid UTF-8 (by its value reference when vr is given,
  * else by its index); no exception stays pending. */
-PyObject *text_list(Instance *c, const fmi2String texts[], size_t n,
-                           const fmi2ValueReference vr[], const char *call, const char *what) {
+PyObject *text_list(Instance *c, const fmi2String texts[], size_t n, const fmi2ValueReference vr[],
+                    const char *call, const char *what) {
     PyObject *list = P.PyList_New((Py_ssize_t)n);
     if (!list) {
         P.PyErr_Clear();
@@ -304,8 +305,10 @@ PyObject *text_list(Instance *c, const fmi2String texts[], size_t n,
         if (!text) {
             P.PyErr_Clear();
             char where[64];
-            if (vr) snprintf(where, sizeof where, "for vr %u", (unsigned)vr[i]);
-            else snprintf(where, sizeof where, "%zu", i);
+            if (vr)
+                snprintf(where, sizeof where, "for vr %u", (unsigned)vr[i]);
+            else
+                snprintf(where, sizeof where, "%zu", i);
             log_later(c, "%s: %s %s is %s", call, what, where,
                       texts[i] ? "not valid UTF-8" : "NULL");
             P.Py_DecRef(list);
@@ -336,7 +339,7 @@ int copy_strings(Instance *c, PyObject *list, size_t n) {
 /* With the GIL held: the state key the slave returned into *state (the key released); the
  * status, fmi2Error when the key is not a number. */
 fmi2Status state_of_key(Instance *c, fmi2Status status, PyObject *key, fmi2FMUstate *state,
-                               const char *call) {
+                        const char *call) {
     unsigned long long value = P.PyLong_AsUnsignedLongLong(key);
     P.Py_DecRef(key);
     if (value == (unsigned long long)-1 && P.PyErr_Occurred()) {
@@ -398,8 +401,8 @@ void free_instance_memory(Instance *c) {
     free(c->name);
     free(c);
 }
-int bridge_adapter(Instance *c, const char *resources, const char *instance_name,
-                   const char *guid, const char *identifier, int logging_on, int visible) {
+int bridge_adapter(Instance *c, const char *resources, const char *instance_name, const char *guid,
+                   const char *identifier, int logging_on, int visible) {
     PyObject *globals = run_bootstrap(c, resources);
     PyObject *instantiate = globals ? P.PyDict_GetItemString(globals, "instantiate") : NULL;
     if (instantiate) {
@@ -439,8 +442,10 @@ int bridge_adapter(Instance *c, const char *resources, const char *instance_name
         P.PyErr_Clear();
         c->n_variables = n > 0 ? (size_t)n : 0; /* unknown: every nvr > 0 is refused */
         PyObject *pending = P.PyObject_CallObject(c->methods[M_TAKE_LOG], NULL);
-        if (pending) P.Py_DecRef(pending); /* instantiation chatter: nothing to report */
-        else P.PyErr_Clear();
+        if (pending)
+            P.Py_DecRef(pending); /* instantiation chatter: nothing to report */
+        else
+            P.PyErr_Clear();
     }
     if (globals) P.Py_DecRef(globals);
     return c->adapter ? 0 : -1;

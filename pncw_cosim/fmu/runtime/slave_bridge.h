@@ -50,7 +50,6 @@ typedef struct {
     int next_plan[2];
 } Instance;
 
-
 int registry_add(Instance *instance);
 int registry_remove(Instance *instance);
 Instance *registered(fmi2Component component);
@@ -67,18 +66,18 @@ int count_fits(Instance *c, size_t nvr, const char *call);
 void drop_plans(Instance *c);
 PyObject *real_plan(Instance *c, int kind, const fmi2ValueReference vr[], size_t nvr);
 void log_later(Instance *c, const char *format, ...);
-PyObject *text_list(Instance *c, const fmi2String texts[], size_t n,
-                           const fmi2ValueReference vr[], const char *call, const char *what);
+PyObject *text_list(Instance *c, const fmi2String texts[], size_t n, const fmi2ValueReference vr[],
+                    const char *call, const char *what);
 int copy_strings(Instance *c, PyObject *list, size_t n);
 fmi2Status state_of_key(Instance *c, fmi2Status status, PyObject *key, fmi2FMUstate *state,
-                               const char *call);
+                        const char *call);
 PyObject *run_bootstrap(Instance *c, const char *resources);
 void free_instance_memory(Instance *c);
 
 /* With the GIL held: the Adapter of a new instance from bootstrap.py's instantiate, its
  * methods and variable count in c; 0 on success, else -1 (messages queued). */
-int bridge_adapter(Instance *c, const char *resources, const char *instance_name,
-                   const char *guid, const char *identifier, int logging_on, int visible);
+int bridge_adapter(Instance *c, const char *resources, const char *instance_name, const char *guid,
+                   const char *identifier, int logging_on, int visible);
 
 /* With the GIL held: release the Adapter and its methods (after its free_instance). */
 void bridge_release(Instance *c);
