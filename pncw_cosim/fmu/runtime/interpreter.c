@@ -196,9 +196,11 @@ static int start_from(PncwShared *s, const char *const paths[], int n, const cha
     }
     s->namespace_id = id;
     if (use_interpreter(s, libpython, "bundled") != USABLE) return UNUSABLE;
-    if (pncw_start_bundled(libpython, home, entries, n_entries, after_start, s->why,
-                           sizeof s->why) != 0)
-        return UNUSABLE;
+    int first_key = pncw_keys_before(libpython);
+    int failed = pncw_start_bundled(libpython, home, entries, n_entries, after_start, s->why,
+                                    sizeof s->why) != 0;
+    pncw_keys_after(libpython, first_key);
+    if (failed) return UNUSABLE;
     s->kind = BUNDLED;
     return USABLE;
 }

@@ -19,6 +19,15 @@ void *pncw_load_namespace(const char *const paths[], int n, long *namespace_id, 
 /* The handle of path, already loaded in namespace namespace_id; NULL if it is not. */
 void *pncw_loaded_in(long namespace_id, const char *path);
 
+/* The namespace's libc and the host's hand out pthread keys from tables of their own, but
+ * both index one per-thread array (in the thread's control block): a key of each with the
+ * same number would share a slot (the host's 3.13 libpython makes one as it loads). Before
+ * code runs in the namespace (handle: an object there), its libc's first keys are taken
+ * past the host's next ones; after, the host's libc holds the numbers the namespace used.
+ * pncw_keys_before answers the first number left to the namespace (or -1: no separation). */
+int pncw_keys_before(void *handle);
+void pncw_keys_after(void *handle, int first);
+
 /* --- files in memory ---------------------------------------------------------------------- */
 
 /* Whether an executable memfd can be made here; else 0 with the reason in why. */

@@ -11,6 +11,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -256,6 +257,45 @@ void *pncw_load_namespace(const char *const paths[], int n, long *namespace_id, 
 
 void *pncw_loaded_in(long namespace_id, const char *path) {
     return dlmopen((Lmid_t)namespace_id, path, RTLD_NOW | RTLD_LOCAL | RTLD_NOLOAD);
+}
+
+/* --- pthread keys apart ---------------------------------------------------------------------- */
+
+#define FIRST_BLOCK 32 /* keys in the control block; beyond, blocks the exiting thread frees */
+#define HOST_ROOM   8  /* host keys still to come below the namespace's */
+
+typedef int (*KeyCreate)(pthread_key_t *, void (*)(void *));
+typedef int (*KeyDelete)(pthread_key_t);
+
+int pncw_keys_before(void *handle) {
+    KeyCreate create = (KeyCreate)dlsym(handle, "pthread_key_create");
+    KeyDelete remove = (KeyDelete)dlsym(handle, "pthread_key_delete");
+    pthread_key_t host, key;
+    if (!create || !remove || pthread_key_create(&host, NULL) != 0) return -1;
+    pthread_key_delete(host);
+    do {
+        if (create(&key, NULL) != 0) return -1;
+    } while (key < host + HOST_ROOM && key < FIRST_BLOCK - 1); /* the taken ones stay taken */
+    remove(key); /* the first the namespace's own code gets */
+    return (int)key;
+}
+
+void pncw_keys_after(void *handle, int first) {
+    KeyCreate create = (KeyCreate)dlsym(handle, "pthread_key_create");
+    KeyDelete remove = (KeyDelete)dlsym(handle, "pthread_key_delete");
+    pthread_key_t next, held[FIRST_BLOCK];
+    if (first < 0 || !create || !remove || create(&next, NULL) != 0) return;
+    remove(next); /* the namespace used [first, next) */
+    int n = 0;
+    while (n < FIRST_BLOCK && pthread_key_create(&held[n], NULL) == 0) {
+        if (held[n] >= next) {
+            pthread_key_delete(held[n]);
+            break;
+        }
+        n++;
+    }
+    for (int i = 0; i < n; i++)
+        if (held[i] < (pthread_key_t)first) pthread_key_delete(held[i]); /* the host's again */
 }
 
 /* --- folders ------------------------------------------------------------------------------ */
