@@ -366,3 +366,36 @@ def test_carried_libraries_are_loaded_into_the_namespace_first(fmus, csv_host, t
     assert anchor.startswith("/proc/self/fd/") and len(needed) == 2, loads[:4]
     if place == "folder":
         assert needed[0].endswith("/lib/libz.so.1") and needed[1].endswith("libpython3.11.so.1.0")
+
+
+FMPY_HOST = """
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, sys.argv[2]),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+slave.instantiate(loggingOn=True)
+slave.setupExperiment(startTime=0.0)
+slave.enterInitializationMode()
+slave.exitInitializationMode()
+slave.doStep(0.0, 1e-3)  # raises unless fmi2OK
+print("stepped", flush=True)
+"""
+
+
+@pytest.mark.parametrize("choice", ["", "bundled", "bogus"])
+def test_the_environment_variable_forces_the_bundled_interpreter(fmus, tmp_path, choice):
+    env = {**os.environ, "PNCW_COSIM_PYTHON": choice}
+    command = [sys.executable, "-c", FMPY_HOST, str(fmus[NAME]), str(tmp_path / "fmu")]
+    proc = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
+    report = proc.stdout + proc.stderr
+    if choice == "bogus":  # refused, naming the variable, its value and what is expected
+        assert proc.returncode != 0, report[-2000:]
+        assert "PNCW_COSIM_PYTHON = 'bogus': expected 'bundled' or unset" in report, report
+        return
+    assert proc.returncode == 0 and "stepped" in proc.stdout, report[-2000:]
+    # a Python host: its own interpreter, unless the bundled one is asked for
+    assert ("the bundled CPython" in report) == (choice == "bundled"), report[-2000:]
