@@ -3,7 +3,7 @@
 Hermetic: before any test module is imported, TMPDIR (os.environ and tempfile.tempdir),
 HOME, XDG_CACHE_HOME and XDG_CONFIG_HOME point at a folder of this session, so that this
 process and every subprocess it starts (they inherit the environment) write their temporary
-files (the native runtime's private CPython copies and lock files, runs' scratch folders,
+files (the native runtime's CPython copies where memory cannot serve, runs' scratch folders,
 extracted FMUs) and caches there, never among other processes' files in the shared /tmp nor
 in the user's ~/.cache. Each test gets a TMPDIR of its own below that. pytest's own basetemp
 (tmp_path) stays where pytest keeps it. At the end the session folder is removed, and the
