@@ -36,7 +36,7 @@ from xml.dom.minidom import parseString
 from xml.etree.ElementTree import tostring
 
 from ..components import COMPONENTS, component
-from ..files import PlaceError, check_writable_folder, place_argument, refuse_protected
+from ..files import PlaceError, check_writable_folder, cut, place_argument, refuse_protected
 from ..shipped import shipped_file
 from ..version import __version__
 from . import native_build
@@ -249,6 +249,8 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
         "platform": sys.platform,
         "runtime": runtime,
     }
+    if native and native_build.can_bundle():
+        info |= native_build.bundle_info()
     module = f"{name.lower()}_{build_id}"
     script = TEMPLATE.format(
         name=name,
@@ -310,6 +312,13 @@ def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEF
         "default wherever a C compiler is found) or pythonfmu's (needs Python on the host)",
     )
     parser.add_argument(
+        "--bundle-python",
+        type=Path,
+        metavar="PATH",
+        help="the CPython 3.11 (with a shared libpython and its headers) whose files native FMUs "
+        "carry, e.g. /usr/bin/python3 (default: the one running the build)",
+    )
+    parser.add_argument(
         "names",
         nargs="*",
         type=fmu_name,
@@ -326,6 +335,13 @@ def run_build(args: argparse.Namespace, log=print) -> int:
     names = args.names or COMPONENTS
     _refuse_foreign_fmus(out, names)
     runtime = args.runtime or default_runtime()
+    bundle = getattr(args, "bundle_python", None)
+    if bundle is not None and runtime != "native":
+        raise native_build.BundleRefused(
+            f"--bundle-python {cut(str(bundle), 120)}: only native FMUs carry a Python "
+            f"(the runtime is {runtime})"
+        )
+    native_build.bundle_python(bundle)
     if runtime == "pythonfmu" and args.runtime is None:
         log("no C compiler found: packaging pythonfmu's binaries (the FMUs need Python)")
     if runtime == "native" and not native_build.can_bundle():
@@ -357,7 +373,7 @@ def main(argv: list[str] | None = None, default_out: Path = DEFAULT_DEST) -> int
     args = parser.parse_args(argv)
     try:
         return run_build(args)
-    except PlaceError as exc:
+    except (PlaceError, native_build.BundleRefused) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,12 +1,15 @@
 """What a native FMU carries beside its Python: the C runtime and a CPython to run it.
 
 :func:`runtime_binary` compiles ``runtime/*.c`` with the system C compiler into the FMU's
-``binaries/linux64/<modelIdentifier>.so``. :func:`bundled_interpreter` collects the build
-interpreter's runtime for hosts without Python: libpython (stripped), the standard-library
-modules the FMUs import (compiled, in an uncompressed zip, so that reading it needs no
-zlib), the extension modules they load, and the licences. The module list is measured, not
+``binaries/linux64/<modelIdentifier>.so``. :func:`bundled_interpreter` collects a CPython
+3.11's runtime for hosts without Python: libpython (stripped), the standard-library modules the
+FMUs import (compiled, in an uncompressed zip, so that reading it needs no zlib), the extension
+modules they load, the libraries beyond glibc those need (``lib/``, in load order in
+``libraries.txt``; see :mod:`.carried`), and the licences. The module list is measured, not
 written down: a fresh interpreter runs every FMU's slave through the native runtime's Python
-half and reports what it imported.
+half and reports what it imported. The interpreter is the one running the build, or another
+CPython 3.11 named with :func:`bundle_python` (``--bundle-python``); its facts (sysconfig,
+version) come from running it.
 """
 
 from __future__ import annotations
@@ -15,14 +18,18 @@ import hashlib
 import importlib.util
 import json
 import marshal
+import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import zipfile
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+
+from ..files import cut
+from .carried import carried_libraries, glibc_floor
 
 RUNTIME = Path(__file__).resolve().parent / "runtime"
 C_SOURCES = ("fmi2_runtime.c", "bundled.c", "python_api.h", "glibc_compat.h")
@@ -30,6 +37,9 @@ BOOTSTRAP = RUNTIME / "bootstrap.py"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: everything Py_Initialize reads besides frozen modules: the codecs
 STARTUP_PACKAGES = ("encodings",)
+#: extension modules imported but not carried: hashlib falls back to its built-in blake2 and
+#: sha modules without _hashlib, which would bring OpenSSL's libcrypto (4.7 MB) for nothing
+NOT_CARRIED = ("_hashlib",)
 
 
 def compiler() -> str | None:
@@ -43,18 +53,137 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 headers fmpy ships
 
 
+FACTS = r"""
+import importlib.util, json, sys, sysconfig
+paths = sysconfig.get_paths()
+print(json.dumps({
+    "implementation": sys.implementation.name,
+    "version": list(sys.version_info[:2]),
+    "version_text": sys.version,
+    "magic": importlib.util.MAGIC_NUMBER.hex(),
+    "shared": bool(sysconfig.get_config_var("Py_ENABLE_SHARED")),
+    "libdir": sysconfig.get_config_var("LIBDIR") or "",
+    "soname": sysconfig.get_config_var("INSTSONAME") or "",
+    "include": paths["include"],
+    "stdlib": paths["stdlib"],
+}))
+"""
+#: the CPython the bundled files are taken from; None: the one running the build
+_BUNDLE_PYTHON: list[Path | None] = [None]
+
+
+class BundleRefused(OSError):
+    """An interpreter --bundle-python names that cannot be bundled (CLI exit 2, one line)."""
+
+
+@dataclass(frozen=True)
+class Interpreter:
+    """The facts of a CPython that the bundle is made of, as that interpreter reports them."""
+
+    executable: Path
+    implementation: str
+    version: tuple[int, int]
+    version_text: str
+    magic: str
+    shared: bool
+    libdir: Path
+    soname: str
+    include: Path
+    stdlib: Path
+
+    @property
+    def libpython(self) -> Path:
+        return self.libdir / self.soname
+
+    @property
+    def has_libpython(self) -> bool:
+        return self.shared and bool(self.soname) and self.libpython.is_file()
+
+    @property
+    def has_headers(self) -> bool:
+        return (self.include / "Python.h").is_file()
+
+    def problem(self) -> str | None:
+        """What keeps it from being bundled, or None."""
+        if (self.implementation, self.version) != ("cpython", (3, 11)):
+            found = f"{self.implementation} {'.'.join(map(str, self.version))}"
+            return f"is {found}: expected CPython 3.11"
+        if not self.shared or not self.soname:
+            return "has no shared libpython (Py_ENABLE_SHARED = 0)"
+        if not self.has_libpython:
+            return f"has no libpython file {cut(str(self.libpython), 120)}"
+        if not self.has_headers:
+            return f"has no headers ({cut(str(self.include), 120)}/Python.h missing)"
+        if self.magic != importlib.util.MAGIC_NUMBER.hex():
+            return "compiles modules to another bytecode format than the build's CPython 3.11"
+        return None
+
+
+@cache
+def interpreter_facts(executable: Path) -> Interpreter:
+    """Run ``executable`` to ask it for its facts; BundleRefused if it is no Python."""
+    label = f"--bundle-python {cut(str(executable), 120)}"
+    if not executable.is_file() or not os.access(executable, os.X_OK):
+        raise BundleRefused(f"{label}: no executable file there (expected a CPython 3.11)")
+    try:
+        proc = subprocess.run(
+            [str(executable), "-I", "-S", "-c", FACTS], capture_output=True, text=True, timeout=60
+        )
+        facts = json.loads(proc.stdout)
+    except (OSError, subprocess.TimeoutExpired, ValueError):
+        raise BundleRefused(
+            f"{label}: not a Python interpreter (it did not run a -c line)"
+        ) from None
+    return Interpreter(
+        executable=executable,
+        implementation=facts["implementation"],
+        version=tuple(facts["version"]),
+        version_text=facts["version_text"],
+        magic=facts["magic"],
+        shared=facts["shared"],
+        libdir=Path(facts["libdir"]),
+        soname=facts["soname"],
+        include=Path(facts["include"]),
+        stdlib=Path(facts["stdlib"]),
+    )
+
+
+def bundle_python(executable: Path | None) -> None:
+    """Bundle the CPython at ``executable`` (None: the one running the build) in the FMUs
+    built from now on in this process; BundleRefused (one line) if it cannot be bundled."""
+    if executable is not None:
+        executable = Path(executable).absolute()
+        problem = interpreter_facts(executable).problem()
+        if problem is not None:
+            raise BundleRefused(f"--bundle-python {cut(str(executable), 120)}: {problem}")
+    if _BUNDLE_PYTHON[0] != executable:
+        _BUNDLE_PYTHON[0] = executable
+        if hasattr(runtime_binary, "cache_clear"):  # compiled against that one's headers
+            runtime_binary.cache_clear()
+
+
+def bundled_python() -> Interpreter | None:
+    """The facts of the interpreter the FMUs bundle, or None if the build's own reports none."""
+    executable = _BUNDLE_PYTHON[0]
+    if executable is not None:
+        return interpreter_facts(executable)
+    try:
+        return interpreter_facts(Path(sys.executable))
+    except BundleRefused:
+        return None
+
+
 def python_headers() -> Path | None:
-    include = Path(sysconfig.get_paths()["include"])
-    return include if (include / "Python.h").exists() else None
+    """The bundled interpreter's C headers (the runtime's bundled.c is compiled against
+    them), or None."""
+    python = bundled_python()
+    return python.include if python is not None and python.has_headers else None
 
 
 def shared_libpython() -> Path | None:
-    """The build interpreter's shared libpython, or None (Py_ENABLE_SHARED = 0)."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        return None
-    name = sysconfig.get_config_var("INSTSONAME") or ""
-    path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
-    return path if name and path.exists() else None
+    """The bundled interpreter's shared libpython, or None (Py_ENABLE_SHARED = 0)."""
+    python = bundled_python()
+    return python.libpython if python is not None and python.has_libpython else None
 
 
 def can_bundle() -> bool:
@@ -62,13 +191,19 @@ def can_bundle() -> bool:
 
 
 def source_identity() -> bytes:
-    """Everything the native parts of an FMU are made of, for the build's content hash."""
+    """Everything the native parts of an FMU are made of, for the build's content hash:
+    the runtime's sources and which interpreter is bundled (its version, executable and
+    libpython file)."""
     parts = [(RUNTIME / name).read_bytes() for name in C_SOURCES]
     parts.append(BOOTSTRAP.read_bytes())
     library = shared_libpython()
     if library is not None and can_bundle():
+        python = bundled_python()
         info = library.stat()
-        parts.append(f"{sys.version}|{library}|{info.st_size}|{info.st_mtime_ns}".encode())
+        parts.append(
+            f"{python.version_text}|{python.executable}|{library}|{info.st_size}|"
+            f"{info.st_mtime_ns}".encode()
+        )
     return b"\0".join(parts)
 
 
@@ -170,12 +305,13 @@ print(json.dumps(found))
 
 
 def imported_modules() -> dict[str, Path]:
-    """module name -> file of every module the FMUs' Python side imports (measured)."""
+    """module name -> file of every module the FMUs' Python side imports (measured, in the
+    bundled interpreter: it needs only its standard library)."""
     import pythonfmu
 
     library = Path(__file__).resolve().parents[1]
     command = [
-        sys.executable,
+        str(_probe_executable()),
         "-I",
         "-S",
         "-c",
@@ -190,8 +326,16 @@ def imported_modules() -> dict[str, Path]:
     return {name: Path(origin) for name, origin in json.loads(proc.stdout).items()}
 
 
+def _probe_executable() -> Path:
+    python = bundled_python()
+    return python.executable if python is not None else Path(sys.executable)
+
+
 def _stdlib() -> Path:
-    return Path(sysconfig.get_paths()["stdlib"]).resolve()
+    python = bundled_python()
+    if python is None:
+        raise RuntimeError("the build interpreter reports no standard library")
+    return python.stdlib.resolve()
 
 
 def _zip_entry(stdlib: Path, source: Path) -> str:
@@ -199,14 +343,19 @@ def _zip_entry(stdlib: Path, source: Path) -> str:
     return source.resolve().relative_to(stdlib).with_suffix(".pyc").as_posix()
 
 
-@cache
 def bundled_interpreter() -> dict[str, bytes]:
     """Archive name below resources/python -> bytes: libpython, python311.zip, lib-dynload,
-    licences (once per process)."""
-    library = shared_libpython()
-    if library is None or python_headers() is None:
+    the libraries they need beyond glibc (lib/<SONAME>, listed in load order in
+    libraries.txt), licences (once per process and interpreter)."""
+    python = bundled_python()
+    if python is None or not can_bundle():
         raise RuntimeError("the build interpreter has no shared libpython or no headers")
-    stdlib = _stdlib()
+    return _bundle_of(python)
+
+
+@cache
+def _bundle_of(python: Interpreter) -> dict[str, bytes]:
+    stdlib = python.stdlib.resolve()
     dynload = stdlib / "lib-dynload"
     modules = imported_modules()
     sources = {p.resolve() for p in modules.values() if p.suffix == ".py"}
@@ -214,17 +363,54 @@ def bundled_interpreter() -> dict[str, bytes]:
     for package in STARTUP_PACKAGES:
         sources |= {p.resolve() for p in (stdlib / package).rglob("*.py")}
     extensions = sorted({p.resolve() for p in modules.values() if p.suffix == ".so"})
+    extensions = [p for p in extensions if p.name.split(".")[0] not in NOT_CARRIED]
+    libraries = carried_libraries([python.libpython, *extensions])
     files: dict[str, bytes] = {"python311.zip": _stdlib_zip(stdlib, sorted(sources))}
+    places = [(python.libpython, python.libpython.name)]
+    places += [(path, f"lib-dynload/{path.name}") for path in extensions]
+    places += [(path, f"lib/{soname}") for soname, path in libraries]
     with tempfile.TemporaryDirectory(prefix="pncw_bundle_") as tmp:
-        for path in [library, *extensions]:
-            copy = Path(tmp) / path.name
+        for index, (path, name) in enumerate(places):
+            copy = Path(tmp) / str(index)
             shutil.copyfile(path, copy)
             _strip(copy)
-            name = path.name if path == library else f"lib-dynload/{path.name}"
             files[name] = copy.read_bytes()
+    files["libraries.txt"] = "".join(f"{soname}\n" for soname, _ in libraries).encode()
     files["licenses/CPython-LICENSE.txt"] = (stdlib / "LICENSE.txt").read_bytes()
     files["licenses/pythonfmu-LICENSE.txt"] = _pythonfmu_licence()
+    for soname, path in libraries:
+        licence = _package_copyright(path)
+        if licence is not None:
+            files[f"licenses/{soname}-copyright.txt"] = licence
     return files
+
+
+def bundle_info() -> dict[str, str]:
+    """What build_info.json says of the bundled interpreter: its version, and the glibc it
+    needs (the newest GLIBC_ symbol version any carried file requires) and which file
+    requires it."""
+    python = bundled_python()
+    info = {"bundled_python": python.version_text.split()[0]}
+    floor = glibc_floor(bundled_interpreter())
+    if floor is not None:
+        info |= {"bundled_glibc": floor[0], "bundled_glibc_set_by": floor[1]}
+    return info
+
+
+def _package_copyright(path: Path) -> bytes | None:
+    """The Debian copyright file of the package that installed a library, or None (not a
+    dpkg system, or no such file)."""
+    query = shutil.which("dpkg-query")
+    if query is None:
+        return None
+    for name in dict.fromkeys([str(path.parent / path.resolve().name), str(path.resolve())]):
+        proc = subprocess.run([query, "-S", name], capture_output=True, text=True)
+        if proc.returncode == 0 and ":" in proc.stdout:
+            package = proc.stdout.split(":")[0].split(",")[0].strip()
+            copyright = Path("/usr/share/doc") / package / "copyright"
+            if copyright.is_file():
+                return copyright.read_bytes()
+    return None
 
 
 def _stdlib_zip(stdlib: Path, sources: list[Path]) -> bytes:
