@@ -378,10 +378,10 @@ def _bundle_of(python: Interpreter) -> dict[str, bytes]:
     files["libraries.txt"] = "".join(f"{soname}\n" for soname, _ in libraries).encode()
     files["licenses/CPython-LICENSE.txt"] = (stdlib / "LICENSE.txt").read_bytes()
     files["licenses/pythonfmu-LICENSE.txt"] = _pythonfmu_licence()
+    licences = _package_copyrights([path for _, path in libraries])
     for soname, path in libraries:
-        licence = _package_copyright(path)
-        if licence is not None:
-            files[f"licenses/{soname}-copyright.txt"] = licence
+        if path in licences:
+            files[f"licenses/{soname}-copyright.txt"] = licences[path]
     return files
 
 
@@ -397,20 +397,27 @@ def bundle_info() -> dict[str, str]:
     return info
 
 
-def _package_copyright(path: Path) -> bytes | None:
-    """The Debian copyright file of the package that installed a library, or None (not a
-    dpkg system, or no such file)."""
+def _package_copyrights(paths: list[Path]) -> dict[Path, bytes]:
+    """file -> the Debian copyright file of the package that installed it, for those files
+    dpkg knows (none on a system without dpkg)."""
     query = shutil.which("dpkg-query")
-    if query is None:
-        return None
-    for name in dict.fromkeys([str(path.parent / path.resolve().name), str(path.resolve())]):
-        proc = subprocess.run([query, "-S", name], capture_output=True, text=True)
-        if proc.returncode == 0 and ":" in proc.stdout:
-            package = proc.stdout.split(":")[0].split(",")[0].strip()
-            copyright = Path("/usr/share/doc") / package / "copyright"
-            if copyright.is_file():
-                return copyright.read_bytes()
-    return None
+    if query is None or not paths:
+        return {}
+    # dpkg records a library where its package put it: the folder it was found in (or its
+    # real folder, /usr merged) and the file the SONAME link points to
+    names = {
+        str(folder / path.resolve().name): path
+        for path in paths
+        for folder in dict.fromkeys([path.parent, path.resolve().parent])
+    }
+    proc = subprocess.run([query, "-S", *names], capture_output=True, text=True)
+    found: dict[Path, bytes] = {}
+    for line in proc.stdout.splitlines():
+        packages, _, name = line.partition(": ")
+        copyright = Path("/usr/share/doc") / packages.split(",")[0].split(":")[0] / "copyright"
+        if name in names and copyright.is_file():
+            found.setdefault(names[name], copyright.read_bytes())
+    return found
 
 
 def _stdlib_zip(stdlib: Path, sources: list[Path]) -> bytes:
