@@ -21,6 +21,7 @@ from fmi_host import ROOT
 from fmpy import read_model_description
 from test_standalone import _hidden_paths, csv_host  # noqa: F401  (a fixture)
 
+from pncw_cosim.fmu.build import built_hash, ensure_built, source_hash
 from pncw_cosim.fmu.carried import GLIBC, carried_libraries
 from pncw_cosim.studies.reference_results import CASES, read_csv
 
@@ -50,18 +51,22 @@ def _build(out: Path, *options: str) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def built(fmus, tmp_path_factory) -> dict[str, Path]:
+def debian_fmu(tmp_path_factory) -> Path:
+    """ServoValve built by the command line bundling Debian's python3."""
+    out = tmp_path_factory.mktemp("debian") / "fmus"
+    proc = _build(out, "--bundle-python", str(DEBIAN))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return out / f"{NAME}.fmu"
+
+
+@pytest.fixture(scope="module")
+def built(fmus, debian_fmu, tmp_path_factory) -> dict[str, Path]:
     """ServoValve bundling the build's own CPython (the session's) and Debian's, extracted."""
     found = {}
-    for label, fmu in (("own", fmus[NAME]), ("debian", None)):
-        out = tmp_path_factory.mktemp(label)
-        if fmu is None:
-            proc = _build(out / "fmus", "--bundle-python", str(DEBIAN))
-            assert proc.returncode == 0, proc.stderr[-2000:]
-            fmu = out / "fmus" / f"{NAME}.fmu"
+    for label, fmu in (("own", fmus[NAME]), ("debian", debian_fmu)):
+        found[label] = tmp_path_factory.mktemp(label) / "extracted"
         with zipfile.ZipFile(fmu) as archive:
-            archive.extractall(out / "extracted")
-        found[label] = out / "extracted"
+            archive.extractall(found[label])
     return found
 
 
@@ -126,6 +131,14 @@ def test_build_info_states_the_newest_glibc_the_carried_files_require(built):
         assert f"glibc {floor}" in doc
     own, debian = (_build_info(fmu)["source_hash"] for fmu in built.values())
     assert own != debian  # the content hash says which interpreter is bundled
+
+
+def test_a_run_keeps_fmus_built_bundling_another_python(debian_fmu):
+    before = debian_fmu.read_bytes()
+    assert built_hash(debian_fmu) != source_hash(NAME)  # stale for the build's own CPython
+    said = []
+    ensure_built(debian_fmu.parent, [NAME], log=said.append)
+    assert said == [] and debian_fmu.read_bytes() == before
 
 
 def _fake_interpreter(folder: Path) -> Path:

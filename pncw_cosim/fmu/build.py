@@ -127,10 +127,12 @@ def _pythonfmu_version() -> str:
     return version("pythonfmu")
 
 
-def source_hash(name: str, passthrough: bool = False, runtime: str | None = None) -> str:
+def source_hash(
+    name: str, passthrough: bool = False, runtime: str | None = None, bundle: Path | None = None
+) -> str:
     """SHA-256 of everything that makes the FMU ``name``: embedded files, template, versions,
     its shipped resources and documentation, and for the native runtime its C sources,
-    loader and bundled interpreter."""
+    loader and bundled interpreter (the one at ``bundle``, None: the one running the build)."""
     runtime = runtime or default_runtime()
     digest = hashlib.sha256()
     flavour = "passthrough" if passthrough else "slave"
@@ -138,7 +140,7 @@ def source_hash(name: str, passthrough: bool = False, runtime: str | None = None
     for text in (*head, TEMPLATE, PINS):
         digest.update(text.encode() + b"\0")
     if runtime == "native":
-        digest.update(native_build.source_identity() + b"\0")
+        digest.update(native_build.source_identity(bundle) + b"\0")
     for relative in embedded_files():
         digest.update(relative.as_posix().encode() + b"\0")
         digest.update((LIBRARY / relative).read_bytes() + b"\0")
@@ -234,7 +236,7 @@ def _model_description(resources: dict[str, bytes], module: str, name: str, nati
 def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
     """Build one FMU into dest; returns the .fmu path."""
     native = runtime == "native"
-    content_hash = source_hash(name, passthrough, runtime)
+    content_hash = source_hash(name, passthrough, runtime, native_build.selected_bundle())
     build_id = content_hash[:12]
     private = f"pncw_cosim_{build_id}"
     info = {
@@ -394,11 +396,13 @@ def build_into(
             os.replace(built, target)
             manifest = Manifest(dest)
             if manifest.problem is None:
+                bundle = native_build.selected_bundle() if runtime == "native" else None
                 manifest.record(
                     target.name,
                     source_hash=built_hash(target),
                     passthrough=passthrough,
                     runtime=runtime,
+                    **({"bundle_python": str(bundle)} if bundle is not None else {}),
                 )
     return target
 
@@ -445,33 +449,44 @@ def ensure_built(dest: Path, names, log=print) -> dict[str, Path]:
             log(f"ignoring the build manifest: {manifest.problem}")
         builds, foreign = {}, []
         for name, path in paths.items():
-            flavour = _flavour(manifest, name, path)
+            flavour = _flavour(manifest, name, path, log)
             if flavour is None and cache:
                 log(f"removing {path}: not what pncw-cosim built there")
                 path.unlink()
-                flavour = (False, default_runtime())
+                flavour = (False, default_runtime(), None)
             if flavour is None:
                 foreign.append(path.name)
             elif not os.path.lexists(path) or built_hash(path) != source_hash(name, *flavour):
                 builds.setdefault(flavour, []).append(name)
         if foreign:
             _warn_foreign(dest, foreign, log)
-        for (passthrough, runtime), stale in builds.items():
+        for (passthrough, runtime, bundle), stale in builds.items():
             log(f"building {', '.join(stale)} into {dest} (missing or built from other sources)")
-            _build_in_fresh_process(dest, stale, passthrough, runtime)
+            _build_in_fresh_process(dest, stale, passthrough, runtime, bundle)
     return paths
 
 
-def _flavour(manifest: Manifest, name: str, path: Path) -> tuple[bool, str] | None:
-    """(passthrough, runtime) to build the FMU file path with: the default for a missing
-    one, the recorded one for a file this tool wrote; None for a file it did not write."""
+def _flavour(
+    manifest: Manifest, name: str, path: Path, log=print
+) -> tuple[bool, str, Path | None] | None:
+    """(passthrough, runtime, bundled interpreter) to build the FMU file path with: the
+    default for a missing one, the recorded one for a file this tool wrote (the build's own
+    interpreter, said in one line, when the recorded one can no longer be bundled); None for
+    a file it did not write."""
     if not os.path.lexists(path):
-        return False, default_runtime()
+        return False, default_runtime(), None
     if not manifest.matches(path.name):
         return None
     entry = manifest.entries[path.name]
     runtime = entry.get("runtime")
-    return bool(entry.get("passthrough")), runtime if runtime in RUNTIMES else default_runtime()
+    runtime = runtime if runtime in RUNTIMES else default_runtime()
+    recorded = entry.get("bundle_python")
+    bundle = Path(recorded) if isinstance(recorded, str) and runtime == "native" else None
+    problem = bundle and native_build.bundle_problem(bundle)
+    if problem:
+        log(f"{path} was built with {problem}: building it with the build's own CPython")
+        bundle = None
+    return bool(entry.get("passthrough")), runtime, bundle
 
 
 _FOREIGN_SAID: set[tuple] = set()  # (folder, files) said once per process (paper: many runs)
@@ -492,13 +507,18 @@ def _warn_foreign(dest: Path, files: list[str], log) -> None:
 
 
 def _build_in_fresh_process(
-    dest: Path, names: list[str], passthrough: bool = False, runtime: str | None = None
+    dest: Path,
+    names: list[str],
+    passthrough: bool = False,
+    runtime: str | None = None,
+    bundle: Path | None = None,
 ) -> None:
     """Build in a new interpreter: a process that has loaded pythonfmu FMUs imports their
     embedded pythonfmu (no binaries) instead of the installed one."""
     env = {**os.environ, "PYTHONPATH": str(LIBRARY.parent)}
     flags = ["--passthrough"] if passthrough else []
     flags += ["--runtime", runtime] if runtime else []
+    flags += ["--bundle-python", str(bundle)] if bundle else []
     command = [sys.executable, "-m", "pncw_cosim.fmu.build", "--dest", str(dest), *flags, *names]
     proc = subprocess.run(command, capture_output=True, text=True, env=env)
     if proc.returncode != 0:

@@ -148,25 +148,45 @@ def interpreter_facts(executable: Path) -> Interpreter:
     )
 
 
+def bundle_problem(executable: Path) -> str | None:
+    """Why the CPython at ``executable`` cannot be bundled (one line), or None."""
+    executable = Path(executable).absolute()
+    try:
+        problem = interpreter_facts(executable).problem()
+    except BundleRefused as exc:
+        return str(exc)
+    return None if problem is None else f"--bundle-python {cut(str(executable), 120)}: {problem}"
+
+
 def bundle_python(executable: Path | None) -> None:
     """Bundle the CPython at ``executable`` (None: the one running the build) in the FMUs
     built from now on in this process; BundleRefused (one line) if it cannot be bundled."""
     if executable is not None:
         executable = Path(executable).absolute()
-        problem = interpreter_facts(executable).problem()
+        problem = bundle_problem(executable)
         if problem is not None:
-            raise BundleRefused(f"--bundle-python {cut(str(executable), 120)}: {problem}")
+            raise BundleRefused(problem)
     if _BUNDLE_PYTHON[0] != executable:
         _BUNDLE_PYTHON[0] = executable
         if hasattr(runtime_binary, "cache_clear"):  # compiled against that one's headers
             runtime_binary.cache_clear()
 
 
-def bundled_python() -> Interpreter | None:
-    """The facts of the interpreter the FMUs bundle, or None if the build's own reports none."""
-    executable = _BUNDLE_PYTHON[0]
+def selected_bundle() -> Path | None:
+    """The interpreter bundle_python chose (None: the one running the build)."""
+    return _BUNDLE_PYTHON[0]
+
+
+def bundled_python(executable: Path | None = None) -> Interpreter | None:
+    """The facts of the interpreter at ``executable`` (default: the one the FMUs bundle), or
+    None if the build's own reports none."""
+    executable = executable or _BUNDLE_PYTHON[0]
     if executable is not None:
-        return interpreter_facts(executable)
+        return interpreter_facts(Path(executable).absolute())
+    return _own_python()
+
+
+def _own_python() -> Interpreter | None:
     try:
         return interpreter_facts(Path(sys.executable))
     except BundleRefused:
@@ -190,18 +210,17 @@ def can_bundle() -> bool:
     return shared_libpython() is not None and python_headers() is not None
 
 
-def source_identity() -> bytes:
+def source_identity(bundle: Path | None = None) -> bytes:
     """Everything the native parts of an FMU are made of, for the build's content hash:
-    the runtime's sources and which interpreter is bundled (its version, executable and
-    libpython file)."""
+    the runtime's sources and which interpreter is bundled, the one at ``bundle`` (None: the
+    one running the build): its version, executable and libpython file."""
     parts = [(RUNTIME / name).read_bytes() for name in C_SOURCES]
     parts.append(BOOTSTRAP.read_bytes())
-    library = shared_libpython()
-    if library is not None and can_bundle():
-        python = bundled_python()
-        info = library.stat()
+    python = bundled_python(bundle) if bundle is not None else _own_python()
+    if python is not None and python.has_libpython and python.has_headers:
+        info = python.libpython.stat()
         parts.append(
-            f"{python.version_text}|{python.executable}|{library}|{info.st_size}|"
+            f"{python.version_text}|{python.executable}|{python.libpython}|{info.st_size}|"
             f"{info.st_mtime_ns}".encode()
         )
     return b"\0".join(parts)
