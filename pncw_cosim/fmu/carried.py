@@ -228,7 +228,9 @@ def carried_libraries(roots: list[Path]) -> list[tuple[str, Path]]:
             seen.add(name)  # before its own needs: a cycle ends here
             found, library = _resolve(name, path, elf, inherited)
             visit(found, library, inherited)
-            order.append((library.soname or name, found))
+            soname = library.soname or name
+            if all(soname != carried for carried, _ in order):  # two names, one library
+                order.append((soname, found))
 
     for root in roots:
         try:

@@ -350,13 +350,6 @@ def _probe_executable() -> Path:
     return python.executable if python is not None else Path(sys.executable)
 
 
-def _stdlib() -> Path:
-    python = bundled_python()
-    if python is None:
-        raise RuntimeError("the build interpreter reports no standard library")
-    return python.stdlib.resolve()
-
-
 def _zip_entry(stdlib: Path, source: Path) -> str:
     """The archive name of a compiled module: its path below the stdlib, .pyc."""
     return source.resolve().relative_to(stdlib).with_suffix(".pyc").as_posix()
