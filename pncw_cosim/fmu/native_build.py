@@ -37,8 +37,9 @@ BOOTSTRAP = RUNTIME / "bootstrap.py"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: everything Py_Initialize reads besides frozen modules: the codecs
 STARTUP_PACKAGES = ("encodings",)
-#: extension modules imported but not carried: hashlib falls back to its built-in blake2 and
-#: sha modules without _hashlib, which would bring OpenSSL's libcrypto (4.7 MB) for nothing
+#: extension modules never carried (the probe imports without them, so that what is imported
+#: instead is measured): without _hashlib, which would bring OpenSSL's libcrypto (4.7 MB),
+#: hashlib uses its own md5, sha and blake2 modules
 NOT_CARRIED = ("_hashlib",)
 
 
@@ -276,6 +277,8 @@ from pathlib import Path
 
 library, pythonfmu, bootstrap = map(Path, sys.argv[1:4])
 private = "pncw_cosim_probe"
+for blocked in filter(None, sys.argv[4].split(",")):  # not carried: their fallbacks measured
+    sys.modules[blocked] = None
 
 def package(name, folder, run):
     spec = importlib.util.spec_from_file_location(
@@ -338,6 +341,7 @@ def imported_modules() -> dict[str, Path]:
         str(library),
         str(Path(pythonfmu.__file__).parent),
         str(BOOTSTRAP),
+        ",".join(NOT_CARRIED),
     ]
     proc = subprocess.run(command, capture_output=True, text=True)
     if proc.returncode != 0:
