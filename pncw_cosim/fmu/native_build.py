@@ -214,14 +214,15 @@ def can_bundle() -> bool:
 def source_identity(bundle: Path | None = None) -> bytes:
     """Everything the native parts of an FMU are made of, for the build's content hash:
     the runtime's sources and which interpreter is bundled, the one at ``bundle`` (None: the
-    one running the build): its version, executable and libpython file."""
+    one running the build): its version, standard library and libpython file (not the
+    executable's path: venvs of one interpreter give the same FMUs)."""
     parts = [(RUNTIME / name).read_bytes() for name in C_SOURCES]
     parts.append(BOOTSTRAP.read_bytes())
     python = bundled_python(bundle) if bundle is not None else _own_python()
     if python is not None and python.has_libpython and python.has_headers:
         info = python.libpython.stat()
         parts.append(
-            f"{python.version_text}|{python.executable}|{python.libpython}|{info.st_size}|"
+            f"{python.version_text}|{python.stdlib}|{python.libpython}|{info.st_size}|"
             f"{info.st_mtime_ns}".encode()
         )
     return b"\0".join(parts)
