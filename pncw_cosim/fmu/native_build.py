@@ -1,12 +1,15 @@
 """What a native FMU carries beside its Python: the C runtime and a CPython to run it.
 
 :func:`runtime_binary` compiles ``runtime/*.c`` with the system C compiler into the FMU's
-``binaries/linux64/<modelIdentifier>.so``. :func:`bundled_interpreter` collects the build
-interpreter's runtime for hosts without Python: libpython (stripped), the standard-library
-modules the FMUs import (compiled, in an uncompressed zip, so that reading it needs no
-zlib), the extension modules they load, and the licences. The module list is measured, not
+``binaries/linux64/<modelIdentifier>.so``. :func:`bundled_interpreter` collects a CPython
+3.11's runtime for hosts without Python: libpython (stripped), the standard-library modules the
+FMUs import (compiled, in an uncompressed zip, so that reading it needs no zlib), the extension
+modules they load, the libraries beyond glibc those need (``lib/``, in load order in
+``libraries.txt``; see :mod:`.carried`), and the licences. The module list is measured, not
 written down: a fresh interpreter runs every FMU's slave through the native runtime's Python
-half and reports what it imported.
+half and reports what it imported. The interpreter is the one running the build, or another
+CPython 3.11 named with :func:`bundle_python` (``--bundle-python``); its facts (sysconfig,
+version) come from running it.
 """
 
 from __future__ import annotations
@@ -15,14 +18,18 @@ import hashlib
 import importlib.util
 import json
 import marshal
+import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import zipfile
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+
+from ..files import cut
+from .carried import carried_libraries, glibc_floor
 
 RUNTIME = Path(__file__).resolve().parent / "runtime"
 #: the runtime's C, in rooms (runtime/contract.h: the contract with fmu/native.py)
@@ -45,6 +52,10 @@ BOOTSTRAP = RUNTIME / "bootstrap.py"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 #: everything Py_Initialize reads besides frozen modules: the codecs
 STARTUP_PACKAGES = ("encodings",)
+#: extension modules never carried (the probe imports without them, so that what is imported
+#: instead is measured): without _hashlib, which would bring OpenSSL's libcrypto (4.7 MB),
+#: hashlib uses its own md5, sha and blake2 modules
+NOT_CARRIED = ("_hashlib",)
 
 
 def compiler() -> str | None:
@@ -58,32 +69,177 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 headers fmpy ships
 
 
+FACTS = r"""
+import importlib.util, json, sys, sysconfig
+paths = sysconfig.get_paths()
+print(json.dumps({
+    "implementation": sys.implementation.name,
+    "version": list(sys.version_info[:2]),
+    "version_text": sys.version,
+    "magic": importlib.util.MAGIC_NUMBER.hex(),
+    "shared": bool(sysconfig.get_config_var("Py_ENABLE_SHARED")),
+    "libdir": sysconfig.get_config_var("LIBDIR") or "",
+    "soname": sysconfig.get_config_var("INSTSONAME") or "",
+    "include": paths["include"],
+    "stdlib": paths["stdlib"],
+}))
+"""
+#: the CPython the bundled files are taken from; None: the one running the build
+_BUNDLE_PYTHON: list[Path | None] = [None]
+
+
+class BundleRefused(OSError):
+    """An interpreter --bundle-python names that cannot be bundled (CLI exit 2, one line)."""
+
+
+@dataclass(frozen=True)
+class Interpreter:
+    """The facts of a CPython that the bundle is made of, as that interpreter reports them."""
+
+    executable: Path
+    implementation: str
+    version: tuple[int, int]
+    version_text: str
+    magic: str
+    shared: bool
+    libdir: Path
+    soname: str
+    include: Path
+    stdlib: Path
+
+    @property
+    def libpython(self) -> Path:
+        return self.libdir / self.soname
+
+    @property
+    def has_libpython(self) -> bool:
+        return self.shared and bool(self.soname) and self.libpython.is_file()
+
+    @property
+    def has_headers(self) -> bool:
+        return (self.include / "Python.h").is_file()
+
+    def problem(self) -> str | None:
+        """What keeps it from being bundled, or None."""
+        if (self.implementation, self.version) != ("cpython", (3, 11)):
+            found = f"{self.implementation} {'.'.join(map(str, self.version))}"
+            return f"is {found}: expected CPython 3.11"
+        if not self.shared or not self.soname:
+            return "has no shared libpython (Py_ENABLE_SHARED = 0)"
+        if not self.has_libpython:
+            return f"has no libpython file {cut(str(self.libpython), 120)}"
+        if not self.has_headers:
+            return f"has no headers ({cut(str(self.include), 120)}/Python.h missing)"
+        if self.magic != importlib.util.MAGIC_NUMBER.hex():
+            return "compiles modules to another bytecode format than the build's CPython 3.11"
+        return None
+
+
+@cache
+def interpreter_facts(executable: Path) -> Interpreter:
+    """Run ``executable`` to ask it for its facts; BundleRefused if it is no Python."""
+    label = f"--bundle-python {cut(str(executable), 120)}"
+    if not executable.is_file() or not os.access(executable, os.X_OK):
+        raise BundleRefused(f"{label}: no executable file there (expected a CPython 3.11)")
+    try:
+        proc = subprocess.run(
+            [str(executable), "-I", "-S", "-c", FACTS], capture_output=True, text=True, timeout=60
+        )
+        facts = json.loads(proc.stdout)
+    except (OSError, subprocess.TimeoutExpired, ValueError):
+        raise BundleRefused(
+            f"{label}: not a Python interpreter (it did not run a -c line)"
+        ) from None
+    return Interpreter(
+        executable=executable,
+        implementation=facts["implementation"],
+        version=tuple(facts["version"]),
+        version_text=facts["version_text"],
+        magic=facts["magic"],
+        shared=facts["shared"],
+        libdir=Path(facts["libdir"]),
+        soname=facts["soname"],
+        include=Path(facts["include"]),
+        stdlib=Path(facts["stdlib"]),
+    )
+
+
+def bundle_problem(executable: Path) -> str | None:
+    """Why the CPython at ``executable`` cannot be bundled (one line), or None."""
+    executable = Path(executable).absolute()
+    try:
+        problem = interpreter_facts(executable).problem()
+    except BundleRefused as exc:
+        return str(exc)
+    return None if problem is None else f"--bundle-python {cut(str(executable), 120)}: {problem}"
+
+
+def bundle_python(executable: Path | None) -> None:
+    """Bundle the CPython at ``executable`` (None: the one running the build) in the FMUs
+    built from now on in this process; BundleRefused (one line) if it cannot be bundled."""
+    if executable is not None:
+        executable = Path(executable).absolute()
+        problem = bundle_problem(executable)
+        if problem is not None:
+            raise BundleRefused(problem)
+    if _BUNDLE_PYTHON[0] != executable:
+        _BUNDLE_PYTHON[0] = executable
+        if hasattr(runtime_binary, "cache_clear"):  # compiled against that one's headers
+            runtime_binary.cache_clear()
+
+
+def selected_bundle() -> Path | None:
+    """The interpreter bundle_python chose (None: the one running the build)."""
+    return _BUNDLE_PYTHON[0]
+
+
+def bundled_python(executable: Path | None = None) -> Interpreter | None:
+    """The facts of the interpreter at ``executable`` (default: the one the FMUs bundle), or
+    None if the build's own reports none."""
+    executable = executable or _BUNDLE_PYTHON[0]
+    if executable is not None:
+        return interpreter_facts(Path(executable).absolute())
+    return _own_python()
+
+
+def _own_python() -> Interpreter | None:
+    try:
+        return interpreter_facts(Path(sys.executable))
+    except BundleRefused:
+        return None
+
+
 def python_headers() -> Path | None:
-    include = Path(sysconfig.get_paths()["include"])
-    return include if (include / "Python.h").exists() else None
+    """The bundled interpreter's C headers (the runtime's bundled.c is compiled against
+    them), or None."""
+    python = bundled_python()
+    return python.include if python is not None and python.has_headers else None
 
 
 def shared_libpython() -> Path | None:
-    """The build interpreter's shared libpython, or None (Py_ENABLE_SHARED = 0)."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        return None
-    name = sysconfig.get_config_var("INSTSONAME") or ""
-    path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
-    return path if name and path.exists() else None
+    """The bundled interpreter's shared libpython, or None (Py_ENABLE_SHARED = 0)."""
+    python = bundled_python()
+    return python.libpython if python is not None and python.has_libpython else None
 
 
 def can_bundle() -> bool:
     return shared_libpython() is not None and python_headers() is not None
 
 
-def source_identity() -> bytes:
-    """Everything the native parts of an FMU are made of, for the build's content hash."""
+def source_identity(bundle: Path | None = None) -> bytes:
+    """Everything the native parts of an FMU are made of, for the build's content hash:
+    the runtime's sources and which interpreter is bundled, the one at ``bundle`` (None: the
+    one running the build): its version, standard library and libpython file (not the
+    executable's path: venvs of one interpreter give the same FMUs)."""
     parts = [(RUNTIME / name).read_bytes() for name in C_SOURCES]
     parts.append(BOOTSTRAP.read_bytes())
-    library = shared_libpython()
-    if library is not None and can_bundle():
-        info = library.stat()
-        parts.append(f"{sys.version}|{library}|{info.st_size}|{info.st_mtime_ns}".encode())
+    python = bundled_python(bundle) if bundle is not None else _own_python()
+    if python is not None and python.has_libpython and python.has_headers:
+        info = python.libpython.stat()
+        parts.append(
+            f"{python.version_text}|{python.stdlib}|{python.libpython}|{info.st_size}|"
+            f"{info.st_mtime_ns}".encode()
+        )
     return b"\0".join(parts)
 
 
@@ -143,6 +299,8 @@ from pathlib import Path
 
 library, pythonfmu, bootstrap = map(Path, sys.argv[1:4])
 private = "pncw_cosim_probe"
+for blocked in filter(None, sys.argv[4].split(",")):  # not carried: their fallbacks measured
+    sys.modules[blocked] = None
 
 def package(name, folder, run):
     spec = importlib.util.spec_from_file_location(
@@ -191,12 +349,13 @@ print(json.dumps(found))
 
 
 def imported_modules() -> dict[str, Path]:
-    """module name -> file of every module the FMUs' Python side imports (measured)."""
+    """module name -> file of every module the FMUs' Python side imports (measured, in the
+    bundled interpreter: it needs only its standard library)."""
     import pythonfmu
 
     library = Path(__file__).resolve().parents[1]
     command = [
-        sys.executable,
+        str(_probe_executable()),
         "-I",
         "-S",
         "-c",
@@ -204,6 +363,7 @@ def imported_modules() -> dict[str, Path]:
         str(library),
         str(Path(pythonfmu.__file__).parent),
         str(BOOTSTRAP),
+        ",".join(NOT_CARRIED),
     ]
     proc = subprocess.run(command, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -211,8 +371,9 @@ def imported_modules() -> dict[str, Path]:
     return {name: Path(origin) for name, origin in json.loads(proc.stdout).items()}
 
 
-def _stdlib() -> Path:
-    return Path(sysconfig.get_paths()["stdlib"]).resolve()
+def _probe_executable() -> Path:
+    python = bundled_python()
+    return python.executable if python is not None else Path(sys.executable)
 
 
 def _zip_entry(stdlib: Path, source: Path) -> str:
@@ -220,14 +381,19 @@ def _zip_entry(stdlib: Path, source: Path) -> str:
     return source.resolve().relative_to(stdlib).with_suffix(".pyc").as_posix()
 
 
-@cache
 def bundled_interpreter() -> dict[str, bytes]:
     """Archive name below resources/python -> bytes: libpython, python311.zip, lib-dynload,
-    licences (once per process)."""
-    library = shared_libpython()
-    if library is None or python_headers() is None:
+    the libraries they need beyond glibc (lib/<SONAME>, listed in load order in
+    libraries.txt), licences (once per process and interpreter)."""
+    python = bundled_python()
+    if python is None or not can_bundle():
         raise RuntimeError("the build interpreter has no shared libpython or no headers")
-    stdlib = _stdlib()
+    return _bundle_of(python)
+
+
+@cache
+def _bundle_of(python: Interpreter) -> dict[str, bytes]:
+    stdlib = python.stdlib.resolve()
     dynload = stdlib / "lib-dynload"
     modules = imported_modules()
     sources = {p.resolve() for p in modules.values() if p.suffix == ".py"}
@@ -235,17 +401,61 @@ def bundled_interpreter() -> dict[str, bytes]:
     for package in STARTUP_PACKAGES:
         sources |= {p.resolve() for p in (stdlib / package).rglob("*.py")}
     extensions = sorted({p.resolve() for p in modules.values() if p.suffix == ".so"})
+    extensions = [p for p in extensions if p.name.split(".")[0] not in NOT_CARRIED]
+    libraries = carried_libraries([python.libpython, *extensions])
     files: dict[str, bytes] = {"python311.zip": _stdlib_zip(stdlib, sorted(sources))}
+    places = [(python.libpython, python.libpython.name)]
+    places += [(path, f"lib-dynload/{path.name}") for path in extensions]
+    places += [(path, f"lib/{soname}") for soname, path in libraries]
     with tempfile.TemporaryDirectory(prefix="pncw_bundle_") as tmp:
-        for path in [library, *extensions]:
-            copy = Path(tmp) / path.name
+        for index, (path, name) in enumerate(places):
+            copy = Path(tmp) / str(index)
             shutil.copyfile(path, copy)
             _strip(copy)
-            name = path.name if path == library else f"lib-dynload/{path.name}"
             files[name] = copy.read_bytes()
+    files["libraries.txt"] = "".join(f"{soname}\n" for soname, _ in libraries).encode()
     files["licenses/CPython-LICENSE.txt"] = (stdlib / "LICENSE.txt").read_bytes()
     files["licenses/pythonfmu-LICENSE.txt"] = _pythonfmu_licence()
+    licences = _package_copyrights([path for _, path in libraries])
+    for soname, path in libraries:
+        if path in licences:
+            files[f"licenses/{soname}-copyright.txt"] = licences[path]
     return files
+
+
+def bundle_info() -> dict[str, str]:
+    """What build_info.json says of the bundled interpreter: its version, and the glibc it
+    needs (the newest GLIBC_ symbol version any carried file requires) and which file
+    requires it."""
+    python = bundled_python()
+    info = {"bundled_python": python.version_text.split()[0]}
+    floor = glibc_floor(bundled_interpreter())
+    if floor is not None:
+        info |= {"bundled_glibc": floor[0], "bundled_glibc_set_by": floor[1]}
+    return info
+
+
+def _package_copyrights(paths: list[Path]) -> dict[Path, bytes]:
+    """file -> the Debian copyright file of the package that installed it, for those files
+    dpkg knows (none on a system without dpkg)."""
+    query = shutil.which("dpkg-query")
+    if query is None or not paths:
+        return {}
+    # dpkg records a library where its package put it: the folder it was found in (or its
+    # real folder, /usr merged) and the file the SONAME link points to
+    names = {
+        str(folder / path.resolve().name): path
+        for path in paths
+        for folder in dict.fromkeys([path.parent, path.resolve().parent])
+    }
+    proc = subprocess.run([query, "-S", *names], capture_output=True, text=True)
+    found: dict[Path, bytes] = {}
+    for line in proc.stdout.splitlines():
+        packages, _, name = line.partition(": ")
+        copyright = Path("/usr/share/doc") / packages.split(",")[0].split(":")[0] / "copyright"
+        if name in names and copyright.is_file():
+            found.setdefault(names[name], copyright.read_bytes())
+    return found
 
 
 def _stdlib_zip(stdlib: Path, sources: list[Path]) -> bytes:
