@@ -234,17 +234,6 @@ def _hiding_script(workdir: Path) -> Path:
     return script
 
 
-def _runtime_loads_carried_libraries() -> bool:
-    return b"libraries.txt" in b"".join(
-        p.read_bytes() for p in (ROOT / "pncw_cosim" / "fmu" / "runtime").glob("*.c")
-    )
-
-
-@pytest.mark.xfail(
-    not _runtime_loads_carried_libraries(),
-    strict=False,
-    reason="needs the runtime that loads libraries.txt",
-)
 def test_debians_fmu_runs_where_libz_and_libexpat_are_hidden(built, csv_host, tmp_path):  # noqa: F811
     if os.geteuid() != 0 or subprocess.run(["unshare", "-m", "true"]).returncode != 0:
         pytest.skip("needs root and unshare -m")
