@@ -335,12 +335,6 @@ def test_a_python_host_freeing_its_execution_at_exit_logs_no_fatal(fmu_dir, tmp_
     assert "Fatal" not in report and "unusable" not in report, report[-2000:]
 
 
-def _a_system_libz() -> Path | None:
-    found = [Path(p) / "libz.so.1" for p in ("/lib/x86_64-linux-gnu", "/usr/lib64", "/lib64")]
-    return next((p for p in found if p.is_file()), None)
-
-
-@pytest.mark.skipif(_a_system_libz() is None, reason="no libz.so.1 to carry")
 @pytest.mark.parametrize("place", ["memory", "folder"])
 def test_carried_libraries_are_loaded_into_the_namespace_first(fmus, csv_host, tmp_path, place):
     if place == "folder" and not _can_unshare():
@@ -349,9 +343,8 @@ def test_carried_libraries_are_loaded_into_the_namespace_first(fmus, csv_host, t
     tmpdir.mkdir()
     args, out = _servo(fmus, tmp_path / "fmu")
     python = tmp_path / "fmu" / "resources" / "python"
-    (python / "lib").mkdir()
-    shutil.copy(_a_system_libz(), python / "lib" / "libz.so.1")  # as the build carries them
-    (python / "libraries.txt").write_text("libz.so.1\n")
+    carried = (python / "libraries.txt").read_text().split()  # as the build wrote them
+    assert carried, "the build carries the libraries its interpreter needs (libz among them)"
     command = _host([str(csv_host), *args], tmpdir).replace("env -i", "env -i LD_DEBUG=files")
     if place == "memory":
         proc = subprocess.run(["sh", "-c", command], capture_output=True, text=True)
@@ -363,9 +356,10 @@ def test_carried_libraries_are_loaded_into_the_namespace_first(fmus, csv_host, t
     loads = re.findall(r"file=(\S+) \[1\];\s+needed by (\S+) \[1\]", proc.stderr)
     anchor = loads[0][1]
     needed = list(dict.fromkeys(f for f, by in loads if by == anchor))
-    assert anchor.startswith("/proc/self/fd/") and len(needed) == 2, loads[:4]
+    assert anchor.startswith("/proc/self/fd/") and len(needed) == len(carried) + 1, loads[:8]
     if place == "folder":
-        assert needed[0].endswith("/lib/libz.so.1") and needed[1].endswith("libpython3.11.so.1.0")
+        expected = [f"/lib/{name}" for name in carried] + ["/libpython3.11.so.1.0"]
+        assert all(path.endswith(end) for path, end in zip(needed, expected, strict=True))
 
 
 FMPY_HOST = """
