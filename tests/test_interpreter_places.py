@@ -72,13 +72,14 @@ def _servo(fmus, folder: Path) -> tuple[list[str], Path]:
     inputs = [k for k in read_csv(ROOT / "fmus" / NAME / "in.csv") if k != "time"]
     outputs = _real_outputs(fmus)
     out = folder.parent / "out.csv"
+    given = shutil.copy(ROOT / "fmus" / NAME / "in.csv", folder.parent)  # a checkout below /tmp
     options = [f"{variables[k].valueReference}={v}" for k, v in CASES[NAME][0].items()]
     assert all(variables[k].type == "Integer" for k in CASES[NAME][0])
     return [
         str(folder / "binaries" / "linux64" / f"{NAME}.so"),
         "file://" + urllib.parse.quote(str(folder / "resources")),
         md.guid,
-        str(ROOT / "fmus" / NAME / "in.csv"),
+        str(given),
         str(out),
         "0.001",
         str(CASES[NAME][1]),
