@@ -7,6 +7,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
@@ -15,6 +16,13 @@ from pncw_cosim.master.runner import Logs
 
 ROOT = Path(__file__).resolve().parents[1]
 LOGS = Logs()  # the master's logger callback, collecting every instance's messages
+
+
+def assert_equals_reference(name: str, key: str, got, want) -> None:
+    """An FMU's output against its out.csv (fmus/<name>/): CylinderTank integrates, so its
+    floor is relative to the signal's size; the others compute in closed form."""
+    floor = 1e-6 * max(np.abs(want).max(), 1.0) if name == "CylinderTank" else 1e-12
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=floor, err_msg=f"{name}.{key}")
 
 
 def build(dest: Path, names=NAMES, passthrough: bool = False, runtime=None) -> dict[str, Path]:

@@ -8,7 +8,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from fmi_host import NAMES, ROOT, build, load
+from fmi_host import NAMES, ROOT, assert_equals_reference, build, load
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
@@ -71,11 +71,8 @@ def test_fmu_reproduces_the_library_reference_result(fmus, name):
         start_values=options,
         output=list(expected)[1:],
     )
-    integrated = name == "CylinderTank"
     for key in list(expected)[1:]:
-        got, want = result[key].astype(float), expected[key]
-        floor = 1e-6 * max(np.abs(want).max(), 1.0) if integrated else 1e-12
-        np.testing.assert_allclose(got, want, rtol=1e-9, atol=floor, err_msg=key)
+        assert_equals_reference(name, key, result[key].astype(float), expected[key])
     assert np.ptp(expected[list(expected)[1]]) > 0.0  # the reference is not trivial
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_host import NAMES, ROOT
+from fmi_host import NAMES, ROOT, assert_equals_reference
 from fmpy import read_model_description
 
 from pncw_cosim.studies.reference_results import CASES, read_csv
@@ -125,9 +125,7 @@ def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
     got = np.loadtxt(out_csv, delimiter=",", ndmin=2)
     np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)  # host's k*h
     for j, key in enumerate(out_names, start=1):
-        want = expected[key]
-        floor = 1e-6 * max(np.abs(want).max(), 1.0) if name == "CylinderTank" else 1e-12
-        np.testing.assert_allclose(got[:, j], want, rtol=1e-9, atol=floor, err_msg=key)
+        assert_equals_reference(name, key, got[:, j], expected[key])
 
 
 def test_the_namespace_hides_every_python(tmp_path):

@@ -1,0 +1,348 @@
+/* A C host that carries its own CPython (as applications that embed Python for scripting
+ * do) and runs FMUs beside it; tests/test_foreign_python_hosts.py runs it in a subprocess, so
+ * that a crash is seen as a signal exit.
+ *
+ * usage: foreign_python_host MODE LIBPYTHON PLAN
+ *   MODE loaded:  dlopen(LIBPYTHON, RTLD_NOW | RTLD_GLOBAL), not started; run the FMUs; then
+ *                 start the host's Python and run a line in it
+ *        linked:  the same with the host linked against libpython at build time (compiled
+ *                 with -DLINKED_PYTHON; LIBPYTHON is not used)
+ *        started: load LIBPYTHON as in loaded, Py_InitializeEx, release the GIL
+ *                 (PyEval_SaveThread), run the FMUs, take the GIL back and run the line
+ *        after:   run the FMUs first, then dlopen LIBPYTHON (a bare soname, found through
+ *                 LD_LIBRARY_PATH), start it and run the line
+ *   PLAN: one line per FMU, tab-separated:
+ *         NAME BINARY URI GUID IN.csv OUT.csv STEP STOP IN_VRS OUT_VRS [VR=INT ...]
+ *         (IN_VRS, OUT_VRS comma-separated; the FMU is stepped as csv_host.c does)
+ * Every FMU is instantiated before the first is stepped, all live together. Prints "key: value"
+ * lines: the host's libpython (path, namespace, Py_IsInitialized before the host started it),
+ * its sys.version, the FMU modules its interpreter holds, and what /proc/self/maps holds after
+ * the FMUs ran (each libc.so.6 loaded, each libpython loaded).
+ * Exit status: 0 success, 2 usage, 3 load, 4 instantiate, 5 an FMI call failed, 6 Python.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <link.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#define MAX_FMUS 8
+#define MAX_VARS 64
+#define MAX_FIELDS (10 + MAX_VARS)
+
+/* ---- the host's own Python ------------------------------------------------------------ */
+
+typedef struct {
+    int (*is_initialized)(void);
+    void (*initialize)(int);
+    int (*run)(const char *);
+    void *(*save_thread)(void);
+    void (*restore_thread)(void *);
+    int (*finalize)(void);
+} Python;
+
+static Python py;
+
+#ifdef LINKED_PYTHON
+/* resolved by the dynamic linker at start, as in any host linked with -lpython3.X */
+extern int Py_IsInitialized(void);
+extern void Py_InitializeEx(int);
+extern int PyRun_SimpleString(const char *);
+extern void *PyEval_SaveThread(void);
+extern void PyEval_RestoreThread(void *);
+extern int Py_FinalizeEx(void);
+
+static int bind_python(const char *library) {
+    (void)library;
+    py = (Python){Py_IsInitialized, Py_InitializeEx, PyRun_SimpleString, PyEval_SaveThread,
+                  PyEval_RestoreThread, Py_FinalizeEx};
+    return 0;
+}
+#else
+#define BIND(field, name)                                                                  \
+    *(void **)&py.field = dlsym(handle, name);                                             \
+    if (!py.field) {                                                                       \
+        fprintf(stderr, "the host's libpython has no %s\n", name);                        \
+        return 3;                                                                          \
+    }
+
+static int bind_python(const char *library) {
+    void *handle = dlopen(library, RTLD_NOW | RTLD_GLOBAL);
+    if (!handle) {
+        fprintf(stderr, "dlopen %s: %s\n", library, dlerror());
+        return 3;
+    }
+    BIND(is_initialized, "Py_IsInitialized")
+    BIND(initialize, "Py_InitializeEx")
+    BIND(run, "PyRun_SimpleString")
+    BIND(save_thread, "PyEval_SaveThread")
+    BIND(restore_thread, "PyEval_RestoreThread")
+    BIND(finalize, "Py_FinalizeEx")
+    return 0;
+}
+#endif
+
+/* Which file and link-map namespace the host's Python functions come from. */
+static void report_library(void) {
+    Dl_info info;
+    if (!dladdr(*(void **)&py.is_initialized, &info) || !info.dli_fname) {
+        printf("host-library: unknown\n");
+        return;
+    }
+    printf("host-library: %s\n", info.dli_fname);
+    void *handle = dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD);
+    Lmid_t lmid = -1;
+    if (handle && dlinfo(handle, RTLD_DI_LMID, &lmid) == 0)
+        printf("host-namespace: %ld\n", (long)lmid);
+    printf("host-initialized-before-start: %d\n", py.is_initialized());
+}
+
+/* The line every host runs, and what its interpreter holds of the FMUs. */
+static const char *LINE =
+    "import sys, math, json\n"
+    "print('host-python:', json.dumps(sys.version), flush=True)\n"
+    "print('host-math:', math.sqrt(2.0), flush=True)\n"
+    "fmu = sorted(n for n in sys.modules if n.startswith('pncw_cosim'))\n"
+    "print('host-fmu-modules:', len(fmu), flush=True)\n";
+
+static int run_line(void) {
+    fflush(stdout);
+    return py.run(LINE) == 0 ? 0 : 6;
+}
+
+static int start_and_run(void) {
+    py.initialize(0);
+    int status = run_line();
+    printf("host-finalize: %d\n", py.finalize());
+    return status;
+}
+
+/* ---- the FMUs ----------------------------------------------------------------------------- */
+
+typedef struct {
+    char *field[MAX_FIELDS];
+    int n_fields;
+    fmi2SetRealTYPE *set_real;
+    fmi2GetRealTYPE *get_real;
+    fmi2DoStepTYPE *do_step;
+    fmi2TerminateTYPE *terminate;
+    fmi2FreeInstanceTYPE *free_instance;
+    fmi2Component c;
+    double *rows;
+    size_t n_rows, n_columns;
+    fmi2ValueReference in[MAX_VARS], out[MAX_VARS];
+    size_t n_in, n_out;
+} Fmu;
+
+enum { NAME, BINARY, URI, GUID, IN_CSV, OUT_CSV, STEP, STOP, IN_VRS, OUT_VRS, OPTIONS };
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    (void)env;
+    va_list args;
+    va_start(args, message);
+    fprintf(stderr, "[%s %d %s] ", name, (int)status, category);
+    vfprintf(stderr, message, args);
+    fprintf(stderr, "\n");
+    va_end(args);
+}
+
+static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+
+static size_t parse_refs(const char *text, fmi2ValueReference refs[]) {
+    size_t n = 0;
+    char *copy = strdup(text), *save = NULL;
+    for (char *item = strtok_r(copy, ",", &save); item && n < MAX_VARS; item = strtok_r(NULL, ",", &save))
+        refs[n++] = (fmi2ValueReference)strtoul(item, NULL, 10);
+    free(copy);
+    return n;
+}
+
+static int read_inputs(Fmu *f) {
+    FILE *in = fopen(f->field[IN_CSV], "r");
+    char line[8192];
+    if (!in || !fgets(line, sizeof line, in)) { /* the header */
+        fprintf(stderr, "cannot read %s\n", f->field[IN_CSV]);
+        return 2;
+    }
+    f->n_columns = f->n_in + 1;
+    size_t capacity = 1024;
+    f->rows = malloc(capacity * f->n_columns * sizeof(double));
+    while (fgets(line, sizeof line, in)) {
+        if (f->n_rows == capacity) f->rows = realloc(f->rows, (capacity *= 2) * f->n_columns * sizeof(double));
+        char *save = NULL, *cell = strtok_r(line, ",\n", &save);
+        for (size_t j = 0; j < f->n_columns; j++, cell = strtok_r(NULL, ",\n", &save))
+            f->rows[f->n_rows * f->n_columns + j] = cell ? strtod(cell, NULL) : 0.0;
+        f->n_rows++;
+    }
+    fclose(in);
+    if (!f->n_rows) fprintf(stderr, "%s has no rows\n", f->field[IN_CSV]);
+    return f->n_rows ? 0 : 2;
+}
+
+static int parse_plan_line(Fmu *f, char *line) {
+    line[strcspn(line, "\n")] = '\0';
+    for (char *rest = line; rest && f->n_fields < MAX_FIELDS;) /* an empty field is one too */
+        f->field[f->n_fields++] = strdup(strsep(&rest, "\t"));
+    if (f->n_fields < OPTIONS) {
+        fprintf(stderr, "a plan line has %d fields, expected at least %d\n", f->n_fields, OPTIONS);
+        return 2;
+    }
+    f->n_in = parse_refs(f->field[IN_VRS], f->in);
+    f->n_out = parse_refs(f->field[OUT_VRS], f->out);
+    return read_inputs(f);
+}
+
+#define LOAD(var, type, name)                                                              \
+    type *var = (type *)dlsym(lib, name);                                                  \
+    if (!var) {                                                                            \
+        fprintf(stderr, "%s has no %s\n", f->field[BINARY], name);                        \
+        return 3;                                                                          \
+    }
+
+#define CHECK(call)                                                                        \
+    if ((call) > fmi2Warning) {                                                            \
+        fprintf(stderr, "%s: %s failed\n", f->field[NAME], #call);                        \
+        return 5;                                                                          \
+    }
+
+static int instantiate(Fmu *f) {
+    void *lib = dlopen(f->field[BINARY], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        fprintf(stderr, "dlopen: %s\n", dlerror());
+        return 3;
+    }
+    LOAD(inst, fmi2InstantiateTYPE, "fmi2Instantiate")
+    LOAD(setup, fmi2SetupExperimentTYPE, "fmi2SetupExperiment")
+    LOAD(enter, fmi2EnterInitializationModeTYPE, "fmi2EnterInitializationMode")
+    LOAD(exit_init, fmi2ExitInitializationModeTYPE, "fmi2ExitInitializationMode")
+    LOAD(set_integer, fmi2SetIntegerTYPE, "fmi2SetInteger")
+    *(void **)&f->set_real = dlsym(lib, "fmi2SetReal");
+    *(void **)&f->get_real = dlsym(lib, "fmi2GetReal");
+    *(void **)&f->do_step = dlsym(lib, "fmi2DoStep");
+    *(void **)&f->terminate = dlsym(lib, "fmi2Terminate");
+    *(void **)&f->free_instance = dlsym(lib, "fmi2FreeInstance");
+    if (!f->set_real || !f->get_real || !f->do_step || !f->terminate || !f->free_instance) return 3;
+    f->c = inst(f->field[NAME], fmi2CoSimulation, f->field[GUID], f->field[URI], &callbacks,
+                fmi2False, fmi2False);
+    if (!f->c) {
+        fprintf(stderr, "%s: fmi2Instantiate returned NULL\n", f->field[NAME]);
+        return 4;
+    }
+    CHECK(setup(f->c, fmi2False, 0.0, 0.0, fmi2True, atof(f->field[STOP])))
+    CHECK(enter(f->c))
+    for (int i = OPTIONS; i < f->n_fields; i++) {
+        fmi2ValueReference vr = (fmi2ValueReference)strtoul(f->field[i], NULL, 10);
+        fmi2Integer value = atoi(strchr(f->field[i], '=') + 1);
+        CHECK(set_integer(f->c, &vr, 1, &value))
+    }
+    CHECK(f->set_real(f->c, f->in, f->n_in, &f->rows[1]))
+    CHECK(exit_init(f->c))
+    return 0;
+}
+
+/* At t_k the inputs of row k are set, the FMU steps to t_k+1, the outputs are recorded. */
+static int step_through(Fmu *f) {
+    FILE *out = fopen(f->field[OUT_CSV], "w");
+    if (!out) {
+        fprintf(stderr, "cannot write %s\n", f->field[OUT_CSV]);
+        return 2;
+    }
+    double step = atof(f->field[STEP]), values[MAX_VARS];
+    long n_steps = (long)(atof(f->field[STOP]) / step + 0.5);
+    CHECK(f->get_real(f->c, f->out, f->n_out, values))
+    for (long k = 0; k <= n_steps; k++) {
+        fprintf(out, "%.17g", k * step);
+        for (size_t j = 0; j < f->n_out; j++) fprintf(out, ",%.17g", values[j]);
+        fprintf(out, "\n");
+        if (k == n_steps) break;
+        size_t row = (size_t)k < f->n_rows ? (size_t)k : f->n_rows - 1;
+        CHECK(f->set_real(f->c, f->in, f->n_in, &f->rows[row * f->n_columns + 1]))
+        CHECK(f->do_step(f->c, k * step, step, fmi2True))
+        CHECK(f->get_real(f->c, f->out, f->n_out, values))
+    }
+    fclose(out);
+    return 0;
+}
+
+/* What the FMUs loaded: each copy of libc (one per link-map namespace) and of libpython. */
+static void report_maps(void) {
+    FILE *maps = fopen("/proc/self/maps", "r");
+    if (!maps) return;
+    char line[4096];
+    int libc = 0;
+    while (fgets(line, sizeof line, maps)) {
+        unsigned long offset;
+        char path[4096] = "";
+        if (sscanf(line, "%*s %*s %lx %*s %*s %4095[^\n]", &offset, path) < 1 || offset != 0) continue;
+        const char *base = strrchr(path, '/') ? strrchr(path, '/') + 1 : path;
+        if (strcmp(base, "libc.so.6") == 0) libc++;
+        if (strstr(base, "libpython")) printf("maps-libpython: %s\n", path);
+    }
+    fclose(maps);
+    printf("maps-libc: %d\n", libc);
+}
+
+static int run_fmus(const char *plan_path) {
+    static Fmu fmus[MAX_FMUS];
+    int n = 0, status;
+    FILE *plan = fopen(plan_path, "r");
+    if (!plan) {
+        fprintf(stderr, "cannot read %s\n", plan_path);
+        return 2;
+    }
+    char line[16384];
+    while (n < MAX_FMUS && fgets(line, sizeof line, plan))
+        if ((status = parse_plan_line(&fmus[n++], line))) return status;
+    fclose(plan);
+    for (int i = 0; i < n; i++)
+        if ((status = instantiate(&fmus[i]))) return status;
+    for (int i = 0; i < n; i++)
+        if ((status = step_through(&fmus[i]))) return status;
+    report_maps();
+    for (int i = 0; i < n; i++) {
+        Fmu *f = &fmus[i];
+        CHECK(f->terminate(f->c))
+        f->free_instance(f->c);
+    }
+    printf("fmus: %d\n", n);
+    fflush(stdout);
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    if (argc != 4) {
+        fprintf(stderr, "usage: %s loaded|linked|started|after LIBPYTHON PLAN\n", argv[0]);
+        return 2;
+    }
+    const char *mode = argv[1], *library = argv[2], *plan = argv[3];
+    int status;
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    if (strcmp(mode, "after") == 0) {
+        if ((status = run_fmus(plan)) || (status = bind_python(library))) return status;
+        report_library();
+        return start_and_run();
+    }
+    if ((status = bind_python(library))) return status;
+    if (strcmp(mode, "started") == 0) {
+        report_library();
+        py.initialize(0);
+        void *main_thread = py.save_thread(); /* the FMUs take the GIL in their calls */
+        if ((status = run_fmus(plan))) return status;
+        py.restore_thread(main_thread);
+        status = run_line();
+        printf("host-finalize: %d\n", py.finalize());
+        return status;
+    }
+    if (strcmp(mode, "loaded") && strcmp(mode, "linked")) {
+        fprintf(stderr, "unknown mode %s\n", mode);
+        return 2;
+    }
+    if ((status = run_fmus(plan))) return status;
+    report_library();
+    return start_and_run();
+}
