@@ -113,7 +113,7 @@ class Plan:
     def write(self, folder: Path) -> Path:
         rows = []
         for name, fields in self.lines.items():
-            rows.append("\t".join([*fields[:5], str(folder / f"{name}.csv"), *fields[5:]]))
+            rows.append("\t".join([*fields[:5], str(folder / name), *fields[5:]]))
         path = folder / "plan.txt"
         path.write_text("\n".join(rows) + "\n")
         return path
@@ -157,7 +157,7 @@ class Run:
     """One host process: how it ended, its "key: value" lines, where its outputs are."""
 
     mode: str
-    install: Install
+    install: Install | None
     proc: subprocess.CompletedProcess
     folder: Path
 
@@ -173,22 +173,25 @@ class Run:
     def transcript(self) -> str:
         code = self.proc.returncode
         end = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit status {code}"
-        head = f"{self.mode} host, {self.install.library}: {end}"
+        head = f"{self.mode} host, {self.install.library if self.install else 'no Python'}: {end}"
         return f"{head}\n{self.proc.stdout}{self.proc.stderr[-3000:]}"
 
 
 @pytest.fixture(scope="session")
 def run_host(host_builder, plan, tmp_path_factory):
-    """mode, label -> the Run of that host with that libpython (each run once per session)."""
+    """mode, label -> the Run of that host with that libpython (each run once per session;
+    label None: a host without Python)."""
 
     @functools.cache
-    def run(mode: str, label: str) -> Run:
-        install = _install(label)
+    def run(mode: str, label: str | None) -> Run:
+        install = _install(label) if label else None
         folder = tmp_path_factory.mktemp(f"{mode}-{label}")
         (folder / "tmp").mkdir()
         env = {"PATH": "/usr/bin:/bin", "TMPDIR": str(folder / "tmp")}
-        env["PYTHONHOME"] = str(install.home)  # the host's interpreter's (the bundled ignores it)
-        library = str(install.library)
+        library = "-"
+        if install:
+            # the host's interpreter needs its home; the bundled one must ignore it
+            env["PYTHONHOME"], library = str(install.home), str(install.library)
         if mode == "after":  # the bare soname, found where the host says
             env["LD_LIBRARY_PATH"], library = str(install.library.parent), install.library.name
         exe = host_builder(install if mode == "linked" else None)
@@ -199,53 +202,60 @@ def run_host(host_builder, plan, tmp_path_factory):
     return run
 
 
-def _assert_ran(run: Run, plan: Plan) -> None:
-    """Exit 0, and every FMU's outputs equal its out.csv (as tests/test_standalone.py's)."""
+def _assert_ran(run: Run, plan: Plan, rounds: int) -> None:
+    """Exit 0, and in every round every FMU's outputs equal its out.csv."""
     assert run.proc.returncode == 0, run.transcript()
-    assert run.value("fmus") == str(len(NAMES)), run.transcript()
+    assert run.values("fmus") == [str(len(NAMES))] * rounds, run.transcript()
     for name, out_names in plan.outputs.items():
         expected = read_csv(ROOT / "fmus" / name / "out.csv")
-        got = np.loadtxt(run.folder / f"{name}.csv", delimiter=",", ndmin=2)
-        np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)
-        for j, key in enumerate(out_names, start=1):
-            assert_equals_reference(name, key, got[:, j], expected[key])
+        for round in range(1, rounds + 1):
+            got = np.loadtxt(run.folder / f"{name}-{round}.csv", delimiter=",", ndmin=2)
+            np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)
+            for j, key in enumerate(out_names, start=1):
+                assert_equals_reference(name, key, got[:, j], expected[key])
 
 
 def _assert_own_python(run: Run) -> None:
-    """The host's functions come from its own libpython, which was not started by anyone
-    else, and its interpreter runs the line and says it is the host's version."""
-    assert os.path.realpath(run.value("host-library")) == str(run.install.library.resolve()), (
-        run.transcript()
-    )
+    """The host's functions come from its own libpython, which no one started before the
+    host, and its interpreter runs the line and says it is the host's version."""
+    library = run.install.library.resolve()
+    assert os.path.realpath(run.value("host-library")) == str(library), run.transcript()
     assert run.value("host-namespace") == "0", run.transcript()  # LM_ID_BASE
     assert run.value("host-initialized-before-start") == "0", run.transcript()
-    assert json.loads(run.value("host-python")) == run.install.version, run.transcript()
-    assert run.value("host-math") == "1.4142135623730951"
+    assert {json.loads(v) for v in run.values("host-python")} == {run.install.version}
+    assert set(run.values("host-math")) == {"1.4142135623730951"}
     assert run.value("host-finalize") == "0", run.transcript()
 
 
+def _assert_bundled_ran_them(run: Run) -> None:
+    """Before and after the host started its Python, the FMUs ran on the bundled one: no
+    module of theirs in the host's interpreter, one namespace beside the host's."""
+    assert run.values("host-fmu-modules") == ["0", "0"], run.transcript()
+    assert run.values("maps-libc") == ["2", "2"], run.transcript()
+
+
 @pytest.mark.parametrize("label", INSTALLS)
-def test_a_host_with_its_libpython_loaded_not_started_runs_the_fmus_then_its_python(
+def test_a_host_with_its_libpython_loaded_not_started_runs_the_fmus_and_its_python(
     run_host, plan, label
 ):
     run = run_host("loaded", label)
-    _assert_ran(run, plan)
+    _assert_ran(run, plan, rounds=2)
     _assert_own_python(run)
-    assert run.value("host-fmu-modules") == "0", run.transcript()  # the bundled one ran them
+    _assert_bundled_ran_them(run)
 
 
 @pytest.mark.parametrize("label", INSTALLS)
-def test_a_host_linked_against_libpython_runs_the_fmus_then_its_python(run_host, plan, label):
+def test_a_host_linked_against_libpython_runs_the_fmus_and_its_python(run_host, plan, label):
     run = run_host("linked", label)
-    _assert_ran(run, plan)
+    _assert_ran(run, plan, rounds=2)
     _assert_own_python(run)
-    assert run.value("host-fmu-modules") == "0", run.transcript()
+    _assert_bundled_ran_them(run)
 
 
 @pytest.mark.parametrize("label", INSTALLS)
 def test_a_host_that_started_its_python_first_lends_it_to_the_fmus(run_host, plan, label):
     run = run_host("started", label)
-    _assert_ran(run, plan)
+    _assert_ran(run, plan, rounds=1)
     assert json.loads(run.value("host-python")) == run.install.version, run.transcript()
     assert int(run.value("host-fmu-modules")) > 0, run.transcript()  # the FMUs' code is there
     libraries = {os.path.realpath(p) for p in run.values("maps-libpython")}
@@ -257,9 +267,9 @@ def test_a_host_that_started_its_python_first_lends_it_to_the_fmus(run_host, pla
 @pytest.mark.parametrize("label", INSTALLS)
 def test_a_host_opening_its_libpython_by_soname_after_the_fmus_gets_its_own(run_host, plan, label):
     run = run_host("after", label)
-    _assert_ran(run, plan)
+    _assert_ran(run, plan, rounds=2)
     _assert_own_python(run)  # not the FMUs' private interpreter, started already
-    assert run.value("host-fmu-modules") == "0", run.transcript()
+    _assert_bundled_ran_them(run)
 
 
 @pytest.mark.parametrize("label", INSTALLS)
@@ -267,9 +277,19 @@ def test_five_fmu_binaries_beside_a_foreign_libpython_share_one_bundled_interpre
     run_host, plan, label
 ):
     run = run_host("loaded", label)
-    _assert_ran(run, plan)
-    assert run.value("maps-libc") == "2", run.transcript()  # the host's and one namespace's
-    libraries = run.values("maps-libpython")
+    _assert_ran(run, plan, rounds=2)
+    assert run.values("maps-libc") == ["2", "2"], run.transcript()  # the host's, one namespace
     host = str(run.install.library.resolve())
-    assert [p for p in libraries if os.path.realpath(p) == host] == [host], run.transcript()
-    assert len(libraries) == 2, run.transcript()  # the host's and one bundled
+    libraries = run.values("maps-libpython")  # each round's
+    assert sorted(os.path.realpath(p) == host for p in libraries) == [False, False, True, True]
+    assert len(set(libraries)) == 2, run.transcript()  # the host's and one bundled
+
+
+def test_a_host_keeping_values_in_pthread_keys_keeps_them_beside_the_fmus(run_host, plan):
+    """The bundled interpreter's own libc shares the host's threads: its thread-specific
+    values must not land in the host's keys, nor the host's in its."""
+    run = run_host("keyed", None)
+    _assert_ran(run, plan, rounds=2)
+    assert run.value("host-key-before") == "kept", run.transcript()
+    assert run.value("host-new-key") == "empty", run.transcript()
+    assert run.value("host-key-after") == "kept", run.transcript()

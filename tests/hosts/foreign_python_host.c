@@ -1,32 +1,41 @@
 /* A C host that carries its own CPython (as applications that embed Python for scripting
  * do) and runs FMUs beside it; tests/test_foreign_python_hosts.py runs it in a subprocess, so
- * that a crash is seen as a signal exit.
+ * that a crash is seen as a signal exit (after the frames on stderr).
  *
  * usage: foreign_python_host MODE LIBPYTHON PLAN
- *   MODE loaded:  dlopen(LIBPYTHON, RTLD_NOW | RTLD_GLOBAL), not started; run the FMUs; then
- *                 start the host's Python and run a line in it
+ *   MODE loaded:  dlopen(LIBPYTHON, RTLD_NOW | RTLD_GLOBAL), not started; run the FMUs; start
+ *                 the host's Python (Py_InitializeEx through dlsym) and run a line in it; run
+ *                 the FMUs again, the host's GIL held; run the line again
  *        linked:  the same with the host linked against libpython at build time (compiled
  *                 with -DLINKED_PYTHON; LIBPYTHON is not used)
- *        started: load LIBPYTHON as in loaded, Py_InitializeEx, release the GIL
- *                 (PyEval_SaveThread), run the FMUs, take the GIL back and run the line
- *        after:   run the FMUs first, then dlopen LIBPYTHON (a bare soname, found through
- *                 LD_LIBRARY_PATH), start it and run the line
+ *        after:   the same, but LIBPYTHON (a bare soname, found through LD_LIBRARY_PATH) is
+ *                 opened after the first round of FMUs
+ *        started: load LIBPYTHON, Py_InitializeEx, release the GIL (PyEval_SaveThread), run
+ *                 the FMUs, take the GIL back, run the line
+ *        keyed:   no Python (LIBPYTHON is not used): values kept in pthread keys, one made
+ *                 before the FMUs and one between two rounds of them
  *   PLAN: one line per FMU, tab-separated:
- *         NAME BINARY URI GUID IN.csv OUT.csv STEP STOP IN_VRS OUT_VRS [VR=INT ...]
- *         (IN_VRS, OUT_VRS comma-separated; the FMU is stepped as csv_host.c does)
- * Every FMU is instantiated before the first is stepped, all live together. Prints "key: value"
- * lines: the host's libpython (path, namespace, Py_IsInitialized before the host started it),
- * its sys.version, the FMU modules its interpreter holds, and what /proc/self/maps holds after
- * the FMUs ran (each libc.so.6 loaded, each libpython loaded).
+ *         NAME BINARY URI GUID IN.csv OUT STEP STOP IN_VRS OUT_VRS [VR=INT ...]
+ *         (IN_VRS, OUT_VRS comma-separated; the outputs of round r go to OUT-r.csv, the FMU
+ *         stepped as csv_host.c does). Every FMU of a round is instantiated before the first
+ *         is stepped.
+ * Prints "key: value" lines: the host's libpython (path, link-map namespace, Py_IsInitialized
+ * before the host started it), its sys.version, how many modules of the FMUs its interpreter
+ * holds, what /proc/self/maps holds after each round (each libc.so.6 loaded: one per
+ * namespace; each libpython), the pthread keys' values.
  * Exit status: 0 success, 2 usage, 3 load, 4 instantiate, 5 an FMI call failed, 6 Python.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <execinfo.h>
 #include <link.h>
+#include <pthread.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 
@@ -112,13 +121,6 @@ static const char *LINE =
 static int run_line(void) {
     fflush(stdout);
     return py.run(LINE) == 0 ? 0 : 6;
-}
-
-static int start_and_run(void) {
-    py.initialize(0);
-    int status = run_line();
-    printf("host-finalize: %d\n", py.finalize());
-    return status;
 }
 
 /* ---- the FMUs ----------------------------------------------------------------------------- */
@@ -246,10 +248,12 @@ static int instantiate(Fmu *f) {
 }
 
 /* At t_k the inputs of row k are set, the FMU steps to t_k+1, the outputs are recorded. */
-static int step_through(Fmu *f) {
-    FILE *out = fopen(f->field[OUT_CSV], "w");
+static int step_through(Fmu *f, int round) {
+    char path[4096];
+    snprintf(path, sizeof path, "%s-%d.csv", f->field[OUT_CSV], round);
+    FILE *out = fopen(path, "w");
     if (!out) {
-        fprintf(stderr, "cannot write %s\n", f->field[OUT_CSV]);
+        fprintf(stderr, "cannot write %s\n", path);
         return 2;
     }
     double step = atof(f->field[STEP]), values[MAX_VARS];
@@ -287,8 +291,10 @@ static void report_maps(void) {
     printf("maps-libc: %d\n", libc);
 }
 
-static int run_fmus(const char *plan_path) {
-    static Fmu fmus[MAX_FMUS];
+/* One round: every FMU of the plan instantiated, then each stepped through its inputs, the
+ * outputs written to OUT-<round>.csv, then all freed. */
+static int run_fmus(const char *plan_path, int round) {
+    Fmu *fmus = calloc(MAX_FMUS, sizeof(Fmu));
     int n = 0, status;
     FILE *plan = fopen(plan_path, "r");
     if (!plan) {
@@ -302,7 +308,7 @@ static int run_fmus(const char *plan_path) {
     for (int i = 0; i < n; i++)
         if ((status = instantiate(&fmus[i]))) return status;
     for (int i = 0; i < n; i++)
-        if ((status = step_through(&fmus[i]))) return status;
+        if ((status = step_through(&fmus[i], round))) return status;
     report_maps();
     for (int i = 0; i < n; i++) {
         Fmu *f = &fmus[i];
@@ -310,39 +316,85 @@ static int run_fmus(const char *plan_path) {
         f->free_instance(f->c);
     }
     printf("fmus: %d\n", n);
-    fflush(stdout);
+    free(fmus); /* the rows and texts stay: the host ends soon */
+    return 0;
+}
+
+/* A crash: the frames to stderr (for the test's transcript), then the signal's own end. */
+static void on_crash(int sig) {
+    static const char head[] = "foreign_python_host: crashed; frames:\n";
+    void *frames[64];
+    int n = backtrace(frames, 64);
+    if (write(2, head, sizeof head - 1) > 0) backtrace_symbols_fd(frames, n, 2);
+    signal(sig, SIG_DFL);
+    raise(sig);
+}
+
+static void report_crashes(void) {
+    void *frame;
+    backtrace(&frame, 1); /* loads what backtrace needs now, not in the handler */
+    const int signals[] = {SIGSEGV, SIGBUS, SIGABRT, SIGILL, SIGFPE};
+    for (size_t i = 0; i < sizeof signals / sizeof *signals; i++) signal(signals[i], on_crash);
+}
+
+/* loaded, linked, after: the FMUs, the host's Python, then the FMUs again (the runtime's
+ * choice of interpreter, made at the first FMU, is kept) with the host's GIL held. */
+static int fmus_then_python(const char *library, const char *plan, int bind_first) {
+    int status;
+    if (bind_first && (status = bind_python(library))) return status;
+    if ((status = run_fmus(plan, 1))) return status;
+    if (!bind_first && (status = bind_python(library))) return status;
+    report_library();
+    py.initialize(0);
+    if ((status = run_line()) || (status = run_fmus(plan, 2)) || (status = run_line())) return status;
+    printf("host-finalize: %d\n", py.finalize());
+    return 0;
+}
+
+/* started: the host's Python first, its GIL released while the FMUs run. */
+static int python_then_fmus(const char *library, const char *plan) {
+    int status;
+    if ((status = bind_python(library))) return status;
+    report_library();
+    py.initialize(0);
+    void *main_thread = py.save_thread();
+    if ((status = run_fmus(plan, 1))) return status;
+    py.restore_thread(main_thread);
+    if ((status = run_line())) return status;
+    printf("host-finalize: %d\n", py.finalize());
+    return 0;
+}
+
+/* keyed: no Python; the host keeps values in pthread keys (as many libraries do), one made
+ * before the FMUs, one after: each keeps its own value, a new one starts empty. */
+static int keys_beside_fmus(const char *plan) {
+    static int before_value, after_value;
+    pthread_key_t before, after;
+    int status;
+    if (pthread_key_create(&before, NULL) || pthread_setspecific(before, &before_value)) return 2;
+    if ((status = run_fmus(plan, 1))) return status;
+    printf("host-key-before: %s\n", pthread_getspecific(before) == &before_value ? "kept" : "changed");
+    if (pthread_key_create(&after, NULL)) return 2;
+    printf("host-new-key: %s\n", pthread_getspecific(after) == NULL ? "empty" : "holds a value");
+    if (pthread_setspecific(after, &after_value)) return 2;
+    if ((status = run_fmus(plan, 2))) return status;
+    printf("host-key-after: %s\n", pthread_getspecific(after) == &after_value ? "kept" : "changed");
     return 0;
 }
 
 int main(int argc, char **argv) {
     if (argc != 4) {
-        fprintf(stderr, "usage: %s loaded|linked|started|after LIBPYTHON PLAN\n", argv[0]);
+        fprintf(stderr, "usage: %s loaded|linked|started|after|keyed LIBPYTHON PLAN\n", argv[0]);
         return 2;
     }
     const char *mode = argv[1], *library = argv[2], *plan = argv[3];
-    int status;
     setvbuf(stdout, NULL, _IOLBF, 0);
-    if (strcmp(mode, "after") == 0) {
-        if ((status = run_fmus(plan)) || (status = bind_python(library))) return status;
-        report_library();
-        return start_and_run();
-    }
-    if ((status = bind_python(library))) return status;
-    if (strcmp(mode, "started") == 0) {
-        report_library();
-        py.initialize(0);
-        void *main_thread = py.save_thread(); /* the FMUs take the GIL in their calls */
-        if ((status = run_fmus(plan))) return status;
-        py.restore_thread(main_thread);
-        status = run_line();
-        printf("host-finalize: %d\n", py.finalize());
-        return status;
-    }
-    if (strcmp(mode, "loaded") && strcmp(mode, "linked")) {
-        fprintf(stderr, "unknown mode %s\n", mode);
-        return 2;
-    }
-    if ((status = run_fmus(plan))) return status;
-    report_library();
-    return start_and_run();
+    report_crashes();
+    if (strcmp(mode, "loaded") == 0 || strcmp(mode, "linked") == 0)
+        return fmus_then_python(library, plan, 1);
+    if (strcmp(mode, "after") == 0) return fmus_then_python(library, plan, 0);
+    if (strcmp(mode, "started") == 0) return python_then_fmus(library, plan);
+    if (strcmp(mode, "keyed") == 0) return keys_beside_fmus(plan);
+    fprintf(stderr, "unknown mode %s\n", mode);
+    return 2;
 }
