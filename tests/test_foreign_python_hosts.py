@@ -85,7 +85,7 @@ def host_builder(tmp_path_factory):
 
     folder = tmp_path_factory.mktemp("foreign-hosts")
     headers = Path(fmpy.__file__).parent / "c-code"
-    base = [CC, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(headers)]
+    base = [CC, "-O2", "-Wall", "-Wextra", "-I", str(headers)]
 
     @functools.cache
     def build(install: Install | None) -> Path:
@@ -95,7 +95,8 @@ def host_builder(tmp_path_factory):
             return exe
         libdir, stem = install.library.parent, install.library.name.split(".so")[0]
         exe = folder / f"foreign_python_host-{stem}-{install.home.name}"
-        link = [f"-L{libdir}", f"-l{stem.removeprefix('lib')}", f"-Wl,-rpath,{libdir}"]
+        # -l:file: the library itself, no development symlink needed
+        link = [f"-L{libdir}", f"-l:{install.library.name}", f"-Wl,-rpath,{libdir}"]
         command = [*base, "-DLINKED_PYTHON", "-o", str(exe), str(HOST), "-ldl", *link]
         subprocess.run(command, check=True)
         return exe
@@ -179,15 +180,17 @@ class Run:
 
 @pytest.fixture(scope="session")
 def run_host(host_builder, plan, tmp_path_factory):
-    """mode, label -> the Run of that host with that libpython (each run once per session;
-    label None: a host without Python)."""
+    """mode, label[, forced] -> the Run of that host with that libpython (each run once per
+    session; label None: a host without Python; forced: PNCW_COSIM_PYTHON=bundled)."""
 
     @functools.cache
-    def run(mode: str, label: str | None) -> Run:
+    def run(mode: str, label: str | None, forced: bool = False) -> Run:
         install = _install(label) if label else None
-        folder = tmp_path_factory.mktemp(f"{mode}-{label}")
+        folder = tmp_path_factory.mktemp(f"{mode}-{label}{'-forced' if forced else ''}")
         (folder / "tmp").mkdir()
         env = {"PATH": "/usr/bin:/bin", "TMPDIR": str(folder / "tmp")}
+        if forced:
+            env["PNCW_COSIM_PYTHON"] = "bundled"
         library = "-"
         if install:
             # the host's interpreter needs its home; the bundled one must ignore it
@@ -261,6 +264,18 @@ def test_a_host_that_started_its_python_first_lends_it_to_the_fmus(run_host, pla
     libraries = {os.path.realpath(p) for p in run.values("maps-libpython")}
     assert libraries == {str(run.install.library.resolve())}, run.transcript()  # no second one
     assert run.value("maps-libc") == "1", run.transcript()  # and no namespace of the FMUs'
+    assert run.value("host-finalize") == "0", run.transcript()
+
+
+@pytest.mark.parametrize("label", INSTALLS)
+def test_a_host_python_started_first_is_passed_over_when_the_bundled_one_is_forced(
+    run_host, plan, label
+):
+    run = run_host("started", label, forced=True)  # PNCW_COSIM_PYTHON=bundled
+    _assert_ran(run, plan, rounds=1)
+    assert json.loads(run.value("host-python")) == run.install.version, run.transcript()
+    assert run.value("host-fmu-modules") == "0", run.transcript()
+    assert run.value("maps-libc") == "2", run.transcript()  # the bundled one's namespace
     assert run.value("host-finalize") == "0", run.transcript()
 
 

@@ -4,13 +4,13 @@
  *
  * usage: foreign_python_host MODE LIBPYTHON PLAN
  *   MODE loaded:  dlopen(LIBPYTHON, RTLD_NOW | RTLD_GLOBAL), not started; run the FMUs; start
- *                 the host's Python (Py_InitializeEx through dlsym) and run a line in it; run
+ *                 the host's Python (Py_Initialize through dlsym) and run a line in it; run
  *                 the FMUs again, the host's GIL held; run the line again
  *        linked:  the same with the host linked against libpython at build time (compiled
  *                 with -DLINKED_PYTHON; LIBPYTHON is not used)
  *        after:   the same, but LIBPYTHON (a bare soname, found through LD_LIBRARY_PATH) is
  *                 opened after the first round of FMUs
- *        started: load LIBPYTHON, Py_InitializeEx, release the GIL (PyEval_SaveThread), run
+ *        started: load LIBPYTHON, Py_Initialize, release the GIL (PyEval_SaveThread), run
  *                 the FMUs, take the GIL back, run the line
  *        keyed:   no Python (LIBPYTHON is not used): values kept in pthread keys, one made
  *                 before the FMUs and one between two rounds of them
@@ -47,7 +47,7 @@
 
 typedef struct {
     int (*is_initialized)(void);
-    void (*initialize)(int);
+    void (*initialize)(void);
     int (*run)(const char *);
     void *(*save_thread)(void);
     void (*restore_thread)(void *);
@@ -59,7 +59,7 @@ static Python py;
 #ifdef LINKED_PYTHON
 /* resolved by the dynamic linker at start, as in any host linked with -lpython3.X */
 extern int Py_IsInitialized(void);
-extern void Py_InitializeEx(int);
+extern void Py_Initialize(void);
 extern int PyRun_SimpleString(const char *);
 extern void *PyEval_SaveThread(void);
 extern void PyEval_RestoreThread(void *);
@@ -67,7 +67,7 @@ extern int Py_FinalizeEx(void);
 
 static int bind_python(const char *library) {
     (void)library;
-    py = (Python){Py_IsInitialized, Py_InitializeEx, PyRun_SimpleString, PyEval_SaveThread,
+    py = (Python){Py_IsInitialized, Py_Initialize, PyRun_SimpleString, PyEval_SaveThread,
                   PyEval_RestoreThread, Py_FinalizeEx};
     return 0;
 }
@@ -86,7 +86,7 @@ static int bind_python(const char *library) {
         return 3;
     }
     BIND(is_initialized, "Py_IsInitialized")
-    BIND(initialize, "Py_InitializeEx")
+    BIND(initialize, "Py_Initialize")
     BIND(run, "PyRun_SimpleString")
     BIND(save_thread, "PyEval_SaveThread")
     BIND(restore_thread, "PyEval_RestoreThread")
@@ -345,7 +345,7 @@ static int fmus_then_python(const char *library, const char *plan, int bind_firs
     if ((status = run_fmus(plan, 1))) return status;
     if (!bind_first && (status = bind_python(library))) return status;
     report_library();
-    py.initialize(0);
+    py.initialize();
     if ((status = run_line()) || (status = run_fmus(plan, 2)) || (status = run_line())) return status;
     printf("host-finalize: %d\n", py.finalize());
     return 0;
@@ -356,7 +356,7 @@ static int python_then_fmus(const char *library, const char *plan) {
     int status;
     if ((status = bind_python(library))) return status;
     report_library();
-    py.initialize(0);
+    py.initialize();
     void *main_thread = py.save_thread();
     if ((status = run_fmus(plan, 1))) return status;
     py.restore_thread(main_thread);
