@@ -1,7 +1,10 @@
 """Native FMUs in C hosts that carry their own CPython (docs/fmus.md, "Runtimes"): a libpython
-loaded and not started, one linked at build time, one started before the FMUs, one opened
-after them. Each host runs all five FMUs on their reference inputs in one subprocess (a crash
-is a signal exit), for pyenv's CPython 3.11, 3.12, 3.13 and Debian's 3.11 where present."""
+loaded and not started, one linked at build time, one started before the FMUs (with and
+without PNCW_COSIM_PYTHON=bundled), one opened by soname after them; and a host without Python
+that keeps values in pthread keys. Each host (tests/hosts/foreign_python_host.c) runs all five
+FMUs on their reference inputs in one subprocess (a crash is a signal exit), for pyenv's
+CPython 3.11, 3.12, 3.13 and Debian's 3.11 where present; every such run is made once per
+session and asked by the tests about what they check."""
 
 from __future__ import annotations
 
@@ -241,6 +244,8 @@ def _assert_bundled_ran_them(run: Run) -> None:
 def test_a_host_with_its_libpython_loaded_not_started_runs_the_fmus_and_its_python(
     run_host, plan, label
 ):
+    """Loaded with RTLD_GLOBAL, not started: the FMUs start the bundled interpreter in its own
+    namespace and leave the host's alone; the host starts it after them and runs a line."""
     run = run_host("loaded", label)
     _assert_ran(run, plan, rounds=2)
     _assert_own_python(run)
@@ -249,6 +254,7 @@ def test_a_host_with_its_libpython_loaded_not_started_runs_the_fmus_and_its_pyth
 
 @pytest.mark.parametrize("label", INSTALLS)
 def test_a_host_linked_against_libpython_runs_the_fmus_and_its_python(run_host, plan, label):
+    """The same with libpython a DT_NEEDED of the host (-lpython3.X, rpath)."""
     run = run_host("linked", label)
     _assert_ran(run, plan, rounds=2)
     _assert_own_python(run)
@@ -257,6 +263,7 @@ def test_a_host_linked_against_libpython_runs_the_fmus_and_its_python(run_host, 
 
 @pytest.mark.parametrize("label", INSTALLS)
 def test_a_host_that_started_its_python_first_lends_it_to_the_fmus(run_host, plan, label):
+    """Started, the GIL released: the FMUs run on it, no second libpython, no namespace."""
     run = run_host("started", label)
     _assert_ran(run, plan, rounds=1)
     assert json.loads(run.value("host-python")) == run.install.version, run.transcript()
@@ -271,7 +278,8 @@ def test_a_host_that_started_its_python_first_lends_it_to_the_fmus(run_host, pla
 def test_a_host_python_started_first_is_passed_over_when_the_bundled_one_is_forced(
     run_host, plan, label
 ):
-    run = run_host("started", label, forced=True)  # PNCW_COSIM_PYTHON=bundled
+    """PNCW_COSIM_PYTHON=bundled: the bundled interpreter even beside a started one."""
+    run = run_host("started", label, forced=True)
     _assert_ran(run, plan, rounds=1)
     assert json.loads(run.value("host-python")) == run.install.version, run.transcript()
     assert run.value("host-fmu-modules") == "0", run.transcript()
@@ -281,6 +289,8 @@ def test_a_host_python_started_first_is_passed_over_when_the_bundled_one_is_forc
 
 @pytest.mark.parametrize("label", INSTALLS)
 def test_a_host_opening_its_libpython_by_soname_after_the_fmus_gets_its_own(run_host, plan, label):
+    """dlopen("libpython3.X.so.1.0") after the FMUs ran gives the host's own file (through
+    LD_LIBRARY_PATH), not started by them; the bundled one never answers to that name."""
     run = run_host("after", label)
     _assert_ran(run, plan, rounds=2)
     _assert_own_python(run)  # not the FMUs' private interpreter, started already
@@ -291,12 +301,15 @@ def test_a_host_opening_its_libpython_by_soname_after_the_fmus_gets_its_own(run_
 def test_five_fmu_binaries_beside_a_foreign_libpython_share_one_bundled_interpreter(
     run_host, plan, label
 ):
+    """The five binaries find the first one's interpreter: one libc beside the host's, one
+    bundled libpython, in both rounds."""
     run = run_host("loaded", label)
     _assert_ran(run, plan, rounds=2)
     assert run.values("maps-libc") == ["2", "2"], run.transcript()  # the host's, one namespace
     host = str(run.install.library.resolve())
     libraries = run.values("maps-libpython")  # each round's
-    assert sorted(os.path.realpath(p) == host for p in libraries) == [False, False, True, True]
+    mine = sorted(os.path.realpath(p) == host for p in libraries)
+    assert mine == [False, False, True, True], run.transcript()
     assert len(set(libraries)) == 2, run.transcript()  # the host's and one bundled
 
 
