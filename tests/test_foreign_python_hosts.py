@@ -230,6 +230,7 @@ def _assert_own_python(run: Run) -> None:
     assert run.value("host-initialized-before-start") == "0", run.transcript()
     assert {json.loads(v) for v in run.values("host-python")} == {run.install.version}
     assert set(run.values("host-math")) == {"1.4142135623730951"}
+    assert set(run.values("host-gil-check")) == {"1"}, run.transcript()  # its own thread state
     assert run.value("host-finalize") == "0", run.transcript()
 
 
@@ -268,6 +269,7 @@ def test_a_host_that_started_its_python_first_lends_it_to_the_fmus(run_host, pla
     _assert_ran(run, plan, rounds=1)
     assert json.loads(run.value("host-python")) == run.install.version, run.transcript()
     assert int(run.value("host-fmu-modules")) > 0, run.transcript()  # the FMUs' code is there
+    assert run.value("host-gil-check") == "1", run.transcript()
     libraries = {os.path.realpath(p) for p in run.values("maps-libpython")}
     assert libraries == {str(run.install.library.resolve())}, run.transcript()  # no second one
     assert run.value("maps-libc") == "1", run.transcript()  # and no namespace of the FMUs'
@@ -283,6 +285,7 @@ def test_a_host_python_started_first_is_passed_over_when_the_bundled_one_is_forc
     _assert_ran(run, plan, rounds=1)
     assert json.loads(run.value("host-python")) == run.install.version, run.transcript()
     assert run.value("host-fmu-modules") == "0", run.transcript()
+    assert run.value("host-gil-check") == "1", run.transcript()
     assert run.value("maps-libc") == "2", run.transcript()  # the bundled one's namespace
     assert run.value("host-finalize") == "0", run.transcript()
 

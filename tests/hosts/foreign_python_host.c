@@ -52,6 +52,7 @@ typedef struct {
     void *(*save_thread)(void);
     void (*restore_thread)(void *);
     int (*finalize)(void);
+    int (*gil_check)(void);
 } Python;
 
 static Python py;
@@ -64,11 +65,12 @@ extern int PyRun_SimpleString(const char *);
 extern void *PyEval_SaveThread(void);
 extern void PyEval_RestoreThread(void *);
 extern int Py_FinalizeEx(void);
+extern int PyGILState_Check(void);
 
 static int bind_python(const char *library) {
     (void)library;
     py = (Python){Py_IsInitialized, Py_Initialize, PyRun_SimpleString, PyEval_SaveThread,
-                  PyEval_RestoreThread, Py_FinalizeEx};
+                  PyEval_RestoreThread, Py_FinalizeEx, PyGILState_Check};
     return 0;
 }
 #else
@@ -91,6 +93,7 @@ static int bind_python(const char *library) {
     BIND(save_thread, "PyEval_SaveThread")
     BIND(restore_thread, "PyEval_RestoreThread")
     BIND(finalize, "Py_FinalizeEx")
+    BIND(gil_check, "PyGILState_Check")
     return 0;
 }
 #endif
@@ -119,6 +122,8 @@ static const char *LINE =
     "print('host-fmu-modules:', len(fmu), flush=True)\n";
 
 static int run_line(void) {
+    /* 1: the thread's PyGILState record is its own thread state (a pthread key of the host's) */
+    printf("host-gil-check: %d\n", py.gil_check());
     fflush(stdout);
     return py.run(LINE) == 0 ? 0 : 6;
 }
