@@ -214,8 +214,8 @@ def _assert_ran(run: Run, plan: Plan, rounds: int) -> None:
     assert run.values("fmus") == [str(len(NAMES))] * rounds, run.transcript()
     for name, out_names in plan.outputs.items():
         expected = read_csv(ROOT / "fmus" / name / "out.csv")
-        for round in range(1, rounds + 1):
-            got = np.loadtxt(run.folder / f"{name}-{round}.csv", delimiter=",", ndmin=2)
+        for number in range(1, rounds + 1):
+            got = np.loadtxt(run.folder / f"{name}-{number}.csv", delimiter=",", ndmin=2)
             np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)
             for j, key in enumerate(out_names, start=1):
                 assert_equals_reference(name, key, got[:, j], expected[key])
