@@ -183,18 +183,19 @@ class Run:
 
 @pytest.fixture(scope="session")
 def run_host(host_builder, plan, tmp_path_factory):
-    """mode, label[, forced] -> the Run of that host with that libpython (each run once per
-    session; label None: a host without Python; forced: PNCW_COSIM_PYTHON=bundled)."""
+    """mode, label[, forced, keys] -> the Run of that host with that libpython (each run once
+    per session; label None: a host without Python, holding keys pthread keys; forced:
+    PNCW_COSIM_PYTHON=bundled)."""
 
     @functools.cache
-    def run(mode: str, label: str | None, forced: bool = False) -> Run:
+    def run(mode: str, label: str | None, forced: bool = False, keys: int = 0) -> Run:
         install = _install(label) if label else None
-        folder = tmp_path_factory.mktemp(f"{mode}-{label}{'-forced' if forced else ''}")
+        folder = tmp_path_factory.mktemp(f"{mode}-{label}-{forced}-{keys}")
         (folder / "tmp").mkdir()
         env = {"PATH": "/usr/bin:/bin", "TMPDIR": str(folder / "tmp")}
         if forced:
             env["PNCW_COSIM_PYTHON"] = "bundled"
-        library = "-"
+        library = str(keys)  # keyed: the host's pthread keys
         if install:
             # the host's interpreter needs its home; the bundled one must ignore it
             env["PYTHONHOME"], library = str(install.home), str(install.library)
@@ -316,11 +317,12 @@ def test_five_fmu_binaries_beside_a_foreign_libpython_share_one_bundled_interpre
     assert len(set(libraries)) == 2, run.transcript()  # the host's and one bundled
 
 
-def test_a_host_keeping_values_in_pthread_keys_keeps_them_beside_the_fmus(run_host, plan):
+@pytest.mark.parametrize("count", [1, 40])  # 40: beyond the first block of 32 per thread
+def test_a_host_keeping_values_in_pthread_keys_keeps_them_beside_the_fmus(run_host, plan, count):
     """The bundled interpreter's own libc shares the host's threads: its thread-specific
     values must not land in the host's keys, nor the host's in its."""
-    run = run_host("keyed", None)
+    run = run_host("keyed", None, keys=count)
     _assert_ran(run, plan, rounds=2)
-    assert run.value("host-key-before") == "kept", run.transcript()
+    assert run.value("host-keys-before") == f"{count} of {count} kept", run.transcript()
     assert run.value("host-new-key") == "empty", run.transcript()
-    assert run.value("host-key-after") == "kept", run.transcript()
+    assert run.value("host-keys-after") == f"{count + 1} of {count + 1} kept", run.transcript()

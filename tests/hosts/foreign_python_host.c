@@ -12,7 +12,7 @@
  *                 opened after the first round of FMUs
  *        started: load LIBPYTHON, Py_Initialize, release the GIL (PyEval_SaveThread), run
  *                 the FMUs, take the GIL back, run the line
- *        keyed:   no Python (LIBPYTHON is not used): values kept in pthread keys, one made
+ *        keyed:   no Python, LIBPYTHON is a COUNT: values kept in pthread keys, COUNT made
  *                 before the FMUs and one between two rounds of them
  *   PLAN: one line per FMU, tab-separated:
  *         NAME BINARY URI GUID IN.csv OUT STEP STOP IN_VRS OUT_VRS [VR=INT ...]
@@ -370,20 +370,33 @@ static int python_then_fmus(const char *library, const char *plan) {
     return 0;
 }
 
-/* keyed: no Python; the host keeps values in pthread keys (as many libraries do), one made
- * before the FMUs, one after: each keeps its own value, a new one starts empty. */
-static int keys_beside_fmus(const char *plan) {
-    static int before_value, after_value;
-    pthread_key_t before, after;
+/* keyed: no Python; the host keeps values in pthread keys (as many libraries do): COUNT made
+ * before the FMUs, one between two rounds of them: each keeps its own value, a new one
+ * starts empty. */
+#define MAX_KEYS 256
+
+static int kept(const pthread_key_t keys[], void *const values[], int n) {
+    int same = 0;
+    for (int i = 0; i < n; i++) same += pthread_getspecific(keys[i]) == values[i];
+    return same;
+}
+
+static int keys_beside_fmus(int count, const char *plan) {
+    static char value[MAX_KEYS + 1];
+    static pthread_key_t keys[MAX_KEYS + 1];
+    static void *values[MAX_KEYS + 1];
     int status;
-    if (pthread_key_create(&before, NULL) || pthread_setspecific(before, &before_value)) return 2;
+    if (count < 1 || count > MAX_KEYS) return 2;
+    for (int i = 0; i <= count; i++) values[i] = &value[i];
+    for (int i = 0; i < count; i++)
+        if (pthread_key_create(&keys[i], NULL) || pthread_setspecific(keys[i], values[i])) return 2;
     if ((status = run_fmus(plan, 1))) return status;
-    printf("host-key-before: %s\n", pthread_getspecific(before) == &before_value ? "kept" : "changed");
-    if (pthread_key_create(&after, NULL)) return 2;
-    printf("host-new-key: %s\n", pthread_getspecific(after) == NULL ? "empty" : "holds a value");
-    if (pthread_setspecific(after, &after_value)) return 2;
+    printf("host-keys-before: %d of %d kept\n", kept(keys, values, count), count);
+    if (pthread_key_create(&keys[count], NULL)) return 2;
+    printf("host-new-key: %s\n", pthread_getspecific(keys[count]) ? "holds a value" : "empty");
+    if (pthread_setspecific(keys[count], values[count])) return 2;
     if ((status = run_fmus(plan, 2))) return status;
-    printf("host-key-after: %s\n", pthread_getspecific(after) == &after_value ? "kept" : "changed");
+    printf("host-keys-after: %d of %d kept\n", kept(keys, values, count + 1), count + 1);
     return 0;
 }
 
@@ -399,7 +412,7 @@ int main(int argc, char **argv) {
         return fmus_then_python(library, plan, 1);
     if (strcmp(mode, "after") == 0) return fmus_then_python(library, plan, 0);
     if (strcmp(mode, "started") == 0) return python_then_fmus(library, plan);
-    if (strcmp(mode, "keyed") == 0) return keys_beside_fmus(plan);
+    if (strcmp(mode, "keyed") == 0) return keys_beside_fmus(atoi(library), plan);
     fprintf(stderr, "unknown mode %s\n", mode);
     return 2;
 }
