@@ -1,7 +1,8 @@
 """Native FMUs in C hosts that carry their own CPython (docs/fmus.md, "Runtimes"): a libpython
 loaded and not started, one linked at build time, one started before the FMUs (with and
-without PNCW_COSIM_PYTHON=bundled), one opened by soname after them; and a host without Python
-that keeps values in pthread keys. Each host (tests/hosts/foreign_python_host.c) runs all five
+without PNCW_COSIM_PYTHON=bundled), one opened by soname after them; and hosts without Python
+that keep values in pthread keys (in the main thread, and in a thread that runs the FMUs and
+ends). Each host (tests/hosts/foreign_python_host.c) runs all five
 FMUs on their reference inputs in one subprocess (a crash is a signal exit), for pyenv's
 CPython 3.11, 3.12, 3.13 and Debian's 3.11 where present; every such run is made once per
 session and asked by the tests about what they check."""
@@ -184,8 +185,8 @@ class Run:
 @pytest.fixture(scope="session")
 def run_host(host_builder, plan, tmp_path_factory):
     """mode, label[, forced, keys] -> the Run of that host with that libpython (each run once
-    per session; label None: a host without Python, holding keys pthread keys; forced:
-    PNCW_COSIM_PYTHON=bundled)."""
+    per session; label None: a host without Python, holding keys pthread keys (keyed,
+    threaded); forced: PNCW_COSIM_PYTHON=bundled)."""
 
     @functools.cache
     def run(mode: str, label: str | None, forced: bool = False, keys: int = 0) -> Run:
@@ -195,7 +196,7 @@ def run_host(host_builder, plan, tmp_path_factory):
         env = {"PATH": "/usr/bin:/bin", "TMPDIR": str(folder / "tmp")}
         if forced:
             env["PNCW_COSIM_PYTHON"] = "bundled"
-        library = str(keys)  # keyed: the host's pthread keys
+        library = str(keys)  # keyed, threaded: the host's pthread keys
         if install:
             # the host's interpreter needs its home; the bundled one must ignore it
             env["PYTHONHOME"], library = str(install.home), str(install.library)
@@ -317,12 +318,30 @@ def test_five_fmu_binaries_beside_a_foreign_libpython_share_one_bundled_interpre
     assert len(set(libraries)) == 2, run.transcript()  # the host's and one bundled
 
 
-@pytest.mark.parametrize("count", [1, 40])  # 40: beyond the first block of 32 per thread
+# 40, 200: beyond the first block of 32 per thread (blocks the thread's libc allocates)
+@pytest.mark.parametrize("count", [1, 40, 200])
 def test_a_host_keeping_values_in_pthread_keys_keeps_them_beside_the_fmus(run_host, plan, count):
     """The bundled interpreter's own libc shares the host's threads: its thread-specific
-    values must not land in the host's keys, nor the host's in its."""
+    values must not land in the host's keys, nor the host's in its (its keys are the host
+    libc's: keys_shim.c)."""
     run = run_host("keyed", None, keys=count)
     _assert_ran(run, plan, rounds=2)
     assert run.value("host-keys-before") == f"{count} of {count} kept", run.transcript()
     assert run.value("host-new-key") == "empty", run.transcript()
     assert run.value("host-keys-after") == f"{count + 1} of {count + 1} kept", run.transcript()
+
+
+@pytest.mark.parametrize("count", [40])  # the host's keys 32 to 39: a second-level block
+def test_a_host_thread_that_ran_the_fmus_ends_with_its_key_values_destroyed_by_the_host(
+    run_host, plan, count
+):
+    """A host's thread keeps values in keys beyond the first 32, runs the FMUs and ends: its
+    libc (the host's) frees the thread's key blocks and calls each value's destructor, no
+    block of another allocator among them; the main thread's values stay, and it runs the
+    FMUs after."""
+    run = run_host("threaded", None, keys=count)
+    _assert_ran(run, plan, rounds=2)
+    assert run.value("thread-keys") == f"{count} of {count} kept", run.transcript()
+    assert run.value("thread-values-destroyed") == str(count), run.transcript()
+    assert run.value("host-keys-before") == f"{count} of {count} kept", run.transcript()
+    assert run.value("host-keys-after") == f"{count} of {count} kept", run.transcript()

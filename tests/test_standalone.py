@@ -20,6 +20,7 @@ import pytest
 from fmi_host import NAMES, ROOT, assert_equals_reference
 from fmpy import read_model_description
 
+from pncw_cosim.fmu import native_build
 from pncw_cosim.studies.reference_results import CASES, read_csv
 
 HOSTS = Path(__file__).resolve().parent / "hosts"
@@ -192,9 +193,11 @@ def _newest_glibc(path: Path) -> tuple[int, ...]:
 def test_the_glibc_the_binaries_need_is_the_documented_one(fmus, tmp_path):
     folder = _extract(fmus["ServoValve"], tmp_path / "fmu")
     runtime = _newest_glibc(folder / "binaries" / "linux64" / "ServoValve.so")
+    keys = _newest_glibc(folder / "resources" / "python" / native_build.KEYS_LIBRARY)
     python = _newest_glibc(folder / "resources" / "python" / "libpython3.11.so.1.0")
     doc = (ROOT / "docs" / "fmus.md").read_text()
-    assert runtime <= (2, 17) and "glibc 2.17" in doc  # any Linux x86-64 of the last decade
+    # any Linux x86-64 of the last decade
+    assert max(runtime, keys) <= (2, 17) and "glibc 2.17" in doc
     assert f"glibc {'.'.join(map(str, python))}" in doc  # the bundled libpython's, as built
 
 

@@ -39,6 +39,7 @@ C_SOURCES = (
     "interpreter.c",
     "platform_posix.c",
     "bundled.c",
+    "keys_shim.c",
     "contract.h",
     "slave_bridge.h",
     "interpreter.h",
@@ -46,6 +47,10 @@ C_SOURCES = (
     "python_api.h",
     "glibc_compat.h",
 )
+#: the bundled interpreter's pthread keys handed to the host's libc (its own small library,
+#: first in the interpreter's namespace): its source and its name in resources/python
+KEYS_SHIM = "keys_shim.c"
+KEYS_LIBRARY = "pncw-keys.so"
 #: every runtime binary's SONAME: a binary finds the process's shared state by it
 SONAME = "libpncw-cosim-runtime.so.1"
 BOOTSTRAP = RUNTIME / "bootstrap.py"
@@ -269,7 +274,7 @@ def runtime_binary() -> bytes:
             *(
                 str(RUNTIME / name)
                 for name in C_SOURCES
-                if name.endswith(".c") and name != "bundled.c"
+                if name.endswith(".c") and name not in ("bundled.c", KEYS_SHIM)
             ),
         ]
         headers = python_headers()
@@ -283,6 +288,36 @@ def runtime_binary() -> bytes:
         proc = subprocess.run(command, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the native runtime failed: {proc.stderr[-2000:]}")
+        _strip(target)
+        return target.read_bytes()
+
+
+@cache
+def keys_shim_binary() -> bytes:
+    """The keys library (runtime/keys_shim.c) compiled for this machine (once per process)."""
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler (cc or gcc) found: build with --runtime pythonfmu")
+    with tempfile.TemporaryDirectory(prefix="pncw_keys_") as tmp:
+        target = Path(tmp) / KEYS_LIBRARY
+        command = [
+            cc,
+            "-O2",
+            "-std=gnu11",
+            "-Wall",
+            "-Wextra",
+            "-shared",
+            "-fPIC",
+            "-fvisibility=hidden",  # exported: pthread_key_* and pncw_keys_configure only
+            str(RUNTIME / KEYS_SHIM),
+            "-ldl",
+            "-Wl,-z,defs",
+            "-o",
+            str(target),
+        ]
+        proc = subprocess.run(command, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the keys library failed: {proc.stderr[-2000:]}")
         _strip(target)
         return target.read_bytes()
 
@@ -384,11 +419,12 @@ def _zip_entry(stdlib: Path, source: Path) -> str:
 def bundled_interpreter() -> dict[str, bytes]:
     """Archive name below resources/python -> bytes: libpython, python311.zip, lib-dynload,
     the libraries they need beyond glibc (lib/<SONAME>, listed in load order in
-    libraries.txt), licences (once per process and interpreter)."""
+    libraries.txt), licences, and the runtime's keys library (once per process and
+    interpreter)."""
     python = bundled_python()
     if python is None or not can_bundle():
         raise RuntimeError("the build interpreter has no shared libpython or no headers")
-    return _bundle_of(python)
+    return {**_bundle_of(python), KEYS_LIBRARY: keys_shim_binary()}
 
 
 @cache

@@ -14,6 +14,10 @@
  *                 the FMUs, take the GIL back, run the line
  *        keyed:   no Python, LIBPYTHON is a COUNT: values kept in pthread keys, COUNT made
  *                 before the FMUs and one between two rounds of them
+ *        threaded: no Python, LIBPYTHON is a COUNT of pthread keys (with a destructor) made
+ *                 first; a thread of the host keeps values in them, runs the first round
+ *                 and exits (its values destroyed by the host's libc); the main thread
+ *                 runs the second round
  *   PLAN: one line per FMU, tab-separated:
  *         NAME BINARY URI GUID IN.csv OUT STEP STOP IN_VRS OUT_VRS [VR=INT ...]
  *         (IN_VRS, OUT_VRS comma-separated; the outputs of round r go to OUT-r.csv, the FMU
@@ -400,9 +404,58 @@ static int keys_beside_fmus(int count, const char *plan) {
     return 0;
 }
 
+/* threaded: a host's thread that ran the FMUs ends while the host holds keys 32 and beyond
+ * (second-level blocks of the thread's control block, freed by the libc that started it). */
+static pthread_key_t thread_keys[MAX_KEYS];
+static int thread_count, thread_kept, destroyed;
+static const char *thread_plan;
+static char thread_value[MAX_KEYS];
+
+static void destroy(void *value) {
+    if (value) __atomic_add_fetch(&destroyed, 1, __ATOMIC_RELAXED);
+}
+
+static void *fmus_in_a_thread(void *status) {
+    static void *values[MAX_KEYS];
+    for (int i = 0; i < thread_count; i++) {
+        values[i] = &thread_value[i];
+        if (pthread_setspecific(thread_keys[i], values[i])) {
+            *(int *)status = 2;
+            return NULL;
+        }
+    }
+    *(int *)status = run_fmus(thread_plan, 1);
+    thread_kept = kept(thread_keys, values, thread_count);
+    return NULL;
+}
+
+static int keys_beside_a_thread(int count, const char *plan) {
+    static char value[MAX_KEYS];
+    static void *values[MAX_KEYS];
+    int status = 0;
+    if (count < 1 || count > MAX_KEYS) return 2;
+    for (int i = 0; i < count; i++) {
+        values[i] = &value[i];
+        if (pthread_key_create(&thread_keys[i], destroy)) return 2;
+        if (pthread_setspecific(thread_keys[i], values[i])) return 2;
+    }
+    thread_count = count, thread_plan = plan;
+    pthread_t thread;
+    if (pthread_create(&thread, NULL, fmus_in_a_thread, &status) || pthread_join(thread, NULL))
+        return 2;
+    if (status) return status;
+    printf("thread-keys: %d of %d kept\n", thread_kept, count);
+    printf("thread-values-destroyed: %d\n", destroyed);
+    printf("host-keys-before: %d of %d kept\n", kept(thread_keys, values, count), count);
+    if ((status = run_fmus(plan, 2))) return status;
+    printf("host-keys-after: %d of %d kept\n", kept(thread_keys, values, count), count);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     if (argc != 4) {
-        fprintf(stderr, "usage: %s loaded|linked|started|after|keyed LIBPYTHON PLAN\n", argv[0]);
+        fprintf(stderr, "usage: %s loaded|linked|started|after|keyed|threaded LIBPYTHON PLAN\n",
+                argv[0]);
         return 2;
     }
     const char *mode = argv[1], *library = argv[2], *plan = argv[3];
@@ -413,6 +466,7 @@ int main(int argc, char **argv) {
     if (strcmp(mode, "after") == 0) return fmus_then_python(library, plan, 0);
     if (strcmp(mode, "started") == 0) return python_then_fmus(library, plan);
     if (strcmp(mode, "keyed") == 0) return keys_beside_fmus(atoi(library), plan);
+    if (strcmp(mode, "threaded") == 0) return keys_beside_a_thread(atoi(library), plan);
     fprintf(stderr, "unknown mode %s\n", mode);
     return 2;
 }

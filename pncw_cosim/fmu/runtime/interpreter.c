@@ -24,6 +24,7 @@
 
 #define BUNDLED_LIBRARY "libpython3.11.so.1.0"
 #define BUNDLED_ZIP     "python311.zip"
+#define KEYS_LIBRARY    "pncw-keys.so" /* keys_shim.c: the namespace's pthread keys */
 #define BUNDLED_VERSION "3.11."
 #define FOLDER_PREFIX   "pncw-cosim-python-"
 #define MAX_CARRIED     64  /* libraries.txt: more than any interpreter needs */
@@ -180,27 +181,27 @@ static int read_carried(Plan *plan, char *why, size_t why_size) {
     return ok ? 0 : -1;
 }
 
-/* Load the carried libraries then libpython (paths), and start Python on the search path
- * entries: USABLE, 0 when the namespace could not be made (the place does not serve: why),
- * or UNUSABLE (the interpreter failed: s->why). */
+/* Load the keys library, the carried libraries then libpython (paths), hand the namespace's
+ * pthread keys to the host's libc, and start Python on the search path entries: USABLE, 0
+ * when the namespace could not be made (the place does not serve: why), or UNUSABLE (the
+ * interpreter failed: s->why). */
 static int start_from(PncwShared *s, const char *const paths[], int n, const char *home,
                       const char *const entries[], int n_entries, const char *after_start,
                       char *why, size_t why_size) {
     long id = 0;
     void *first = pncw_load_namespace(paths, n, &id, why, why_size);
     if (!first) return 0;
-    void *libpython = n > 1 ? pncw_loaded_in(id, paths[n - 1]) : first;
+    void *libpython = pncw_loaded_in(id, paths[n - 1]);
     if (!libpython) {
         snprintf(why, why_size, "libpython is not in the new namespace");
         return 0;
     }
+    if (pncw_keys_to_host(id, paths[0], why, why_size) < 0) return 0;
     s->namespace_id = id;
     if (use_interpreter(s, libpython, "bundled") != USABLE) return UNUSABLE;
-    int first_key = pncw_keys_before(libpython);
-    int failed = pncw_start_bundled(libpython, home, entries, n_entries, after_start, s->why,
-                                    sizeof s->why) != 0;
-    pncw_keys_after(libpython, first_key);
-    if (failed) return UNUSABLE;
+    if (pncw_start_bundled(libpython, home, entries, n_entries, after_start, s->why,
+                           sizeof s->why) != 0)
+        return UNUSABLE;
     s->kind = BUNDLED;
     return USABLE;
 }
@@ -208,19 +209,19 @@ static int start_from(PncwShared *s, const char *const paths[], int n, const cha
 /* The files of a folder place (a private copy or the extraction folder): paths to load. */
 static int start_from_folder(PncwShared *s, Plan *plan, const char *folder, char *why,
                              size_t why_size) {
-    char paths[MAX_CARRIED + 1][PATH_MAX];
-    const char *list[MAX_CARRIED + 1];
-    for (int i = 0; i < plan->n_carried; i++) {
-        snprintf(paths[i], sizeof paths[i], "%s/lib/%s", folder, plan->carried[i]);
-        list[i] = paths[i];
-    }
-    snprintf(paths[plan->n_carried], sizeof paths[0], "%s/%s", folder, BUNDLED_LIBRARY);
-    list[plan->n_carried] = paths[plan->n_carried];
+    static char paths[MAX_CARRIED + 2][PATH_MAX]; /* under the shared lock */
+    const char *list[MAX_CARRIED + 2];
+    int n = plan->n_carried + 2;
+    snprintf(paths[0], sizeof paths[0], "%s/%s", folder, KEYS_LIBRARY);
+    for (int i = 0; i < plan->n_carried; i++)
+        snprintf(paths[i + 1], sizeof paths[i + 1], "%s/lib/%s", folder, plan->carried[i]);
+    snprintf(paths[n - 1], sizeof paths[0], "%s/%s", folder, BUNDLED_LIBRARY);
+    for (int i = 0; i < n; i++) list[i] = paths[i];
     char zip[PATH_MAX], dynload[PATH_MAX];
     snprintf(zip, sizeof zip, "%s/%s", folder, BUNDLED_ZIP);
     snprintf(dynload, sizeof dynload, "%s/lib-dynload", folder);
     const char *entries[] = {zip, dynload};
-    return start_from(s, list, plan->n_carried + 1, folder, entries, 2, NULL, why, why_size);
+    return start_from(s, list, n, folder, entries, 2, NULL, why, why_size);
 }
 
 /* A module name from an extension module's file name (math.cpython-311-x86_64-linux-gnu.so),
@@ -295,14 +296,13 @@ static char *finder_source(const char *source, char *why, size_t why_size) {
 /* Memory: every file in a sealed memfd, loaded through /proc/self/fd/N. The descriptors stay
  * open for the process's life (the zip is read, extension modules loaded, on demand). */
 static int start_from_memory(PncwShared *s, Plan *plan, char *why, size_t why_size) {
-    char paths[MAX_CARRIED + 1][64], file[PATH_MAX], zip[64];
-    const char *list[MAX_CARRIED + 1];
-    for (int i = 0; i <= plan->n_carried; i++) {
-        const char *name = i < plan->n_carried ? plan->carried[i] : BUNDLED_LIBRARY;
-        if (i < plan->n_carried)
-            snprintf(file, sizeof file, "%s/lib/%s", plan->source, name);
-        else
-            snprintf(file, sizeof file, "%s/%s", plan->source, name);
+    char paths[MAX_CARRIED + 2][64], file[PATH_MAX], zip[64];
+    const char *list[MAX_CARRIED + 2];
+    int n = plan->n_carried + 2;
+    for (int i = 0; i < n; i++) {
+        int carried = i > 0 && i < n - 1;
+        const char *name = carried ? plan->carried[i - 1] : i ? BUNDLED_LIBRARY : KEYS_LIBRARY;
+        snprintf(file, sizeof file, "%s/%s%s", plan->source, carried ? "lib/" : "", name);
         int fd = pncw_memory_copy(file, name);
         if (fd < 0) {
             snprintf(why, why_size, "cannot copy %s into memory: %s", name, strerror(errno));
@@ -321,8 +321,7 @@ static int start_from_memory(PncwShared *s, Plan *plan, char *why, size_t why_si
     char *finder = finder_source(plan->source, why, why_size);
     if (!finder) return 0;
     const char *entries[] = {zip};
-    int result =
-        start_from(s, list, plan->n_carried + 1, plan->source, entries, 1, finder, why, why_size);
+    int result = start_from(s, list, n, plan->source, entries, 1, finder, why, why_size);
     free(finder);
     return result;
 }

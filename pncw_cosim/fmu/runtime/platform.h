@@ -10,23 +10,23 @@
 
 /* --- libraries ---------------------------------------------------------------------------- */
 
-/* A new link-map namespace whose first object (its global scope) loads, in order, the
- * libraries at paths (each a path another process cannot change under us); the handle of
- * that first object, its namespace in *namespace_id, or NULL with the reason in why. */
+/* A new link-map namespace whose first object (its global scope: an anchor made here) loads,
+ * in order, the libraries at paths (each a path another process cannot change under us); the
+ * handle of that first object, its namespace in *namespace_id, or NULL with the reason in why.
+ */
 void *pncw_load_namespace(const char *const paths[], int n, long *namespace_id, char *why,
                           size_t why_size);
 
 /* The handle of path, already loaded in namespace namespace_id; NULL if it is not. */
 void *pncw_loaded_in(long namespace_id, const char *path);
 
-/* The namespace's libc and the host's hand out pthread keys from tables of their own, but
- * both index one per-thread array (in the thread's control block): a key of each with the
- * same number would share a slot (the host's 3.13 libpython makes one as it loads). Before
- * code runs in the namespace (handle: an object there), its libc's first keys are taken
- * past the host's next ones; after, the host's libc holds the numbers the namespace used.
- * pncw_keys_before answers the first number left to the namespace (or -1: no separation). */
-int pncw_keys_before(void *handle);
-void pncw_keys_after(void *handle, int first);
+/* The namespace's libc and the host's each keep a pthread key table, but both index one
+ * per-thread array (in the thread's control block). The keys library at path shim, loaded
+ * first in namespace namespace_id (keys_shim.c), takes every pthread_key_* call of the
+ * namespace: from now on it hands them to the host's libc (one key table, one allocator).
+ * Answers how many keys the namespace's own libc made before (0 expected), or -1 with the
+ * reason in why. */
+int pncw_keys_to_host(long namespace_id, const char *shim, char *why, size_t why_size);
 
 /* --- files in memory ---------------------------------------------------------------------- */
 

@@ -153,9 +153,10 @@ void pncw_descriptor_path(int fd, char *path, size_t size) {
 /* The global scope of a dlmopen namespace is the search list of its first object, and
  * RTLD_GLOBAL is refused there (glibc: "invalid mode"). The extension modules of the bundled
  * CPython must find libpython in that scope, and libpython must find the carried libraries
- * it needs already loaded (by SONAME). So when there are carried libraries, the namespace
- * starts with an anchor: a data-only shared object, made here, whose DT_NEEDED entries are
- * the paths in order (the carried libraries, then libpython). */
+ * it needs already loaded (by SONAME), and every pthread_key_* of the namespace must bind to
+ * the keys library (keys_shim.c) before libc.so.6. So the namespace starts with an anchor: a
+ * data-only shared object, made here, whose DT_NEEDED entries are the paths in order (the
+ * keys library, the carried libraries, then libpython). */
 static unsigned char *anchor_image(const char *const paths[], int n, size_t *size) {
     size_t strings = 1;
     for (int i = 0; i < n; i++) strings += strlen(paths[i]) + 1;
@@ -231,20 +232,15 @@ static int anchor_file(const char *const paths[], int n) {
 void *pncw_load_namespace(const char *const paths[], int n, long *namespace_id, char *why,
                           size_t why_size) {
     char anchor[64];
-    const char *first = paths[n - 1]; /* libpython alone: it is the first object */
-    int fd = -1;
-    if (n > 1) {
-        fd = anchor_file(paths, n);
-        if (fd < 0) {
-            snprintf(why, why_size, "no in-memory file for the carried libraries' anchor: %s",
-                     strerror(errno));
-            return NULL;
-        }
-        pncw_descriptor_path(fd, anchor, sizeof anchor);
-        first = anchor;
+    int fd = anchor_file(paths, n);
+    if (fd < 0) {
+        snprintf(why, why_size, "no in-memory file for the namespace's anchor: %s",
+                 strerror(errno));
+        return NULL;
     }
-    void *handle = dlmopen(LM_ID_NEWLM, first, RTLD_NOW | RTLD_LOCAL);
-    if (fd >= 0) close(fd); /* mapped: the descriptor is no longer needed */
+    pncw_descriptor_path(fd, anchor, sizeof anchor);
+    void *handle = dlmopen(LM_ID_NEWLM, anchor, RTLD_NOW | RTLD_LOCAL);
+    close(fd); /* mapped: the descriptor is no longer needed */
     Lmid_t id = 0;
     if (!handle || dlinfo(handle, RTLD_DI_LMID, &id) != 0) {
         const char *error = dlerror();
@@ -259,43 +255,23 @@ void *pncw_loaded_in(long namespace_id, const char *path) {
     return dlmopen((Lmid_t)namespace_id, path, RTLD_NOW | RTLD_LOCAL | RTLD_NOLOAD);
 }
 
-/* --- pthread keys apart ---------------------------------------------------------------------- */
-
-#define FIRST_BLOCK 32 /* keys in the control block; beyond, blocks the exiting thread frees */
-#define HOST_ROOM   8  /* host keys still to come below the namespace's */
+/* --- pthread keys: the host's -------------------------------------------------------------- */
 
 typedef int (*KeyCreate)(pthread_key_t *, void (*)(void *));
 typedef int (*KeyDelete)(pthread_key_t);
+typedef void *(*KeyGet)(pthread_key_t);
+typedef int (*KeySet)(pthread_key_t, const void *);
+typedef int (*KeysConfigure)(KeyCreate, KeyDelete, KeyGet, KeySet);
 
-int pncw_keys_before(void *handle) {
-    KeyCreate create = (KeyCreate)dlsym(handle, "pthread_key_create");
-    KeyDelete remove = (KeyDelete)dlsym(handle, "pthread_key_delete");
-    pthread_key_t host, key;
-    if (!create || !remove || pthread_key_create(&host, NULL) != 0) return -1;
-    pthread_key_delete(host);
-    do {
-        if (create(&key, NULL) != 0) return -1;
-    } while (key < host + HOST_ROOM && key < FIRST_BLOCK - 1); /* the taken ones stay taken */
-    remove(key); /* the first the namespace's own code gets */
-    return (int)key;
-}
-
-void pncw_keys_after(void *handle, int first) {
-    KeyCreate create = (KeyCreate)dlsym(handle, "pthread_key_create");
-    KeyDelete remove = (KeyDelete)dlsym(handle, "pthread_key_delete");
-    pthread_key_t next, held[FIRST_BLOCK];
-    if (first < 0 || !create || !remove || create(&next, NULL) != 0) return;
-    remove(next); /* the namespace used [first, next) */
-    int n = 0;
-    while (n < FIRST_BLOCK && pthread_key_create(&held[n], NULL) == 0) {
-        if (held[n] >= next) {
-            pthread_key_delete(held[n]);
-            break;
-        }
-        n++;
+int pncw_keys_to_host(long namespace_id, const char *shim, char *why, size_t why_size) {
+    void *handle = pncw_loaded_in(namespace_id, shim);
+    KeysConfigure configure = handle ? (KeysConfigure)dlsym(handle, "pncw_keys_configure") : NULL;
+    if (!configure) {
+        snprintf(why, why_size, "the keys library is not in the new namespace");
+        return -1;
     }
-    for (int i = 0; i < n; i++)
-        if (held[i] < (pthread_key_t)first) pthread_key_delete(held[i]); /* the host's again */
+    return configure(pthread_key_create, pthread_key_delete, pthread_getspecific,
+                     pthread_setspecific);
 }
 
 /* --- folders ------------------------------------------------------------------------------ */
