@@ -22,6 +22,7 @@ from fmi_host import ROOT
 from fmpy import read_model_description
 from test_standalone import CC, HOSTS, _extract, _plan
 
+from pncw_cosim.fmu import native_build
 from pncw_cosim.studies.reference_results import CASES, read_csv
 
 NAME = "ServoValve"
@@ -353,13 +354,15 @@ def test_carried_libraries_are_loaded_into_the_namespace_first(fmus, csv_host, t
         proc = _hardened([command], tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     _equals_reference(out, fmus)
-    # the first object of the new namespace [1] needs the carried library, then libpython
+    # the first object of the new namespace [1] needs the keys library, the carried ones, then
+    # libpython
     loads = re.findall(r"file=(\S+) \[1\];\s+needed by (\S+) \[1\]", proc.stderr)
     anchor = loads[0][1]
     needed = list(dict.fromkeys(f for f, by in loads if by == anchor))
-    assert anchor.startswith("/proc/self/fd/") and len(needed) == len(carried) + 1, loads[:8]
+    assert anchor.startswith("/proc/self/fd/") and len(needed) == len(carried) + 2, loads[:8]
     if place == "folder":
-        expected = [f"/lib/{name}" for name in carried] + ["/libpython3.11.so.1.0"]
+        expected = [f"/{native_build.KEYS_LIBRARY}", *(f"/lib/{name}" for name in carried)]
+        expected.append("/libpython3.11.so.1.0")
         assert all(path.endswith(end) for path, end in zip(needed, expected, strict=True))
 
 
