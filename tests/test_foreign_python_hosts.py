@@ -345,3 +345,32 @@ def test_a_host_thread_that_ran_the_fmus_ends_with_its_key_values_destroyed_by_t
     assert run.value("thread-values-destroyed") == str(count), run.transcript()
     assert run.value("host-keys-before") == f"{count} of {count} kept", run.transcript()
     assert run.value("host-keys-after") == f"{count} of {count} kept", run.transcript()
+
+
+NAMESPACE_THREAD_HOST = HOST.parent / "namespace_thread_host.c"
+
+
+@pytest.mark.parametrize("count", [40, 200])
+def test_a_thread_the_namespace_starts_uses_the_host_libcs_keys_and_ends_in_it(tmp_path, count):
+    """A thread started in the namespace (by its Python or a carried library) is the host
+    libc's (keys_shim.c's pthread_create): its key made there is the host's (numbered after
+    the host's count), its value's destructor runs as it ends, and its key block (keys 32 and
+    beyond) is freed by the allocator that made it, the host's keys untouched."""
+    from pncw_cosim.fmu import native_build
+
+    keys = tmp_path / native_build.KEYS_LIBRARY
+    keys.write_bytes(native_build.keys_shim_binary())
+    library, exe = tmp_path / "libnamespace_thread.so", tmp_path / "namespace_thread_host"
+    source = str(NAMESPACE_THREAD_HOST)
+    compile_library = [CC, "-O2", "-shared", "-fPIC", "-DTHREAD_LIBRARY", "-o", str(library)]
+    subprocess.run([*compile_library, source, "-lpthread"], check=True)
+    subprocess.run([CC, "-O2", "-o", str(exe), source, "-ldl", "-lpthread"], check=True)
+    proc = subprocess.run(
+        [str(exe), str(count), str(keys), str(library)], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr[-2000:]
+    lines = dict(line.split(": ", 1) for line in proc.stdout.splitlines())
+    assert lines["made-before"] == "0"
+    assert int(lines["namespace-key"]) >= count, proc.stdout  # one table: after the host's
+    assert lines["namespace-destroyed"] == "1", proc.stdout
+    assert lines["host-keys"] == f"{count} of {count} kept", proc.stdout

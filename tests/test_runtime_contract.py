@@ -74,7 +74,7 @@ def test_a_runtime_binary_exports_only_the_fmi_functions_and_its_shared_state(fm
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils")
-def test_the_keys_library_exports_only_the_pthread_key_functions_and_its_configure(fmus, tmp_path):
+def test_the_keys_library_exports_only_the_pthread_functions_it_hands_on(fmus, tmp_path):
     shim = tmp_path / native_build.KEYS_LIBRARY
     with zipfile.ZipFile(fmus["ServoValve"]) as archive:
         shim.write_bytes(archive.read(f"resources/python/{native_build.KEYS_LIBRARY}"))
@@ -83,7 +83,7 @@ def test_the_keys_library_exports_only_the_pthread_key_functions_and_its_configu
     ).stdout
     exported = {line.split()[-1] for line in listing.splitlines() if line.strip()}
     keys = {f"pthread_{n}" for n in ("key_create", "key_delete", "getspecific", "setspecific")}
-    assert exported == keys | {"pncw_keys_configure"}
+    assert exported == keys | {"pthread_create", "pncw_keys_configure"}
 
 
 def test_every_c_file_of_the_runtime_is_compiled():

@@ -308,7 +308,7 @@ def keys_shim_binary() -> bytes:
             "-Wextra",
             "-shared",
             "-fPIC",
-            "-fvisibility=hidden",  # exported: pthread_key_* and pncw_keys_configure only
+            "-fvisibility=hidden",  # exported: pthread_key_*, pthread_create, the configure
             str(RUNTIME / KEYS_SHIM),
             "-ldl",
             "-Wl,-z,defs",

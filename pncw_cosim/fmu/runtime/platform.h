@@ -22,8 +22,10 @@ void *pncw_loaded_in(long namespace_id, const char *path);
 
 /* The namespace's libc and the host's each keep a pthread key table, but both index one
  * per-thread array (in the thread's control block). The keys library at path shim, loaded
- * first in namespace namespace_id (keys_shim.c), takes every pthread_key_* call of the
- * namespace: from now on it hands them to the host's libc (one key table, one allocator).
+ * first in namespace namespace_id (keys_shim.c), takes every pthread_key_* and
+ * pthread_create call of the namespace: from now on it hands them to the host's libc (one
+ * key table, one allocator, and every thread ends in the host's libc, which frees its key
+ * blocks).
  * Answers how many keys the namespace's own libc made before (0 expected), or -1 with the
  * reason in why. */
 int pncw_keys_to_host(long namespace_id, const char *shim, char *why, size_t why_size);

@@ -261,7 +261,8 @@ typedef int (*KeyCreate)(pthread_key_t *, void (*)(void *));
 typedef int (*KeyDelete)(pthread_key_t);
 typedef void *(*KeyGet)(pthread_key_t);
 typedef int (*KeySet)(pthread_key_t, const void *);
-typedef int (*KeysConfigure)(KeyCreate, KeyDelete, KeyGet, KeySet);
+typedef int (*ThreadCreate)(pthread_t *, const pthread_attr_t *, void *(*)(void *), void *);
+typedef int (*KeysConfigure)(KeyCreate, KeyDelete, KeyGet, KeySet, ThreadCreate);
 
 int pncw_keys_to_host(long namespace_id, const char *shim, char *why, size_t why_size) {
     void *handle = pncw_loaded_in(namespace_id, shim);
@@ -271,7 +272,7 @@ int pncw_keys_to_host(long namespace_id, const char *shim, char *why, size_t why
         return -1;
     }
     return configure(pthread_key_create, pthread_key_delete, pthread_getspecific,
-                     pthread_setspecific);
+                     pthread_setspecific, pthread_create);
 }
 
 /* --- folders ------------------------------------------------------------------------------ */
