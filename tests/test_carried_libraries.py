@@ -5,6 +5,7 @@ the machine's copies are hidden; a needed library that cannot be found stops the
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -271,3 +272,20 @@ def test_debians_fmu_runs_where_libz_and_libexpat_are_hidden(built, csv_host, tm
     np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)
     for j, key in enumerate(out_names, start=1):
         np.testing.assert_allclose(got[:, j], expected[key], rtol=1e-9, atol=1e-12, err_msg=key)
+
+
+def test_a_build_run_by_another_cpython_than_3_11_bundles_none_and_says_why(monkeypatch):
+    from pncw_cosim.fmu import native_build
+
+    other = native_build.interpreter_facts(Path(sys.executable))
+    newer = dataclasses.replace(other, version=(3, 12), version_text="3.12.1")
+    monkeypatch.setattr(native_build, "bundled_python", lambda executable=None: newer)
+    assert not native_build.can_bundle()
+    assert native_build.bundle_refusal() == "is cpython 3.12: expected CPython 3.11"
+
+
+def test_a_bare_bundle_python_name_is_looked_up_on_path():
+    from pncw_cosim.fmu.build import _interpreter
+
+    assert _interpreter("python3") == Path(shutil.which("python3"))
+    assert _interpreter("./python3") == Path("./python3")  # a path stays a path

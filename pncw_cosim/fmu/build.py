@@ -25,6 +25,7 @@ import importlib.util
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -315,7 +316,7 @@ def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEF
     )
     parser.add_argument(
         "--bundle-python",
-        type=Path,
+        type=_interpreter,
         metavar="PATH",
         help="the CPython 3.11 (with a shared libpython and its headers) whose files native FMUs "
         "carry, e.g. /usr/bin/python3 (default: the one running the build)",
@@ -327,6 +328,12 @@ def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEF
         metavar="NAME",
         help=f"FMUs to build (default all: {', '.join(COMPONENTS)})",
     )
+
+
+def _interpreter(text: str) -> Path:
+    """--bundle-python's value: a path, or a bare name looked up on PATH as a shell would."""
+    found = shutil.which(text) if os.sep not in text else None
+    return Path(found) if found else Path(text)
 
 
 def run_build(args: argparse.Namespace, log=print) -> int:
@@ -348,8 +355,8 @@ def run_build(args: argparse.Namespace, log=print) -> int:
         log("no C compiler found: packaging pythonfmu's binaries (the FMUs need Python)")
     if runtime == "native" and not native_build.can_bundle():
         log(
-            "the build interpreter has no shared libpython: the FMUs carry no Python and "
-            "need a Python host"
+            f"the build interpreter {native_build.bundle_refusal()}: the FMUs carry no Python "
+            "and need a Python host (--bundle-python PATH bundles a CPython 3.11)"
         )
     for name in names:
         log(f"built {build_into(name, out, args.passthrough, runtime)}")

@@ -222,8 +222,16 @@ def shared_libpython() -> Path | None:
     return python.libpython if python is not None and python.has_libpython else None
 
 
+def bundle_refusal() -> str | None:
+    """Why the interpreter the FMUs would bundle cannot be (one line), or None."""
+    python = bundled_python()
+    if python is None:
+        return "reports no facts"
+    return python.problem()
+
+
 def can_bundle() -> bool:
-    return shared_libpython() is not None and python_headers() is not None
+    return bundle_refusal() is None
 
 
 def source_identity(bundle: Path | None = None) -> bytes:
