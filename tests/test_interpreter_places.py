@@ -9,6 +9,7 @@ executable memfd, tmpfs mounts make a folder noexec or read-only."""
 from __future__ import annotations
 
 import os
+import platform
 import re
 import shutil
 import subprocess
@@ -394,3 +395,8 @@ def test_the_environment_variable_forces_the_bundled_interpreter(fmus, tmp_path,
     assert proc.returncode == 0 and "stepped" in proc.stdout, report[-2000:]
     # a Python host: its own interpreter, unless the bundled one is asked for
     assert ("the bundled CPython" in report) == (choice == "bundled"), report[-2000:]
+    # and its log line says which interpreter runs, and why
+    if choice == "bundled":
+        assert "chosen because PNCW_COSIM_PYTHON = bundled" in report, report[-2000:]
+    else:
+        assert f"runs on the host's CPython {platform.python_version()}, started" in report

@@ -91,17 +91,23 @@ static int supported_version(const char *version) {
 
 /* Fill P from handle and check the version: USABLE, or UNUSABLE with why. */
 static int use_interpreter(PncwShared *s, void *handle, const char *origin) {
+    /* the version first: an old Python lacks functions, and its version says more */
+    const char *(*get_version)(void) = (const char *(*)(void))dlsym(handle, "Py_GetVersion");
+    const char *version = get_version ? get_version() : "of unknown version";
+    if (!supported_version(version)) {
+        snprintf(s->why, sizeof s->why,
+                 "the %s Python is %.*s%s: this FMU runs on CPython 3.11 to 3.13 with the GIL "
+                 "(no free-threaded build)%s",
+                 origin, (int)strcspn(version, " "), version,
+                 strstr(version, "free-threading") ? " (free-threaded)" : "",
+                 strcmp(origin, "host's") ? ""
+                                          : "; " PNCW_PYTHON_VARIABLE
+                                            "=bundled runs it on the CPython it carries instead");
+        return UNUSABLE;
+    }
     const char *missing = pncw_resolve_python(handle, &P);
     if (missing) {
         snprintf(s->why, sizeof s->why, "the %s Python has no %s", origin, missing);
-        return UNUSABLE;
-    }
-    const char *version = P.Py_GetVersion();
-    if (!supported_version(version)) {
-        snprintf(s->why, sizeof s->why,
-                 "the %s Python is %.40s: this FMU runs on CPython 3.11 to 3.13 with the GIL "
-                 "(no free-threaded build)",
-                 origin, version);
         return UNUSABLE;
     }
     s->libpython = handle;
@@ -432,9 +438,28 @@ static int find_python(PncwShared *s, const char *resources, char *line, size_t 
     if (!forced) host = started(RTLD_DEFAULT) ? RTLD_DEFAULT : mapped_started_libpython();
     if (!forced && (host || started(RTLD_DEFAULT))) {
         s->kind = HOST;
-        return use_interpreter(s, host, "host's");
+        int state = use_interpreter(s, host, "host's");
+        if (state == USABLE)
+            snprintf(line, size,
+                     "runs on the host's CPython %s, started by the host (" PNCW_PYTHON_VARIABLE
+                     "=bundled would run the CPython the FMU carries)",
+                     version_number());
+        return state;
     }
-    return start_bundled(s, resources, line, size);
+    int state = start_bundled(s, resources, line, size);
+    if (state == USABLE) {
+        size_t n = strlen(line);
+        snprintf(line + n, size - n, "; chosen because %s",
+                 forced ? PNCW_PYTHON_VARIABLE " = bundled" : "the host has no started Python");
+    }
+    return state;
+}
+
+/* The line of a binary whose first instance finds the interpreter chosen by another's. */
+static void chosen_line(const PncwShared *s, char *line, size_t size) {
+    snprintf(line, size, "runs on the process's CPython %s, %s", version_number(),
+             s->kind == HOST ? "the host's"
+                             : "carried by the FMU that started it first (one per process)");
 }
 
 int pncw_python_ensure(const char *resources, char *start_line, size_t size) {
@@ -446,7 +471,10 @@ int pncw_python_ensure(const char *resources, char *start_line, size_t size) {
     if (state == USABLE && !api_ready) { /* another binary found it: its functions, here */
         const char *missing = pncw_resolve_python(s->libpython, &P);
         api_ready = missing == NULL;
-        if (missing) state = UNUSABLE;
+        if (missing)
+            state = UNUSABLE;
+        else
+            chosen_line(s, start_line, size);
     }
     if (state == USABLE && s->kind == BUNDLED && !namespace_thread_init)
         namespace_thread_init = (void (*)(void))dlsym(s->libpython, "__ctype_init");
