@@ -77,7 +77,9 @@ class Instance:
         return LOGS.by_instance.get(self.name, [])
 
 
-def load(path: Path, name: str | None = None, folder: str | None = None) -> Instance:
+def load(
+    path: Path, name: str | None = None, folder: str | None = None, logging_on: bool = True
+) -> Instance:
     md = read_model_description(str(path))
     folder = folder or extract(str(path))
     name = name or md.modelName
@@ -87,7 +89,7 @@ def load(path: Path, name: str | None = None, folder: str | None = None) -> Inst
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName=name,
     )
-    fmu.instantiate(callbacks=LOGS.callbacks, loggingOn=True)
+    fmu.instantiate(callbacks=LOGS.callbacks, loggingOn=logging_on)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     types = {v.name: v.type for v in md.modelVariables}
     return Instance(fmu, vr, types, folder, name)

@@ -236,6 +236,13 @@ def test_a_huge_step_is_discarded_at_once(fmus, name):
     assert inst.fmu.getRealStatus(2) == 0.0  # fmi2LastSuccessfulTime
 
 
+def test_with_debug_logging_off_a_discarded_step_still_says_why(fmus):
+    inst = load(fmus["CylinderTank"], "quiet", logging_on=False)
+    inst.initialise()
+    refused(inst.fmu.doStep, 0.0, 1e6, status=STATUS_DISCARD)
+    assert any("at most" in m for m in inst.messages())  # the reason reaches the host
+
+
 def test_the_motor_force_stays_within_its_declared_bound(fmus):
     from fmpy import read_model_description
 

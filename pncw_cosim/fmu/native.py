@@ -86,13 +86,14 @@ class Adapter:
         return self._done(ERROR)
 
     def take_log(self) -> list[tuple[int, str, str]]:
-        """The waiting messages the host asked for: errors always, others when logging is on
-        and their category is enabled."""
+        """The waiting messages the host asked for: warnings, discards and errors always (a
+        host that turned debug logging off still learns why a call was not fmi2OK), others
+        when logging is on and their category is enabled."""
         queue, self.slave.log_queue[:] = list(self.slave.log_queue), []
         return [(int(m.status), m.category, m.msg) for m in queue if self._wanted(m)]
 
     def _wanted(self, message) -> bool:
-        if int(message.status) >= ERROR:
+        if int(message.status) >= WARNING:
             return True
         return self.logging_on and (self.categories is None or message.category in self.categories)
 
