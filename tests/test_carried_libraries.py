@@ -12,19 +12,20 @@ import re
 import shutil
 import subprocess
 import sys
-import urllib.parse
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 from fmi_host import ROOT
-from fmpy import read_model_description
-from test_standalone import _hidden_paths, csv_host  # noqa: F401  (a fixture)
+from test_standalone import (  # noqa: F401  (csv_host: a fixture)
+    _hidden_paths,
+    assert_host_output_is_the_reference,
+    csv_host,
+    csv_host_command,
+)
 
 from pncw_cosim.fmu.build import built_hash, ensure_built, source_hash
 from pncw_cosim.fmu.carried import GLIBC, carried_libraries
-from pncw_cosim.studies.reference_results import CASES, read_csv
 
 DEBIAN = Path("/usr/bin/python3")
 NAME = "ServoValve"
@@ -239,39 +240,13 @@ def test_debians_fmu_runs_where_libz_and_libexpat_are_hidden(built, csv_host, tm
     if os.geteuid() != 0 or subprocess.run(["unshare", "-m", "true"]).returncode != 0:
         pytest.skip("needs root and unshare -m")
     folder = built["debian"]
-    md = read_model_description(str(folder / "modelDescription.xml"))
-    variables = {v.name: v for v in md.modelVariables}
-    inputs = read_csv(ROOT / "fmus" / NAME / "in.csv")
-    expected = read_csv(ROOT / "fmus" / NAME / "out.csv")
-    in_names = [k for k in inputs if k != "time"]
-    out_names = [k for k in expected if k != "time" and variables[k].type == "Real"]
-    options = [
-        f"{variables[k].valueReference}={v}"
-        for k, v in CASES[NAME][0].items()
-        if variables[k].type == "Integer"
-    ]
     out_csv = tmp_path / "out.csv"
-    host = [
-        str(csv_host),
-        str(folder / "binaries" / "linux64" / f"{NAME}.so"),
-        "file://" + urllib.parse.quote(str(folder / "resources")),
-        md.guid,
-        str(ROOT / "fmus" / NAME / "in.csv"),
-        str(out_csv),
-        "0.001",
-        str(CASES[NAME][1]),
-        ",".join(str(variables[k].valueReference) for k in in_names),
-        ",".join(str(variables[k].valueReference) for k in out_names),
-        *options,
-    ]
+    host, out_names = csv_host_command(csv_host, folder, NAME, out_csv)
     plain = ["env", "-i", "PATH=/usr/bin:/bin", f"TMPDIR={tmp_path}", *host]
     command = ["unshare", "-m", "--propagation", "private", "sh", str(_hiding_script(tmp_path))]
     proc = subprocess.run([*command, *plain], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    got = np.loadtxt(out_csv, delimiter=",", ndmin=2)
-    np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)
-    for j, key in enumerate(out_names, start=1):
-        np.testing.assert_allclose(got[:, j], expected[key], rtol=1e-9, atol=1e-12, err_msg=key)
+    assert_host_output_is_the_reference(out_csv, NAME, out_names)
 
 
 def test_a_build_run_by_another_cpython_than_3_11_bundles_none_and_says_why(monkeypatch):

@@ -87,13 +87,10 @@ def _extract(fmu: Path, folder: Path) -> Path:
     return folder
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
-    fmus, csv_host, tmp_path, name
-):
-    md = read_model_description(str(fmus[name]))
-    folder = _extract(fmus[name], tmp_path / "extracted with space")  # a %20 in the URI
-    uri = "file://" + urllib.parse.quote(str(folder / "resources"))
+def csv_host_command(csv_host: Path, folder: Path, name: str, out_csv: Path):
+    """csv_host's command running the FMU extracted to folder on its reference input into
+    out_csv, and the names of the outputs it records."""
+    md = read_model_description(str(folder / "modelDescription.xml"))
     inputs = read_csv(ROOT / "fmus" / name / "in.csv")
     expected = read_csv(ROOT / "fmus" / name / "out.csv")
     variables = {v.name: v for v in md.modelVariables}
@@ -104,11 +101,10 @@ def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
         for k, v in CASES[name][0].items()
         if variables[k].type == "Integer"
     ]
-    out_csv = tmp_path / "out.csv"
     command = [
         str(csv_host),
         str(folder / "binaries" / "linux64" / f"{name}.so"),
-        uri,
+        "file://" + urllib.parse.quote(str(folder / "resources")),
         md.guid,
         str(ROOT / "fmus" / name / "in.csv"),
         str(out_csv),
@@ -118,14 +114,29 @@ def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
         ",".join(str(variables[k].valueReference) for k in out_names),
         *options,
     ]
-    proc = subprocess.run(
-        _no_python_command(command, tmp_path), capture_output=True, text=True, timeout=300
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    return command, out_names
+
+
+def assert_host_output_is_the_reference(out_csv: Path, name: str, out_names) -> None:
+    expected = read_csv(ROOT / "fmus" / name / "out.csv")
     got = np.loadtxt(out_csv, delimiter=",", ndmin=2)
     np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)  # host's k*h
     for j, key in enumerate(out_names, start=1):
         assert_equals_reference(name, key, got[:, j], expected[key])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_c_host_without_python_runs_each_fmu_on_its_reference_input(
+    fmus, csv_host, tmp_path, name
+):
+    folder = _extract(fmus[name], tmp_path / "extracted with space")  # a %20 in the URI
+    out_csv = tmp_path / "out.csv"
+    command, out_names = csv_host_command(csv_host, folder, name, out_csv)
+    proc = subprocess.run(
+        _no_python_command(command, tmp_path), capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert_host_output_is_the_reference(out_csv, name, out_names)
 
 
 def test_the_namespace_hides_every_python(tmp_path):
