@@ -13,11 +13,18 @@ import stat
 import tempfile
 from pathlib import Path
 
+#: C0 (but \r, \n: escaped as such), DEL and C1 control characters, shown as \xNN
+_ESCAPED = {c: f"\\x{c:02x}" for c in (*range(0x20), *range(0x7F, 0xA0)) if c not in (0x0A, 0x0D)}
+
 
 def cut(text: str, limit: int) -> str:
     """text cut to at most limit characters, its head and tail kept around ' ... ', on one
-    line (a name may hold a newline): how a message quotes a name or a path."""
-    text = text.replace("\r", "\\r").replace("\n", "\\n")
+    line (a name may hold a newline), every other C0/C1 control character escaped (a name
+    from a server or a file never drives the terminal): how a message quotes a name or a
+    path. A long text is cut before it is escaped (never scanned whole)."""
+    if len(text) > 4 * limit:
+        text = text[: 2 * limit] + text[len(text) - 2 * limit :]
+    text = text.replace("\r", "\\r").replace("\n", "\\n").translate(_ESCAPED)
     if len(text) <= limit:
         return text
     half = (limit - 5) // 2

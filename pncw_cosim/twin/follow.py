@@ -16,13 +16,14 @@ in batches of at most CATCH_UP_STEPS, each published when done.
 
 from __future__ import annotations
 
+import bisect
 import datetime
 import math
 import time
 
 from ..master import STOP
 from ..master.streaming import InputSource, Observer
-from .signals import DERIVATIVE_SPAN, percentile
+from .signals import DERIVATIVE_SPAN, STALE, Latencies
 
 #: how far behind the machine the twin runs [s]; its batches [base steps]
 INPUT_DELAY, BATCH_STEPS, CATCH_UP_STEPS = 0.03, 10, 100
@@ -47,7 +48,8 @@ class MachineSource(InputSource):
         self.overruns, self.worst_lag, self.batches = 0, 0.0, 0
         self.behind_said = False
         self._last_k = 0
-        self.good: list[bool] = []  # per step: the link was up
+        self.good: list[bool] = []  # per step: the link up, the inputs usable
+        self.stale_said: set[str] = set()
 
     def due(self) -> float:
         """The run time [s] the loop may have reached now: the input delay behind the
@@ -75,6 +77,7 @@ class MachineSource(InputSource):
                         "up, every step computed, the published values late (overruns counted)"
                     )
         self._last_k = k
+        self.check_stale()
         target = min(n, math.floor(self.due() / self.h + 1e-9))
         if target >= min(n, k + BATCH_STEPS):
             return min(target, k + CATCH_UP_STEPS)
@@ -100,7 +103,25 @@ class MachineSource(InputSource):
         else:  # the last position held, at rest
             values[1] = values[2] = 0.0
         if k >= len(self.good):
-            self.good.append(machine.connected)
+            self.good.append(self.inputs_good())
+
+    def inputs_good(self) -> bool:
+        """The link up and the newest sample of every signal the drive follows usable."""
+        samples = self.machine.samples
+        return self.machine.connected and all(
+            samples[q].good for q in ("position", "velocity", "acceleration") if q in samples
+        )
+
+    def check_stale(self) -> None:
+        """Say once per signal that only rejected samples arrive (see Samples)."""
+        for quantity, samples in self.machine.samples.items():
+            if quantity not in self.stale_said and samples.stale():
+                self.stale_said.add(quantity)
+                self.say(
+                    f"no usable {quantity} sample for over {STALE:g} s (rejected: "
+                    f"{_counts(samples.rejected)}): the last usable value held, outputs "
+                    "Uncertain"
+                )
 
 
 #: the published predictions: node name, recorded column's variable, FMU model, what
@@ -125,6 +146,12 @@ RESIDUALS = (
     ("CounterweightFault", "bool", "the filtered residual beyond the threshold for the hold"),
 )
 
+RESIDUAL_NODES = tuple(name for name, *_ in RESIDUALS)
+
+
+def _counts(rejected: dict[str, int]) -> str:
+    return ", ".join(f"{n} {reason}" for reason, n in rejected.items()) or "none"
+
 
 class Publisher(Observer):
     """The residual at every step, the alarm, and the predictions published per batch."""
@@ -133,10 +160,11 @@ class Publisher(Observer):
         # columns: node name -> recorded column; watch: ResidualWatch or None
         self.source, self.link, self.server = source, link, server
         self.columns, self.watch, self.say = columns, watch, say
-        self.latencies: list[float] = []
+        self.latencies = Latencies()
         self.alarm: dict | None = None
         self._published_t = 0.0  # run time of the last published values [s]
         self._pending = None
+        self.blind_said = False
 
     def started(self, view) -> None:
         self.view, self.h = view, view.base_step
@@ -152,6 +180,12 @@ class Publisher(Observer):
         measured = machine.samples["pressure"].at(at) if machine.connected else math.nan
         predicted = self.view.value(self.columns["ChamberPressure"], j)
         residual, filtered = self.watch.update(j * self.h, measured, predicted)
+        if not self.watch.measured_ok and machine.connected and not self.blind_said:
+            self.blind_said = True
+            self.say(
+                f"no usable measured pressure at t = {j * self.h:.3f} s: the alarm cannot "
+                "watch, its nodes Bad until one arrives"
+            )
         self.log["P_measured"].append(measured)
         self.log["residual"].append(residual)
         self.log["residual_filtered"].append(filtered)
@@ -195,11 +229,23 @@ class Publisher(Observer):
         values.update(self.timing())
         at = self.source.origin + j * self.h
         since, self._published_t = self._published_t, j * self.h
-        good = self.source.machine.connected
-        self._pending = self.link.submit(self._publish(values, at, good, since))
+        good = self.source.inputs_good()
+        doubtful = self._doubtful_residuals()
+        self._pending = self.link.submit(self._publish(values, at, good, doubtful, since))
 
-    async def _publish(self, values, at: float, good: bool, since: float) -> None:
-        await self.server.publish(values, at, good)
+    def _doubtful_residuals(self) -> dict[str, bool]:
+        """The residual nodes Uncertain (False) or Bad (True) when the pressure is not
+        usable: no measurement at all (Bad), or the newest pressure sample rejected."""
+        if self.watch is None:
+            return {}
+        if not self.watch.measured_ok:
+            return dict.fromkeys(RESIDUAL_NODES, True)
+        if not self.source.machine.samples["pressure"].good:
+            return dict.fromkeys(RESIDUAL_NODES, False)
+        return {}
+
+    async def _publish(self, values, at: float, good: bool, doubtful, since: float) -> None:
+        await self.server.publish(values, at, good, doubtful)
         self._measure(since, at)
 
     def _measure(self, since: float, at: float) -> None:
@@ -209,16 +255,19 @@ class Publisher(Observer):
         now = machine.clock()
         position = machine.samples["position"]
         with position.lock:
-            times = [t for t in position.times if origin + since < t <= at]
-        self.latencies.extend(now - t for t in times)
+            times = position.times
+            first = bisect.bisect_right(times, origin + since)
+            covered = times[first : bisect.bisect_right(times, at, lo=first)]
+        for t in covered:
+            self.latencies.add(now - t)
 
     def timing(self) -> dict[str, float]:
         source = self.source
         return {
             "Overruns": float(source.overruns),
             "WorstLag": source.worst_lag,
-            "LatencyP50": percentile(self.latencies, 0.5),
-            "LatencyP99": percentile(self.latencies, 0.99),
+            "LatencyP50": self.latencies.percentile(0.5),
+            "LatencyP99": self.latencies.percentile(0.99),
         }
 
     def finished(self, k: int, complete: bool) -> None:

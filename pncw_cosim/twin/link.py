@@ -14,12 +14,15 @@ import contextlib
 import datetime
 import ipaddress
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass
 from urllib.parse import urlparse
 
+from ..components.base import ACCELERATION_RANGE, POSITION_RANGE, PRESSURE_RANGE, VELOCITY_RANGE
 from ..files import cut as _cut
+from .checks import check_node_id, check_security_files
 from .errors import TwinInputError
 from .signals import Samples
 from .units import ACCEPTED, SI_UNIT, code_of
@@ -35,8 +38,18 @@ BACKOFF = (0.25, 2.0, 4.0)
 NUMERIC = {11: "Double", 10: "Float"}
 #: the twin's application URI as an OPC UA client (its certificate's subjectAltName URI)
 APPLICATION_URI = "urn:pncw-cosim:twin"
+#: the range [SI] of each signal's samples: the drive's declared input ranges, the plant's
+#: pressure range (a sample beyond is rejected)
+RANGES = {
+    "position": POSITION_RANGE,
+    "velocity": VELOCITY_RANGE,
+    "acceleration": ACCELERATION_RANGE,
+    "pressure": PRESSURE_RANGE,
+}
 #: the server clock node (Server_ServerStatus_CurrentTime)
 CURRENT_TIME = 2258
+#: the largest offset of the machine's clock from ours the twin accepts [s]
+MAX_OFFSET = 86400.0
 
 
 def cut(text: str) -> str:
@@ -66,9 +79,11 @@ def check_url(url: str, option: str) -> str:
     if parsed.scheme != "opc.tcp" or not parsed.hostname:
         raise TwinInputError(f"{option} {cut(url)}: expected opc.tcp://HOST:PORT")
     try:
-        parsed.port  # noqa: B018 - raises on a port that is no number
+        port = parsed.port
     except ValueError:
-        raise TwinInputError(f"{option} {cut(url)}: expected opc.tcp://HOST:PORT") from None
+        port = None
+    if not port:  # none, no number, out of range or 0
+        raise TwinInputError(f"{option} {cut(url)}: expected opc.tcp://HOST:PORT, PORT 1..65535")
     return url
 
 
@@ -105,6 +120,8 @@ class Security:
             raise TwinInputError(
                 f"--security {self.policy}: expected --certificate and --private-key files"
             )
+        if self.policy != "None":
+            check_security_files(self.certificate, self.private_key, self.server_certificate)
 
     async def apply(self, client) -> None:
         from asyncua import ua
@@ -126,21 +143,33 @@ class Security:
 
 
 class _Handler:
-    """Data changes to samples, on the machine's clock."""
+    """Data changes to samples, on the machine's clock; the first rejected sample of each
+    signal and reason said once (the rest counted by the samples)."""
 
-    def __init__(self, signals: dict, offset):
-        self.signals, self.offset = signals, offset  # nodeid -> Samples; offset() [s]
+    def __init__(self, signals: dict, offset, said: set, say):
+        # nodeid -> (quantity, Samples); offset() [s]; said: (quantity, reason) already said
+        self.signals, self.offset, self.said, self.say = signals, offset, said, say
 
     def datachange_notification(self, node, val, data) -> None:
         value = data.monitored_item.Value
-        samples = self.signals.get(node.nodeid)
-        if samples is None or value is None or not value.StatusCode.is_good():
+        signal = self.signals.get(node.nodeid)
+        if signal is None or value is None or not value.StatusCode.is_good():
             return
-        at = epoch(value.SourceTimestamp) or epoch(value.ServerTimestamp)
-        if at is None:
-            at = time.time() + self.offset()
-        with contextlib.suppress(TypeError, ValueError):
-            samples.add(at, float(val))
+        quantity, samples = signal
+        now = time.time() + self.offset()
+        try:
+            at = epoch(value.SourceTimestamp) or epoch(value.ServerTimestamp)
+        except (OverflowError, ValueError, OSError):
+            at = math.nan
+        reason = samples.add(now if at is None else at, val, now)
+        if reason is not None and (quantity, reason) not in self.said:
+            self.said.add((quantity, reason))
+            self.say(
+                f"{quantity} sample rejected ({reason}; expected a finite number in "
+                f"[{samples.low / samples.scale:g}, {samples.high / samples.scale:g}] stamped "
+                "near the machine's clock): the last usable value held, outputs Uncertain, "
+                "rejections counted"
+            )
 
     def status_change_notification(self, status) -> None:
         pass
@@ -152,7 +181,8 @@ class Machine:
     def __init__(self, url: str, nodes: dict[str, tuple[str, str]], security: Security, say):
         # nodes: quantity -> (option, node id text)
         self.url, self.nodes, self.security, self.say = url, nodes, security, say
-        self.samples = {quantity: Samples() for quantity in nodes}
+        self.samples = {quantity: Samples(1.0, *RANGES[quantity]) for quantity in nodes}
+        self.said: set = set()  # (quantity, reason) of rejected samples said
         self.connected = False
         self.offset = 0.0  # machine clock minus ours [s]
         self.losses, self.reconnections = 0, 0
@@ -168,18 +198,40 @@ class Machine:
         for whatever is wrong at start."""
         client = await self._connect(first=True)
         try:
-            resolved = {}
-            for quantity, (option, text) in self.nodes.items():
-                resolved[quantity] = await self._check_node(client, quantity, option, text)
-            await self._read_clock(client)
+            resolved = await self._check(client)
         except BaseException:
             await quietly(client.disconnect())
             raise
         self._client, self._resolved = client, resolved
 
+    async def _check(self, client) -> dict:
+        """The nodes checked and the clock read; any failure but ours a line naming
+        --opcua (a server that drops the link or answers nonsense mid-check)."""
+        try:
+            resolved = {}
+            for quantity, (option, text) in self.nodes.items():
+                resolved[quantity] = await self._check_node(client, quantity, option, text)
+            await self._read_clock(client)
+        except (TwinInputError, asyncio.CancelledError):
+            raise
+        except Exception as exc:
+            reason = cut(str(exc) or type(exc).__name__)
+            raise TwinInputError(
+                f"--opcua {cut(self.url)}: failed during the start checks ({reason}); "
+                "expected an OPC UA server that answers reads"
+            ) from None
+        return resolved
+
     async def subscribe(self) -> None:
         """Subscribe to the checked nodes: the samples start to arrive."""
-        await self._subscribe(self._client, self._resolved)
+        try:
+            await self._subscribe(self._client, self._resolved)
+        except Exception as exc:
+            reason = cut(str(exc) or type(exc).__name__)
+            raise TwinInputError(
+                f"--opcua {cut(self.url)}: refused the subscription ({reason}); expected a "
+                "server with subscriptions"
+            ) from None
         self.connected = True
 
     async def _connect(self, first: bool):
@@ -196,6 +248,8 @@ class Machine:
             if not first:
                 raise
             reason = cut(str(exc) or type(exc).__name__)
+            if isinstance(exc, TwinInputError):
+                raise
             if isinstance(exc, (OSError, asyncio.TimeoutError)):
                 raise TwinInputError(
                     f"--opcua {cut(self.url)}: unreachable ({reason}); "
@@ -215,13 +269,7 @@ class Machine:
     async def _check_node(self, client, quantity: str, option: str, text: str):
         from asyncua import ua
 
-        try:
-            node_id = ua.NodeId.from_string(text)
-        except Exception:
-            raise TwinInputError(
-                f"{option} {cut(text)}: not a node id; expected e.g. ns=2;s=Z.Position"
-            ) from None
-        node = client.get_node(node_id)
+        node = client.get_node(check_node_id(option, text))
         what = f"the variable of the machine's {quantity}"
         try:
             node_class = await node.read_node_class()
@@ -232,10 +280,16 @@ class Machine:
             ) from None
         if node_class != ua.NodeClass.Variable:
             raise TwinInputError(f"{option} {cut(text)}: a {node_class.name} node; expected {what}")
-        data_type = await node.read_data_type()
+        try:
+            data_type = await node.read_data_type()
+        except ua.UaStatusCodeError as exc:
+            raise TwinInputError(
+                f"--opcua {cut(self.url)}: the data type of {option} {cut(text)} unreadable "
+                f"({type(exc).__name__}); expected {what} as Double or Float"
+            ) from None
         if data_type.NamespaceIndex != 0 or data_type.Identifier not in NUMERIC:
             raise TwinInputError(
-                f"{option} {cut(text)}: of data type {data_type.to_string()}; expected "
+                f"{option} {cut(text)}: of data type {cut(data_type.to_string())}; expected "
                 f"{what} as Double or Float"
             )
         self.samples[quantity].scale = await self._unit_scale(node, quantity, option, text)
@@ -263,15 +317,32 @@ class Machine:
     async def _read_clock(self, client) -> None:
         """The machine clock's offset from ours, from its server's CurrentTime (half the
         round trip taken off)."""
+        from asyncua import ua
+
+        expected = "expected its Server_ServerStatus_CurrentTime (i=2258) as a DateTime"
         before = time.time()
-        server_time = epoch(await client.get_node(CURRENT_TIME).read_value())
+        try:
+            value = await client.get_node(CURRENT_TIME).read_value()
+        except ua.UaStatusCodeError as exc:
+            raise TwinInputError(
+                f"--opcua {cut(self.url)}: its clock unreadable ({type(exc).__name__}); {expected}"
+            ) from None
         after = time.time()
-        if server_time is not None:
-            self.offset = server_time - (before + after) / 2
+        if not isinstance(value, datetime.datetime):
+            raise TwinInputError(
+                f"--opcua {cut(self.url)}: its clock is a {cut(type(value).__name__)}; {expected}"
+            )
+        offset = epoch(value) - (before + after) / 2
+        if not abs(offset) <= MAX_OFFSET:
+            raise TwinInputError(
+                f"--opcua {cut(self.url)}: its clock reads {cut(str(value))}, {offset:+.0f} s "
+                f"from this machine's; expected the two within {MAX_OFFSET:g} s"
+            )
+        self.offset = offset
 
     async def _subscribe(self, client, resolved: dict) -> None:
-        signals = {node.nodeid: self.samples[q] for q, node in resolved.items()}
-        handler = _Handler(signals, lambda: self.offset)
+        signals = {node.nodeid: (q, self.samples[q]) for q, node in resolved.items()}
+        handler = _Handler(signals, lambda: self.offset, self.said, self.say)
         subscription = await client.create_subscription(PUBLISHING_MS, handler)
         await subscription.subscribe_data_change(
             list(resolved.values()), queuesize=QUEUE, sampling_interval=0.0

@@ -21,6 +21,7 @@ from ..master.results import (
 )
 from ..master.runner import run_scenario_object
 from ..master.scenario import resolve_scenario
+from .checks import check_alarm, check_duration, check_node_id
 from .errors import TwinInputError
 from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher
 from .link import Link, Machine, Security, check_url, cut, is_loopback
@@ -77,6 +78,17 @@ def run_twin(
     option): TwinInputError, one line. Stopped by a signal: Interrupted, with the run so far
     written to out (marked incomplete) and its TwinRun as ``exc.twin``."""
     check_url(opcua, "--opcua")
+    if duration is not None:
+        duration = check_duration(duration)
+    check_alarm(threshold, hold, tau)
+    for option, node in (
+        ("--position", position),
+        ("--velocity", velocity),
+        ("--acceleration", acceleration),
+        ("--pressure", pressure),
+    ):
+        if node is not None:
+            check_node_id(option, node)
     if serve is not None:
         check_url(serve, "--serve")
         if not is_loopback(serve):
@@ -88,9 +100,7 @@ def run_twin(
     if out is not None:
         out = check_output_folder(Path(out), "run", "--out")
     sc = _scenario(scenario, fmu_dir)
-    stop = float(duration) if duration is not None else float(sc.stop_time or 0.0)
-    if not stop > 0:
-        raise TwinInputError(f"--duration {duration}: expected a positive number of seconds")
+    stop = duration if duration is not None else check_duration(float(sc.stop_time or 0.0))
     drive = _instance(sc, "LinearMotor")
     columns = _prediction_columns(sc)
     nodes = {"position": ("--position", position)}
@@ -174,7 +184,7 @@ def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, al
 def _finish(result, source, publisher, machine) -> TwinRun:
     """The twin's columns and summary entries added to the recorded run."""
     rows = len(result.t)
-    if publisher.watch is not None:
+    if publisher.watch is not None and hasattr(publisher, "log"):  # (else failed at start)
         for (column, unit), key in zip(TWIN_COLUMNS, publisher.log, strict=True):
             values = np.full(rows, np.nan)
             logged = publisher.log[key][: rows - 1]
@@ -202,13 +212,18 @@ def _finish(result, source, publisher, machine) -> TwinRun:
             "worst_lag_s": source.worst_lag,
             "latency_p50_s": timing["LatencyP50"],
             "latency_p99_s": timing["LatencyP99"],
-            "latency_samples": len(publisher.latencies),
+            "latency_samples": publisher.latencies.count,
             "input_delay_s": source.delay,
             "batch_s": source.batch_period,
             "policy_when_behind": "catch up: every step computed, published late",
         },
         alarm=publisher.alarm,
-        link={"losses": machine.losses, "reconnections": machine.reconnections},
+        link={
+            "losses": machine.losses,
+            "reconnections": machine.reconnections,
+            "rejected_samples": {q: dict(s.rejected) for q, s in machine.samples.items()},
+            "steps_without_usable_pressure": publisher.watch.blind if publisher.watch else 0,
+        },
     )
     result.extra = {
         "twin": {

@@ -77,21 +77,27 @@ class TwinServer:
         self.fault = await server.get_event_generator(ua.ObjectIds.BaseEventType, folder)
         self.server = server
 
-    async def publish(self, values: dict[str, float | bool], at: float, good: bool) -> None:
-        """Write values stamped with the machine time at [s since 1970]; Good or Uncertain."""
+    async def publish(
+        self, values: dict[str, float | bool], at: float, good: bool, doubtful=None
+    ) -> None:
+        """Write values stamped with the machine time at [s since 1970]; Good or Uncertain;
+        doubtful: {name: bad} of nodes Bad (True) or Uncertain (False) whatever good is."""
         from asyncua import ua
 
-        status = ua.StatusCode(
-            ua.StatusCodes.Good if good else ua.StatusCodes.UncertainLastUsableValue
-        )
+        codes = ua.StatusCodes
+        status = ua.StatusCode(codes.Good if good else codes.UncertainLastUsableValue)
+        uncertain = ua.StatusCode(codes.UncertainLastUsableValue)
+        bad = ua.StatusCode(codes.BadNoCommunication)  # the alarm blind: no usable pressure
+        doubtful = doubtful or {}
         source, now = stamp_of(at), datetime.datetime.now(datetime.UTC)
         for name, value in values.items():
             node = self.nodes.get(name)
             if node is None:
                 continue
+            code = status if name not in doubtful else bad if doubtful[name] else uncertain
             kind = ua.VariantType.Boolean if isinstance(value, bool) else ua.VariantType.Double
             datavalue = ua.DataValue(
-                ua.Variant(value, kind), status, SourceTimestamp=source, ServerTimestamp=now
+                ua.Variant(value, kind), code, SourceTimestamp=source, ServerTimestamp=now
             )
             await self.server.write_attribute_value(node.nodeid, datavalue)
 

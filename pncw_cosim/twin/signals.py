@@ -14,6 +14,7 @@ from __future__ import annotations
 import bisect
 import math
 import threading
+import time
 
 #: half-width of the centred differences [s]: one sample interval of a 500 Hz stream
 DERIVATIVE_SPAN = 0.002
@@ -22,26 +23,84 @@ DERIVATIVE_SPAN = 0.002
 HISTORY = 10.0
 
 
-class Samples:
-    """One signal's samples (machine time [s], value), appended from the link's thread."""
+#: a sample stamped further than this ahead of the machine's clock is refused [s] (one
+#: sample stamped years ahead would otherwise hide every later one); the clock is read from
+#: the server's CurrentTime, which servers commonly update once a second
+FUTURE = 3.0
+#: how long rejected samples may arrive without a usable one before the twin says so [s]
+STALE = 1.0
 
-    def __init__(self, scale: float = 1.0):
+
+class Samples:
+    """One signal's samples (machine time [s], value), appended from the link's thread.
+
+    A sample that is no number, not finite, outside [low, high] (SI), older than the newest
+    or stamped more than FUTURE ahead of the machine's clock is rejected: counted in
+    ``rejected`` by reason, the last usable value held; the input is not good from a
+    rejected sample until the next usable one."""
+
+    def __init__(self, scale: float = 1.0, low: float = -math.inf, high: float = math.inf):
         self.scale = scale  # to SI (e.g. 1e-3 for mm)
+        self.low, self.high = low, high
         self.times: list[float] = []
         self.values: list[float] = []
         self.lock = threading.Lock()
+        self.rejected: dict[str, int] = {}
+        self.rejected_since: float | None = None  # monotonic time of the first rejection
+        # since the last usable sample (None: the newest sample was usable)
 
-    def add(self, t: float, value: float) -> None:
+    def add(self, t: float, value, now: float | None = None) -> str | None:
+        """Append a sample; returns why it was rejected (None: taken). now: the machine's
+        clock [s since 1970] (None: not checked)."""
+        reason = self._refusal(t, value, now)
         with self.lock:
-            if self.times and t <= self.times[-1]:  # a repeat or an older sample
-                if t == self.times[-1]:
-                    self.values[-1] = value * self.scale
-                return
-            self.times.append(t)
-            self.values.append(value * self.scale)
-            if t - self.times[0] > 2 * HISTORY:
-                cut = bisect.bisect_left(self.times, t - HISTORY)
-                del self.times[:cut], self.values[:cut]
+            if reason is None:
+                self._append(t, float(value) * self.scale)
+                self.rejected_since = None
+            else:
+                self.rejected[reason] = self.rejected.get(reason, 0) + 1
+                if self.rejected_since is None:
+                    self.rejected_since = time.monotonic()
+        return reason
+
+    def _refusal(self, t: float, value, now: float | None) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return "not a number"
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond a float's range
+            return "not finite"
+        if not math.isfinite(number):
+            return "not finite"
+        if not self.low <= number * self.scale <= self.high:
+            return "out of range"
+        if not math.isfinite(t):
+            return "no time"
+        if now is not None and not t <= now + FUTURE:  # (an old one: a machine at rest)
+            return "stamped ahead of the machine's clock"
+        if self.times and t < self.times[-1]:  # (the same time again: its value replaced)
+            return "older than the newest"
+        return None
+
+    def _append(self, t: float, value: float) -> None:
+        if self.times and t == self.times[-1]:
+            self.values[-1] = value
+            return
+        self.times.append(t)
+        self.values.append(value)
+        if t - self.times[0] > 2 * HISTORY:
+            cut = bisect.bisect_left(self.times, t - HISTORY)
+            del self.times[:cut], self.values[:cut]
+
+    @property
+    def good(self) -> bool:
+        """Whether the newest sample that arrived was usable."""
+        return self.rejected_since is None
+
+    def stale(self) -> bool:
+        """Whether only rejected samples have arrived for more than STALE."""
+        since = self.rejected_since
+        return since is not None and time.monotonic() - since > STALE
 
     @property
     def newest(self) -> float:
@@ -91,12 +150,16 @@ class ResidualWatch:
         self.started = False
         self.beyond = 0.0  # how long the filtered residual has been beyond the threshold
         self.raised_at: float | None = None
+        self.measured_ok = False  # whether the last update had a usable measurement
+        self.blind = 0  # steps without one (the alarm could not watch them)
 
     def update(self, t: float, measured: float, predicted: float) -> tuple[float, float]:
         """(residual, filtered residual) at t; measured NaN: no measurement."""
         residual = measured - predicted
+        self.measured_ok = math.isfinite(measured)
         if not math.isfinite(residual):
             self.beyond = 0.0
+            self.blind += 1
             return math.nan, self.filtered
         if not self.started:
             self.filtered, self.started = residual, True
@@ -107,9 +170,32 @@ class ResidualWatch:
         return residual, self.filtered
 
 
-def percentile(values: list[float], share: float) -> float:
-    """The value below which share (0..1) of values lie (nearest rank); NaN when empty."""
-    if not values:
-        return math.nan
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, max(0, math.ceil(share * len(ordered)) - 1))]
+class Latencies:
+    """A histogram of latencies [s] in bins 1 % wide (LOWEST to HIGHEST, the ends open):
+    the percentiles of a run of any length in fixed memory, O(1) per latency."""
+
+    LOWEST, HIGHEST, RATIO = 1e-5, 1e3, 1.01
+
+    def __init__(self):
+        self.bins = int(math.log(self.HIGHEST / self.LOWEST) / math.log(self.RATIO)) + 2
+        self.counts = [0] * self.bins
+        self.count = 0
+
+    def add(self, latency: float) -> None:
+        if not latency > self.LOWEST:  # NaN, negative (clocks apart) or tiny: the first bin
+            i = 0
+        else:
+            i = min(self.bins - 1, 1 + int(math.log(latency / self.LOWEST) / math.log(self.RATIO)))
+        self.counts[i] += 1
+        self.count += 1
+
+    def percentile(self, share: float) -> float:
+        """The upper edge of the bin holding the share (0..1) nearest rank; NaN when empty."""
+        if not self.count:
+            return math.nan
+        rank, seen = max(1, math.ceil(share * self.count)), 0
+        for i, count in enumerate(self.counts):
+            seen += count
+            if seen >= rank:
+                return self.LOWEST * self.RATIO**i
+        return math.inf
