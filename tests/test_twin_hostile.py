@@ -188,3 +188,39 @@ def test_latencies_take_fixed_memory_and_give_percentiles_within_one_percent():
     assert latencies.percentile(0.5) == pytest.approx(0.05, rel=0.011)
     assert latencies.percentile(0.99) == pytest.approx(0.099, rel=0.011)
     assert math.isnan(Latencies().percentile(0.5))
+
+
+def test_nan_and_out_of_range_samples_mid_run_and_a_nan_pressure_keep_the_run(fmu_dir, tmp_path):
+    """End to end against a machine playing a NaN and a 1e308 position mid-pass and no
+    usable pressure at all: the run ends normally, each problem said once, counted."""
+    import json
+
+    import numpy as np
+    from test_twin import Machine, _cli
+
+    from pncw_cosim.twin.playback import LEAD, node_id
+
+    t = np.arange(0.0, 1.2, 0.002)
+    position = 0.1 + 0.01 * np.sin(t)
+    position[300], position[400] = np.nan, 1e308
+    data = tmp_path / "hostile.npz"
+    np.savez(data, t=t, position=position, pressure=np.full(len(t), np.nan))
+    machine = Machine(data)
+    out = tmp_path / "twin"
+    try:
+        proc = _cli(
+            "--opcua", machine.url, "--position", node_id("position"),
+            "--pressure", node_id("pressure"), "--no-serve", "--duration", str(LEAD + 1.5),
+            "--out", str(out), "--fmu-dir", str(fmu_dir),
+        )  # fmt: skip
+        err = proc.stderr.read()
+        assert proc.wait(60) == 0, err
+    finally:
+        machine.close()
+    assert "Traceback" not in err
+    assert err.count("position sample rejected (not finite") == 1, err
+    assert err.count("position sample rejected (out of range") == 1, err
+    assert err.count("no usable measured pressure") == 1, err
+    link = json.loads((out / "summary.json").read_text())["twin"]["link"]
+    assert link["rejected_samples"]["position"] == {"not finite": 1, "out of range": 1}
+    assert link["steps_without_usable_pressure"] > 500

@@ -34,6 +34,8 @@ TIMEOUT = 3.0
 PUBLISHING_MS, QUEUE = 10.0, 1000
 #: reconnection backoff: first wait, factor, longest wait [s]
 BACKOFF = (0.25, 2.0, 4.0)
+#: how many losses of the link are said (each lost and back); later ones only counted
+SAID_LOSSES = 3
 #: numeric OPC UA data types a machine's signal may have (Double, Float)
 NUMERIC = {11: "Double", 10: "Float"}
 #: the twin's application URI as an OPC UA client (its certificate's subjectAltName URI)
@@ -363,23 +365,41 @@ class Machine:
                 return
             self.connected = False
             self.losses += 1
-            self.say(f"link to {cut(self.url)} lost: inputs held, outputs Uncertain; reconnecting")
+            telling = self.losses <= SAID_LOSSES
+            if telling:
+                more = " (further losses counted, not said)" if self.losses == SAID_LOSSES else ""
+                self.say(
+                    f"link to {cut(self.url)} lost: inputs held, outputs Uncertain; "
+                    f"reconnecting{more}"
+                )
             await quietly(self._client.disconnect())
-            delay = BACKOFF[0]
-            while not self._stopping:
-                await asyncio.sleep(delay)
-                try:
-                    client = await self._connect(first=False)
-                    nodes = {q: client.get_node(n.nodeid) for q, n in self._resolved.items()}
-                    await self._subscribe(client, nodes)
-                except Exception:
-                    delay = min(delay * BACKOFF[1], BACKOFF[2])
-                    continue
-                self._client = client
-                self.connected = True
-                self.reconnections += 1
+            await self._reconnect(telling)
+
+    async def _reconnect(self, telling: bool) -> None:
+        """Connect with backoff until the nodes and the clock check again (a machine
+        restarted with other data types, units or clock is not followed blindly)."""
+        delay, refused = BACKOFF[0], set()
+        while not self._stopping:
+            await asyncio.sleep(delay)
+            client = None
+            try:
+                client = await self._connect(first=False)
+                nodes = await self._check(client)
+                await self._subscribe(client, nodes)
+            except Exception as exc:
+                if client is not None:
+                    await quietly(client.disconnect())
+                if isinstance(exc, TwinInputError) and str(exc) not in refused:
+                    refused.add(str(exc))
+                    self.say(f"after a reconnection: {exc}; retrying")
+                delay = min(delay * BACKOFF[1], BACKOFF[2])
+                continue
+            self._client, self._resolved = client, nodes
+            self.connected = True
+            self.reconnections += 1
+            if telling:
                 self.say(f"link to {cut(self.url)} back: following the machine again")
-                break
+            return
 
     async def close(self) -> None:
         self._stopping = True

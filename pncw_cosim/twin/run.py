@@ -112,11 +112,11 @@ def run_twin(
         if node is not None:
             nodes[quantity] = (option, node)
     machine = Machine(opcua, nodes, security, say)
-    link = Link()
+    # the twin's server on a loop of its own: its clients never delay the machine's samples
+    link, server_link = Link(), Link() if serve is not None else None
     server = None
     try:
-        link.call(machine.open(), 30.0)
-        if serve is not None:
+        if serve is not None:  # first: a --serve that cannot listen is said before connecting
             published = [
                 Published(n, sc.unit(*columns[n].split(".")), d)
                 for n, *_, d in PREDICTIONS
@@ -126,14 +126,15 @@ def run_twin(
             if pressure is not None:
                 published += [Published(n, u, d) for n, u, d in RESIDUALS]
             server = TwinServer(serve, name or Path(sc.path).stem, published)
-            link.call(server.start(), 30.0)
+            server_link.call(server.start(), 30.0)
+        link.call(machine.open(), 30.0)
         link.call(machine.subscribe(), 30.0)
         link.submit(machine.follow())
         return _run(
             sc,
             stop,
             machine,
-            link,
+            server_link,
             server,
             drive,
             columns,
@@ -145,17 +146,19 @@ def run_twin(
     finally:
         if server is not None and hasattr(server, "server"):
             with contextlib.suppress(Exception):
-                link.call(server.stop(), 5.0)
+                server_link.call(server.stop(), 5.0)
         with contextlib.suppress(Exception):
             link.call(machine.close(), 5.0)
         link.close()
+        if server_link is not None:
+            server_link.close()
 
 
-def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, alarm):
+def _run(sc, stop, machine, server_link, server, drive, columns, pressure, out, say, alarm):
     grid = max(inst.step for inst in sc.instances.values())
     source = MachineSource(machine, drive, sc.base_step, grid, say)
     watch = ResidualWatch(sc.base_step, *alarm) if pressure is not None else None
-    publisher = Publisher(source, link, server, columns, watch, say)
+    publisher = Publisher(source, server_link, server, columns, watch, say)
     overrides = {f"{drive}.reference": 1}
     previous = mark_superseded(out) if out is not None else None
     replaced = False  # whether out now holds this run (else an older one gets its note back)

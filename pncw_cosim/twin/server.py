@@ -12,6 +12,10 @@ from .link import cut, quietly, stamp_of
 from .units import PUBLISHED, UNECE_URI, unit_id
 
 
+#: the most subscriptions the twin's server holds at once (all its clients together)
+MAX_SUBSCRIPTIONS = 20
+
+
 @dataclass
 class Published:
     """A variable the twin's server publishes: its node name, the value's unit (SI text)
@@ -40,6 +44,10 @@ class TwinServer:
         server.set_endpoint(self.url)
         server.set_server_name("pncw-cosim twin")
         server.set_security_policy([ua.SecurityPolicyType.NoSecurity])
+        # anonymous clients bounded: subscriptions, their queues, idle sessions' lifetime
+        server.iserver.max_subscriptions = MAX_SUBSCRIPTIONS
+        server.iserver.max_monitored_item_queue_size = 100
+        server.iserver.max_session_timeout_ms = 60_000
         index = await server.register_namespace(self.NAMESPACE)
         objects = server.nodes.objects
         folder = await objects.add_object(ua.NodeId(self.instance, index), self.instance)
