@@ -1,6 +1,7 @@
 """The twin's own OPC UA server: namespace urn:pncw-cosim, one object per twin instance, a
 variable per prediction with its EngineeringUnits and the machine time as source timestamp,
-the CounterweightFault event (docs/twin.md). It runs on the loop of :class:`.link.Link`."""
+the CounterweightFault event (docs/twin.md). It runs on a :class:`.link.Link` loop of its
+own (its clients never delay the machine link's)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,6 @@ from dataclasses import dataclass
 from .errors import TwinInputError
 from .link import cut, quietly, stamp_of
 from .units import PUBLISHED, UNECE_URI, unit_id
-
 
 #: the most subscriptions the twin's server holds at once (all its clients together)
 MAX_SUBSCRIPTIONS = 20
