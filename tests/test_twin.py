@@ -378,7 +378,7 @@ def test_security_settings_are_checked_before_connecting():
         Security(policy="Aes128").check()
     with pytest.raises(TwinInputError, match="--mode Encrypt: expected Sign or SignAndEncrypt"):
         Security(mode="Encrypt").check()
-    with pytest.raises(TwinInputError, match="--certificate c.der: no such file"):
+    with pytest.raises(TwinInputError, match=r"--certificate c\.der: no such file"):
         Security(policy="Basic256Sha256", certificate="c.der", private_key="k.pem").check()
     with pytest.raises(TwinInputError, match=r"--opcua http://x: expected opc\.tcp://HOST"):
         check_url("http://x", "--opcua")
