@@ -224,3 +224,48 @@ def test_nan_and_out_of_range_samples_mid_run_and_a_nan_pressure_keep_the_run(fm
     link = json.loads((out / "summary.json").read_text())["twin"]["link"]
     assert link["rejected_samples"]["position"] == {"not finite": 1, "out of range": 1}
     assert link["steps_without_usable_pressure"] > 500
+
+
+def test_sigint_while_connecting_to_a_silent_server_stops_at_once(fmu_dir, tmp_path):
+    """A server that accepts the TCP connection and never answers: SIGINT during the
+    connection ends the twin interrupted (130), not after the connection's timeout (2)."""
+    import signal
+    import socket
+
+    from test_twin import _cli
+
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(1)
+        url = f"opc.tcp://127.0.0.1:{silent.getsockname()[1]}"
+        proc = _cli(
+            "--opcua", url, "--position", "ns=2;s=Z.Position", "--no-serve",
+            "--out", str(tmp_path / "twin"), "--fmu-dir", str(fmu_dir),
+        )  # fmt: skip
+        try:
+            silent.settimeout(60)
+            connection, _ = silent.accept()  # the twin is connecting now
+            proc.send_signal(signal.SIGINT)
+            err = proc.stderr.read()
+            assert proc.wait(60) == 130, err
+            connection.close()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert "Traceback" not in err and "unreachable" not in err
+
+
+def test_no_usable_position_at_start_is_one_line_naming_it(monkeypatch):
+    from types import SimpleNamespace
+
+    from pncw_cosim.twin import run as twin_run
+
+    samples = Samples(1.0, -0.05, 0.25)
+    samples.add(1e9, math.nan, 1e9)
+    monkeypatch.setattr(twin_run, "FIRST_SAMPLE_WAIT", 0.05)
+    machine = SimpleNamespace(samples={"position": samples})
+    with pytest.raises(TwinInputError, match=r"^--position ns=2;s=Z: no usable sample .*1 not fin"):
+        twin_run._first_position(machine, "ns=2;s=Z")
+    samples.add(1e9 + 1, 0.1, 1e9)
+    twin_run._first_position(machine, "ns=2;s=Z")  # one usable: the rig can start

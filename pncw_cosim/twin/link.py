@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import calendar
+import concurrent.futures
 import contextlib
 import datetime
 import ipaddress
@@ -22,6 +23,7 @@ from urllib.parse import urlparse
 
 from ..components.base import ACCELERATION_RANGE, POSITION_RANGE, PRESSURE_RANGE, VELOCITY_RANGE
 from ..files import cut as _cut
+from ..master import STOP
 from .checks import check_node_id, check_security_files
 from .errors import TwinInputError
 from .signals import Samples
@@ -48,6 +50,8 @@ RANGES = {
     "acceleration": ACCELERATION_RANGE,
     "pressure": PRESSURE_RANGE,
 }
+#: how often a start-up call checks for a stop request [s]
+NAP = 0.1
 #: the server clock node (Server_ServerStatus_CurrentTime)
 CURRENT_TIME = 2258
 #: the largest offset of the machine's clock from ours the twin accepts [s]
@@ -422,9 +426,21 @@ class Link:
         self.thread = threading.Thread(target=self.loop.run_forever, daemon=True)
         self.thread.start()
 
-    def call(self, coroutine, timeout: float = 30.0):
-        """Run coroutine on the link's loop and wait for its result."""
-        return asyncio.run_coroutine_threadsafe(coroutine, self.loop).result(timeout)
+    def call(self, coroutine, timeout: float = 30.0, interruptible: bool = False):
+        """Run coroutine on the link's loop and wait for its result; interruptible: a stop
+        requested by a signal meanwhile cancels it and raises Interrupted at once."""
+        future = asyncio.run_coroutine_threadsafe(coroutine, self.loop)
+        if not interruptible:
+            return future.result(timeout)
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return future.result(max(0.0, min(NAP, deadline - time.monotonic())))
+            except concurrent.futures.TimeoutError:
+                if STOP.signal is not None or time.monotonic() >= deadline:
+                    future.cancel()
+                    STOP.check()
+                    raise
 
     def submit(self, coroutine):
         return asyncio.run_coroutine_threadsafe(coroutine, self.loop)

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..master import RunError, prepare_scenario
+from ..master import STOP, RunError, prepare_scenario
 from ..master.experiment import summary_of
 from ..master.results import (
     check_output_folder,
@@ -28,6 +29,8 @@ from .link import Link, Machine, Security, check_url, cut, is_loopback
 from .server import Published, TwinServer
 from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 
+#: how long the first usable position sample is waited for [s]
+FIRST_SAMPLE_WAIT = 3.0
 #: the twin's server unless told otherwise
 DEFAULT_SERVE = "opc.tcp://127.0.0.1:4841"
 #: the extra columns of a twin's results.csv: name, unit
@@ -126,9 +129,10 @@ def run_twin(
             if pressure is not None:
                 published += [Published(n, u, d) for n, u, d in RESIDUALS]
             server = TwinServer(serve, name or Path(sc.path).stem, published)
-            server_link.call(server.start(), 30.0)
-        link.call(machine.open(), 30.0)
-        link.call(machine.subscribe(), 30.0)
+            server_link.call(server.start(), 30.0, interruptible=True)
+        link.call(machine.open(), 30.0, interruptible=True)
+        link.call(machine.subscribe(), 30.0, interruptible=True)
+        _first_position(machine, position)
         link.submit(machine.follow())
         return _run(
             sc,
@@ -152,6 +156,22 @@ def run_twin(
         link.close()
         if server_link is not None:
             server_link.close()
+
+
+def _first_position(machine, node: str) -> None:
+    """Wait for the first usable position sample (a subscription sends the current value
+    at once, a machine at rest too): without one the rig has no start, TwinInputError."""
+    samples = machine.samples["position"]
+    deadline = time.monotonic() + FIRST_SAMPLE_WAIT
+    while not samples.times and time.monotonic() < deadline and STOP.signal is None:
+        time.sleep(0.02)
+    if not samples.times and STOP.signal is None:
+        rejected = ", ".join(f"{n} {why}" for why, n in samples.rejected.items()) or "none"
+        raise TwinInputError(
+            f"--position {cut(node)}: no usable sample in {FIRST_SAMPLE_WAIT:g} s (rejected: "
+            f"{rejected}); expected a finite number in [{samples.low:g}, {samples.high:g}] m "
+            "stamped on the machine's clock"
+        )
 
 
 def _run(sc, stop, machine, server_link, server, drive, columns, pressure, out, say, alarm):
