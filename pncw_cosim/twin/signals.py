@@ -180,6 +180,7 @@ class Latencies:
         self.bins = int(math.log(self.HIGHEST / self.LOWEST) / math.log(self.RATIO)) + 2
         self.counts = [0] * self.bins
         self.count = 0
+        self._memo: dict[tuple[float, int], float] = {}
 
     def add(self, latency: float) -> None:
         if not latency > self.LOWEST:  # NaN, negative (clocks apart) or tiny: the first bin
@@ -193,9 +194,14 @@ class Latencies:
         """The upper edge of the bin holding the share (0..1) nearest rank; NaN when empty."""
         if not self.count:
             return math.nan
-        rank, seen = max(1, math.ceil(share * self.count)), 0
-        for i, count in enumerate(self.counts):
-            seen += count
-            if seen >= rank:
-                return self.LOWEST * self.RATIO**i
-        return math.inf
+        key = (share, self.count)  # asked every batch: scanned again only after an add
+        if key not in self._memo:
+            rank, seen, found = max(1, math.ceil(share * self.count)), 0, math.inf
+            for i, count in enumerate(self.counts):
+                seen += count
+                if seen >= rank:
+                    found = self.LOWEST * self.RATIO**i
+                    break
+            self._memo = {k: v for k, v in self._memo.items() if k[1] == self.count}
+            self._memo[key] = found
+        return self._memo[key]
