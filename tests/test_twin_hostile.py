@@ -269,3 +269,22 @@ def test_no_usable_position_at_start_is_one_line_naming_it(monkeypatch):
         twin_run._first_position(machine, "ns=2;s=Z")
     samples.add(1e9 + 1, 0.1, 1e9)
     twin_run._first_position(machine, "ns=2;s=Z")  # one usable: the rig can start
+
+
+def test_the_twins_server_refuses_a_taken_port_in_one_line():
+    import socket
+
+    from pncw_cosim.twin.link import Link
+    from pncw_cosim.twin.server import Published, TwinServer
+
+    link = Link()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        url = f"opc.tcp://127.0.0.1:{taken.getsockname()[1]}"
+        server = TwinServer(url, "rig", [Published("MotorForce", "N", "force")])
+        try:
+            with pytest.raises(TwinInputError, match=r"^--serve .*: cannot listen"):
+                link.call(server.start())
+        finally:
+            link.close()
