@@ -202,7 +202,7 @@ def test_nan_and_out_of_range_samples_mid_run_and_a_nan_pressure_keep_the_run(fm
 
     t = np.arange(0.0, 1.2, 0.002)
     position = 0.1 + 0.01 * np.sin(t)
-    position[300], position[400] = np.nan, 1e308
+    position[300], position[400] = np.nan, 1e308  # 0.6 s, 0.8 s into the pass
     data = tmp_path / "hostile.npz"
     np.savez(data, t=t, position=position, pressure=np.full(len(t), np.nan))
     machine = Machine(data)
@@ -210,7 +210,7 @@ def test_nan_and_out_of_range_samples_mid_run_and_a_nan_pressure_keep_the_run(fm
     try:
         proc = _cli(
             "--opcua", machine.url, "--position", node_id("position"),
-            "--pressure", node_id("pressure"), "--no-serve", "--duration", str(LEAD + 1.5),
+            "--pressure", node_id("pressure"), "--no-serve", "--duration", str(LEAD + 2.5),
             "--out", str(out), "--fmu-dir", str(fmu_dir),
         )  # fmt: skip
         err = proc.stderr.read()
