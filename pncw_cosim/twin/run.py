@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..master import RunError, prepare_scenario
+from ..master import STOP, RunError, prepare_scenario
 from ..master.experiment import summary_of
 from ..master.results import (
     check_output_folder,
@@ -21,12 +22,15 @@ from ..master.results import (
 )
 from ..master.runner import run_scenario_object
 from ..master.scenario import resolve_scenario
+from .checks import check_alarm, check_duration, check_node_id
 from .errors import TwinInputError
 from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher
 from .link import Link, Machine, Security, check_url, cut, is_loopback
 from .server import Published, TwinServer
 from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 
+#: how long the first usable position sample is waited for [s]
+FIRST_SAMPLE_WAIT = 3.0
 #: the twin's server unless told otherwise
 DEFAULT_SERVE = "opc.tcp://127.0.0.1:4841"
 #: the extra columns of a twin's results.csv: name, unit
@@ -77,6 +81,17 @@ def run_twin(
     option): TwinInputError, one line. Stopped by a signal: Interrupted, with the run so far
     written to out (marked incomplete) and its TwinRun as ``exc.twin``."""
     check_url(opcua, "--opcua")
+    if duration is not None:
+        duration = check_duration(duration)
+    check_alarm(threshold, hold, tau)
+    for option, node in (
+        ("--position", position),
+        ("--velocity", velocity),
+        ("--acceleration", acceleration),
+        ("--pressure", pressure),
+    ):
+        if node is not None:
+            check_node_id(option, node)
     if serve is not None:
         check_url(serve, "--serve")
         if not is_loopback(serve):
@@ -88,9 +103,7 @@ def run_twin(
     if out is not None:
         out = check_output_folder(Path(out), "run", "--out")
     sc = _scenario(scenario, fmu_dir)
-    stop = float(duration) if duration is not None else float(sc.stop_time or 0.0)
-    if not stop > 0:
-        raise TwinInputError(f"--duration {duration}: expected a positive number of seconds")
+    stop = duration if duration is not None else check_duration(float(sc.stop_time or 0.0))
     drive = _instance(sc, "LinearMotor")
     columns = _prediction_columns(sc)
     nodes = {"position": ("--position", position)}
@@ -102,11 +115,11 @@ def run_twin(
         if node is not None:
             nodes[quantity] = (option, node)
     machine = Machine(opcua, nodes, security, say)
-    link = Link()
+    # the twin's server on a loop of its own: its clients never delay the machine's samples
+    link, server_link = Link(), Link() if serve is not None else None
     server = None
     try:
-        link.call(machine.open(), 30.0)
-        if serve is not None:
+        if serve is not None:  # first: a --serve that cannot listen is said before connecting
             published = [
                 Published(n, sc.unit(*columns[n].split(".")), d)
                 for n, *_, d in PREDICTIONS
@@ -116,14 +129,16 @@ def run_twin(
             if pressure is not None:
                 published += [Published(n, u, d) for n, u, d in RESIDUALS]
             server = TwinServer(serve, name or Path(sc.path).stem, published)
-            link.call(server.start(), 30.0)
-        link.call(machine.subscribe(), 30.0)
+            server_link.call(server.start(), 30.0, interruptible=True)
+        link.call(machine.open(), 30.0, interruptible=True)
+        link.call(machine.subscribe(), 30.0, interruptible=True)
+        _first_position(machine, position)
         link.submit(machine.follow())
         return _run(
             sc,
             stop,
             machine,
-            link,
+            server_link,
             server,
             drive,
             columns,
@@ -135,17 +150,35 @@ def run_twin(
     finally:
         if server is not None and hasattr(server, "server"):
             with contextlib.suppress(Exception):
-                link.call(server.stop(), 5.0)
+                server_link.call(server.stop(), 5.0)
         with contextlib.suppress(Exception):
             link.call(machine.close(), 5.0)
         link.close()
+        if server_link is not None:
+            server_link.close()
 
 
-def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, alarm):
+def _first_position(machine, node: str) -> None:
+    """Wait for the first usable position sample (a subscription sends the current value
+    at once, a machine at rest too): without one the rig has no start, TwinInputError."""
+    samples = machine.samples["position"]
+    deadline = time.monotonic() + FIRST_SAMPLE_WAIT
+    while not samples.times and time.monotonic() < deadline and STOP.signal is None:
+        time.sleep(0.02)
+    if not samples.times and STOP.signal is None:
+        rejected = ", ".join(f"{n} {why}" for why, n in samples.rejected.items()) or "none"
+        raise TwinInputError(
+            f"--position {cut(node)}: no usable sample in {FIRST_SAMPLE_WAIT:g} s (rejected: "
+            f"{rejected}); expected a finite number in [{samples.low:g}, {samples.high:g}] m "
+            "stamped on the machine's clock"
+        )
+
+
+def _run(sc, stop, machine, server_link, server, drive, columns, pressure, out, say, alarm):
     grid = max(inst.step for inst in sc.instances.values())
     source = MachineSource(machine, drive, sc.base_step, grid, say)
     watch = ResidualWatch(sc.base_step, *alarm) if pressure is not None else None
-    publisher = Publisher(source, link, server, columns, watch, say)
+    publisher = Publisher(source, server_link, server, columns, watch, say)
     overrides = {f"{drive}.reference": 1}
     previous = mark_superseded(out) if out is not None else None
     replaced = False  # whether out now holds this run (else an older one gets its note back)
@@ -174,7 +207,7 @@ def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, al
 def _finish(result, source, publisher, machine) -> TwinRun:
     """The twin's columns and summary entries added to the recorded run."""
     rows = len(result.t)
-    if publisher.watch is not None:
+    if publisher.watch is not None and hasattr(publisher, "log"):  # (else failed at start)
         for (column, unit), key in zip(TWIN_COLUMNS, publisher.log, strict=True):
             values = np.full(rows, np.nan)
             logged = publisher.log[key][: rows - 1]
@@ -202,13 +235,18 @@ def _finish(result, source, publisher, machine) -> TwinRun:
             "worst_lag_s": source.worst_lag,
             "latency_p50_s": timing["LatencyP50"],
             "latency_p99_s": timing["LatencyP99"],
-            "latency_samples": len(publisher.latencies),
+            "latency_samples": publisher.latencies.count,
             "input_delay_s": source.delay,
             "batch_s": source.batch_period,
             "policy_when_behind": "catch up: every step computed, published late",
         },
         alarm=publisher.alarm,
-        link={"losses": machine.losses, "reconnections": machine.reconnections},
+        link={
+            "losses": machine.losses,
+            "reconnections": machine.reconnections,
+            "rejected_samples": {q: dict(s.rejected) for q, s in machine.samples.items()},
+            "steps_without_usable_pressure": publisher.watch.blind if publisher.watch else 0,
+        },
     )
     result.extra = {
         "twin": {

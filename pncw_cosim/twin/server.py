@@ -1,6 +1,7 @@
 """The twin's own OPC UA server: namespace urn:pncw-cosim, one object per twin instance, a
 variable per prediction with its EngineeringUnits and the machine time as source timestamp,
-the CounterweightFault event (docs/twin.md). It runs on the loop of :class:`.link.Link`."""
+the CounterweightFault event (docs/twin.md). It runs on a :class:`.link.Link` loop of its
+own (its clients never delay the machine link's)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,9 @@ from dataclasses import dataclass
 from .errors import TwinInputError
 from .link import cut, quietly, stamp_of
 from .units import PUBLISHED, UNECE_URI, unit_id
+
+#: the most subscriptions the twin's server holds at once (all its clients together)
+MAX_SUBSCRIPTIONS = 20
 
 
 @dataclass
@@ -40,6 +44,10 @@ class TwinServer:
         server.set_endpoint(self.url)
         server.set_server_name("pncw-cosim twin")
         server.set_security_policy([ua.SecurityPolicyType.NoSecurity])
+        # anonymous clients bounded: subscriptions, their queues, idle sessions' lifetime
+        server.iserver.max_subscriptions = MAX_SUBSCRIPTIONS
+        server.iserver.max_monitored_item_queue_size = 100
+        server.iserver.max_session_timeout_ms = 60_000
         index = await server.register_namespace(self.NAMESPACE)
         objects = server.nodes.objects
         folder = await objects.add_object(ua.NodeId(self.instance, index), self.instance)
@@ -77,21 +85,27 @@ class TwinServer:
         self.fault = await server.get_event_generator(ua.ObjectIds.BaseEventType, folder)
         self.server = server
 
-    async def publish(self, values: dict[str, float | bool], at: float, good: bool) -> None:
-        """Write values stamped with the machine time at [s since 1970]; Good or Uncertain."""
+    async def publish(
+        self, values: dict[str, float | bool], at: float, good: bool, doubtful=None
+    ) -> None:
+        """Write values stamped with the machine time at [s since 1970]; Good or Uncertain;
+        doubtful: {name: bad} of nodes Bad (True) or Uncertain (False) whatever good is."""
         from asyncua import ua
 
-        status = ua.StatusCode(
-            ua.StatusCodes.Good if good else ua.StatusCodes.UncertainLastUsableValue
-        )
+        codes = ua.StatusCodes
+        status = ua.StatusCode(codes.Good if good else codes.UncertainLastUsableValue)
+        uncertain = ua.StatusCode(codes.UncertainLastUsableValue)
+        bad = ua.StatusCode(codes.BadNoCommunication)  # the alarm blind: no usable pressure
+        doubtful = doubtful or {}
         source, now = stamp_of(at), datetime.datetime.now(datetime.UTC)
         for name, value in values.items():
             node = self.nodes.get(name)
             if node is None:
                 continue
+            code = status if name not in doubtful else bad if doubtful[name] else uncertain
             kind = ua.VariantType.Boolean if isinstance(value, bool) else ua.VariantType.Double
             datavalue = ua.DataValue(
-                ua.Variant(value, kind), status, SourceTimestamp=source, ServerTimestamp=now
+                ua.Variant(value, kind), code, SourceTimestamp=source, ServerTimestamp=now
             )
             await self.server.write_attribute_value(node.nodeid, datavalue)
 
