@@ -3,10 +3,12 @@
  * answered every call as expected (a crash exits with a signal).
  *
  * usage: probe_host PROBE BINARY URI GUID [VR_OUT VR_IN [BINARY2 URI2 GUID2]]
- *   PROBE: unknown-refs | alive-at-exit | states | threads | cycles | deleted-folder
+ *   PROBE: unknown-refs | alive-at-exit | states | threads | first-threads | cycles |
+ *          deleted-folder | after-namespaces
  */
 #define _XOPEN_SOURCE 700
 #define _DEFAULT_SOURCE
+#define _GNU_SOURCE /* dlmopen */
 #include <dlfcn.h>
 #include <ftw.h>
 #include <pthread.h>
@@ -127,6 +129,21 @@ static void *thread_job(void *arg) {
     return NULL;
 }
 
+typedef struct {
+    Fmu *f;
+    pthread_barrier_t *barrier;
+    fmi2Component c;
+} Starter;
+
+static void *start_at_once(void *arg) {
+    Starter *s = arg;
+    char name[32];
+    snprintf(name, sizeof name, "thread-%p", arg);
+    pthread_barrier_wait(s->barrier);
+    s->c = s->f->instantiate(name, fmi2CoSimulation, s->f->guid, s->f->uri, &callbacks, 0, 0);
+    return NULL;
+}
+
 static int remove_entry(const char *path, const struct stat *info, int flag, struct FTW *ftw) {
     (void)info, (void)flag, (void)ftw;
     return remove(path);
@@ -203,6 +220,33 @@ int main(int argc, char **argv) {
         for (int i = 0; i < 2; i++) pthread_join(threads[i], NULL);
         expect("two threads on two instances give the single-thread result",
                alone.result > -1e300 && jobs[0].result == alone.result && jobs[1].result == alone.result);
+    } else if (!strcmp(probe, "first-threads")) {
+        /* the process's first instances, made by many threads at once */
+        int n = argc > 7 ? atoi(argv[7]) : 16;
+        Starter starters[64];
+        pthread_t threads[64];
+        pthread_barrier_t barrier;
+        n = n < 1 ? 1 : n > 64 ? 64 : n;
+        pthread_barrier_init(&barrier, NULL, (unsigned)n);
+        for (int i = 0; i < n; i++) {
+            starters[i] = (Starter){&f, &barrier, NULL};
+            pthread_create(&threads[i], NULL, start_at_once, &starters[i]);
+        }
+        int made = 0;
+        for (int i = 0; i < n; i++) pthread_join(threads[i], NULL);
+        for (int i = 0; i < n; i++) made += starters[i].c != NULL;
+        printf("instances made: %d of %d\n", made, n);
+        expect("every thread's first instance", made == n);
+        for (int i = 0; i < n; i++)
+            if (starters[i].c) f.free_instance(starters[i].c);
+    } else if (!strcmp(probe, "after-namespaces")) {
+        /* a host that made many link-map namespaces (each with a C library) before */
+        int n = argc > 7 ? atoi(argv[7]) : 12, made = 0;
+        while (made < n && dlmopen(LM_ID_NEWLM, "libz.so.1", RTLD_NOW)) made++;
+        printf("namespaces made: %d\n", made);
+        fmi2Component c = start(&f, "after-namespaces");
+        expect("instance after the namespaces", c != NULL);
+        if (c) f.free_instance(c);
     } else if (!strcmp(probe, "cycles")) {
         quiet = 1;
         int n = argc > 7 ? atoi(argv[7]) : 1000;

@@ -5,6 +5,8 @@ have: the slave module named in resources/slavemodule.txt is loaded by path unde
 name (unique to the build), and it loads the FMU's private pncw_cosim and pythonfmu.
 """
 
+import _imp
+import _thread
 import importlib
 import importlib.util
 import json
@@ -17,18 +19,25 @@ class LoadError(Exception):
 
 
 def _module(name: str, path: Path):
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, path)
-        if spec is None or spec.loader is None:
-            raise LoadError(f"cannot load the slave module {path}")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        try:
-            spec.loader.exec_module(module)
-        except BaseException:
-            del sys.modules[name]
-            raise
-    return sys.modules[name]
+    # The module is in sys.modules before it has run (its own imports may need it): a second
+    # thread instantiating meanwhile must wait for it to finish, not take it half made. One
+    # reentrant lock per interpreter, kept on the built-in _imp module so that every FMU's
+    # copy of this file takes the same (setdefault is atomic). Not _imp's own import lock:
+    # held across exec_module it would deadlock with a thread importing anything meanwhile.
+    lock = _imp.__dict__.setdefault("_pncw_cosim_load_lock", _thread.RLock())
+    with lock:
+        if name not in sys.modules:
+            spec = importlib.util.spec_from_file_location(name, path)
+            if spec is None or spec.loader is None:
+                raise LoadError(f"cannot load the slave module {path}")
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[name]
+                raise
+        return sys.modules[name]
 
 
 def instantiate(
