@@ -11,6 +11,7 @@
 
 #include <dirent.h>
 #include <dlfcn.h>
+#include <elf.h>
 #include <errno.h>
 #include <limits.h>
 #include <pthread.h>
@@ -29,12 +30,15 @@
 #define MAX_CARRIED     64  /* libraries.txt: more than any interpreter needs */
 #define MAX_EXTENSIONS  256 /* lib-dynload: idem */
 #define SHARED_ABI      1   /* raise with the SONAME's number when PncwShared changes */
+#define SHARED_MAGIC    0x706e63772d726e31ULL /* "pncw-rn1": our struct, not a namesake's */
+#define STATIC_TLS      "cannot allocate memory in static TLS block"
 
 enum { NOT_LOOKED_FOR = 0, USABLE = 1, UNUSABLE = -1 };
 enum { HOST = 1, BUNDLED = 2 };
 
 /* The process-wide state: the one in the first runtime binary loaded serves every binary. */
 typedef struct {
+    unsigned long long magic;
     int abi;
     size_t size;
     pthread_mutex_t lock; /* start-up, across binaries */
@@ -46,8 +50,19 @@ typedef struct {
     char folder[PATH_MAX]; /* a private copy, removed at exit */
 } PncwShared;
 
-__attribute__((visibility("default"))) PncwShared pncw_runtime_shared = {
-    SHARED_ABI, sizeof(PncwShared), PTHREAD_MUTEX_INITIALIZER, NOT_LOOKED_FOR, 0, 0, NULL, "", ""};
+static PncwShared own_shared = {SHARED_MAGIC,
+                                SHARED_ABI,
+                                sizeof(PncwShared),
+                                PTHREAD_MUTEX_INITIALIZER,
+                                NOT_LOOKED_FOR,
+                                0,
+                                0,
+                                NULL,
+                                "",
+                                ""};
+/* Exported under its name for the other binaries; this one uses own_shared, bound here (a
+ * preloaded namesake of the exported symbol would otherwise take the place of ours). */
+extern __attribute__((visibility("default"), alias("own_shared"))) PncwShared pncw_runtime_shared;
 
 PythonApi P;
 static int api_ready = 0; /* P filled from the shared libpython handle */
@@ -57,13 +72,24 @@ static int api_ready = 0; /* P filled from the shared libpython handle */
 static void (*namespace_thread_init)(void);
 static __thread int thread_has_state = 0; /* this thread's Python thread state is kept */
 
+/* Whether the symbol at state is a PncwShared of ours: an object of that size (its symbol
+ * table says), then our magic, ABI and size inside (an object with the same SONAME from
+ * elsewhere may export anything under the name). */
+static int ours(PncwShared *state) {
+    Dl_info info;
+    const Elf64_Sym *symbol = NULL;
+    if (!dladdr1(state, &info, (void **)&symbol, RTLD_DL_SYMENT) || !symbol) return 0;
+    if (symbol->st_size != sizeof *state || (void *)state != info.dli_saddr) return 0;
+    return state->magic == SHARED_MAGIC && state->abi == SHARED_ABI && state->size == sizeof *state;
+}
+
 static PncwShared *shared(void) {
     static PncwShared *found;
     if (found) return found;
     void *first = dlopen(PNCW_SONAME, RTLD_NOW | RTLD_NOLOAD); /* matched by SONAME */
     PncwShared *state = first ? (PncwShared *)dlsym(first, "pncw_runtime_shared") : NULL;
-    if (!state || state->abi != SHARED_ABI || state->size != sizeof *state)
-        state = &pncw_runtime_shared; /* none (or an unknown layout): this binary's own */
+    if (!state || (state != &own_shared && !ours(state)))
+        state = &own_shared; /* none (or not ours): this binary's own */
     found = state;
     return found;
 }
@@ -154,10 +180,24 @@ typedef struct {
     char source[PATH_MAX]; /* resources/python */
     char carried[MAX_CARRIED][PATH_MAX / 4];
     int n_carried;
-    char tried[2048]; /* each place tried and why it did not serve */
+    char tried[2048];                          /* each place tried and why it did not serve */
+    int fds[MAX_CARRIED + MAX_EXTENSIONS + 2]; /* the memory place's memfds */
+    int n_fds;
+    int stop; /* a cause no other place can cure: try no more */
 } Plan;
 
+/* A memfd of the memory place, kept to be closed if the place fails. */
+static int keep_fd(Plan *plan, int fd) {
+    if (fd >= 0) plan->fds[plan->n_fds++] = fd;
+    return fd;
+}
+
+static void close_fds(Plan *plan) {
+    while (plan->n_fds > 0) close(plan->fds[--plan->n_fds]);
+}
+
 static void tried(Plan *plan, const char *place, const char *why) {
+    if (strstr(why, STATIC_TLS)) plan->stop = 1; /* the process's, not the place's: no cure */
     size_t n = strlen(plan->tried);
     snprintf(plan->tried + n, sizeof plan->tried - n, "%s%s: %s", n ? "; " : "", place, why);
 }
@@ -166,8 +206,14 @@ static void tried(Plan *plan, const char *place, const char *why) {
 static int read_carried(Plan *plan, char *why, size_t why_size) {
     char path[PATH_MAX], line[256];
     snprintf(path, sizeof path, "%s/libraries.txt", plan->source);
-    FILE *file = fopen(path, "re");
-    if (!file) return 0; /* nothing carried */
+    if (access(path, F_OK) != 0) return 0; /* nothing carried */
+    off_t size = 0;
+    int fd = pncw_open_regular(path, &size, why, why_size);
+    FILE *file = fd >= 0 ? fdopen(fd, "r") : NULL;
+    if (!file) {
+        if (fd >= 0) close(fd);
+        return -1;
+    }
     int ok = 1;
     while (ok && fgets(line, sizeof line, file)) {
         line[strcspn(line, "\r\n")] = '\0';
@@ -222,9 +268,15 @@ static int start_from_folder(PncwShared *s, Plan *plan, const char *folder, char
     }
     snprintf(paths[plan->n_carried], sizeof paths[0], "%s/%s", folder, BUNDLED_LIBRARY);
     list[plan->n_carried] = paths[plan->n_carried];
+    for (int i = 0; i <= plan->n_carried; i++) /* whole, regular: else a hang or a crash */
+        if (!pncw_library_whole(paths[i], why, why_size)) return 0;
     char zip[PATH_MAX], dynload[PATH_MAX];
     snprintf(zip, sizeof zip, "%s/%s", folder, BUNDLED_ZIP);
     snprintf(dynload, sizeof dynload, "%s/lib-dynload", folder);
+    off_t size = 0;
+    int fd = pncw_open_regular(zip, &size, why, why_size);
+    if (fd < 0) return 0;
+    close(fd);
     const char *entries[] = {zip, dynload};
     return start_from(s, list, plan->n_carried + 1, folder, entries, 2, NULL, why, why_size);
 }
@@ -244,7 +296,7 @@ static int extension_name(const char *file, char *name, size_t size) {
 }
 
 /* The Python that installs the finder of the in-memory extension modules: name -> path. */
-static char *finder_source(const char *source, char *why, size_t why_size) {
+static char *finder_source(Plan *plan, const char *source, char *why, size_t why_size) {
     char folder[PATH_MAX];
     snprintf(folder, sizeof folder, "%s/lib-dynload", source);
     DIR *dir = opendir(folder);
@@ -265,10 +317,14 @@ static char *finder_source(const char *source, char *why, size_t why_size) {
         char name[128], file[PATH_MAX], path[64];
         if (!extension_name(entry->d_name, name, sizeof name)) continue;
         snprintf(file, sizeof file, "%s/%s", folder, entry->d_name);
-        int fd = count < MAX_EXTENSIONS ? pncw_memory_copy(file, entry->d_name) : -1;
+        if (count == MAX_EXTENSIONS) {
+            snprintf(why, why_size, "more than %d extension modules in lib-dynload",
+                     MAX_EXTENSIONS);
+            ok = 0;
+            break;
+        }
+        int fd = keep_fd(plan, pncw_memory_copy(file, entry->d_name, 1, why, why_size));
         if (fd < 0) {
-            snprintf(why, why_size, "cannot copy %s into memory: %s", entry->d_name,
-                     strerror(errno));
             ok = 0;
             break;
         }
@@ -309,27 +365,22 @@ static int start_from_memory(PncwShared *s, Plan *plan, char *why, size_t why_si
             snprintf(file, sizeof file, "%s/lib/%s", plan->source, name);
         else
             snprintf(file, sizeof file, "%s/%s", plan->source, name);
-        int fd = pncw_memory_copy(file, name);
-        if (fd < 0) {
-            snprintf(why, why_size, "cannot copy %s into memory: %s", name, strerror(errno));
-            return 0;
-        }
+        int fd = keep_fd(plan, pncw_memory_copy(file, name, 1, why, why_size));
+        if (fd < 0) return close_fds(plan), 0;
         pncw_descriptor_path(fd, paths[i], sizeof paths[i]);
         list[i] = paths[i];
     }
     snprintf(file, sizeof file, "%s/%s", plan->source, BUNDLED_ZIP);
-    int fd = pncw_memory_copy(file, BUNDLED_ZIP);
-    if (fd < 0) {
-        snprintf(why, why_size, "cannot copy %s into memory: %s", BUNDLED_ZIP, strerror(errno));
-        return 0;
-    }
+    int fd = keep_fd(plan, pncw_memory_copy(file, BUNDLED_ZIP, 0, why, why_size));
+    if (fd < 0) return close_fds(plan), 0;
     pncw_descriptor_path(fd, zip, sizeof zip);
-    char *finder = finder_source(plan->source, why, why_size);
-    if (!finder) return 0;
+    char *finder = finder_source(plan, plan->source, why, why_size);
+    if (!finder) return close_fds(plan), 0;
     const char *entries[] = {zip};
     int result =
         start_from(s, list, plan->n_carried + 1, plan->source, entries, 1, finder, why, why_size);
     free(finder);
+    if (result != USABLE) close_fds(plan); /* on success they serve for the process's life */
     return result;
 }
 
@@ -341,17 +392,27 @@ static void remove_private_folder(void) {
 /* A private copy in root: USABLE, UNUSABLE, or 0 (the place does not serve: tried). */
 static int start_from_copy(PncwShared *s, Plan *plan, const char *label, const char *root) {
     char place[PATH_MAX + 64], why[PNCW_WHY];
-    snprintf(place, sizeof place, "%s%s%s", label ? label : "", label ? " " : "", root);
+    size_t length = strlen(root); /* a long one cut in the middle: the line stays readable */
+    if (length > 160)
+        snprintf(place, sizeof place, "%s%s%.70s...%s", label ? label : "", label ? " " : "", root,
+                 root + length - 70);
+    else
+        snprintf(place, sizeof place, "%s%s%s", label ? label : "", label ? " " : "", root);
     if (!pncw_folder_usable(root, why, sizeof why)) {
         tried(plan, place, why);
         return 0;
     }
     pncw_reclaim(root, FOLDER_PREFIX);
-    if (pncw_private_folder(root, FOLDER_PREFIX, s->folder, sizeof s->folder) != 0 ||
-        pncw_copy_tree(plan->source, s->folder) != 0) {
+    if (pncw_private_folder(root, FOLDER_PREFIX, s->folder, sizeof s->folder) != 0) {
+        snprintf(why, sizeof why, "cannot make a private folder there: %s",
+                 errno == ENAMETOOLONG ? "its path would be too long" : strerror(errno));
+        tried(plan, place, why);
+        return 0; /* nothing made: nothing to remove (s->folder is "") */
+    }
+    if (pncw_copy_tree(plan->source, s->folder) != 0) {
         snprintf(why, sizeof why, "cannot copy the interpreter there: %s", strerror(errno));
         tried(plan, place, why);
-        if (s->folder[0] && strstr(s->folder, FOLDER_PREFIX)) pncw_remove_tree(s->folder);
+        pncw_remove_tree(s->folder); /* made by mkdtemp just now: ours */
         s->folder[0] = '\0';
         return 0;
     }
@@ -395,7 +456,7 @@ static int start_bundled(PncwShared *s, const char *resources, char *line, size_
     const char *labels[] = {"TMPDIR", "/tmp", "XDG_RUNTIME_DIR"};
     const char *roots[] = {tmpdir && *tmpdir ? tmpdir : NULL, "/tmp",
                            runtime && *runtime ? runtime : NULL};
-    for (int i = 0; result == 0 && i < 3; i++) {
+    for (int i = 0; result == 0 && !plan.stop && i < 3; i++) {
         if (!roots[i]) {
             tried(&plan, labels[i], "not set");
         } else if (i == 1 && roots[0] && !strcmp(roots[0], "/tmp")) {
@@ -408,7 +469,7 @@ static int start_bundled(PncwShared *s, const char *resources, char *line, size_
                      version_number(), s->folder, plan.tried[0] ? "; not from " : "", plan.tried);
         }
     }
-    if (result == 0) {
+    if (result == 0 && !plan.stop) {
         if (!pncw_folder_executable(plan.source, why, sizeof why)) {
             tried(&plan, "the extraction folder", why);
         } else if ((result = start_from_folder(s, &plan, plan.source, why, sizeof why)) == 0) {
@@ -420,7 +481,13 @@ static int start_bundled(PncwShared *s, const char *resources, char *line, size_
                      version_number(), plan.source, plan.tried);
         }
     }
-    if (result == 0)
+    if (result == 0 && plan.stop)
+        snprintf(s->why, sizeof s->why,
+                 "the bundled CPython cannot start in this process: the C library of its "
+                 "namespace finds no room left in the static TLS block (the host has made "
+                 "many dlmopen namespaces already); start the host with "
+                 "GLIBC_TUNABLES=glibc.rtld.nns=16 in its environment (more room per namespace)");
+    else if (result == 0)
         snprintf(s->why, sizeof s->why, "no place can run the bundled CPython: %s", plan.tried);
     return result ? result : UNUSABLE;
 }

@@ -5,8 +5,11 @@
 #define PNCW_PLATFORM_H
 
 #include <stddef.h>
+#include <sys/types.h>
 
-#define PNCW_WHY 512 /* room for one reason */
+#define PNCW_WHY           512                /* room for one reason */
+#define PNCW_MAX_FILE      ((off_t)256 << 20) /* no file of an interpreter is larger */
+#define PNCW_MAX_FILE_TEXT "256 MiB"
 
 /* --- libraries ---------------------------------------------------------------------------- */
 
@@ -33,9 +36,10 @@ void pncw_keys_after(void *handle, int first);
 /* Whether an executable memfd can be made here; else 0 with the reason in why. */
 int pncw_memory_usable(char *why, size_t why_size);
 
-/* A sealed, executable in-memory copy of the file at path: its descriptor (close-on-exec),
- * or -1 with errno set. */
-int pncw_memory_copy(const char *path, const char *name);
+/* A sealed, executable in-memory copy (named name) of the regular file at path (as
+ * pncw_open_regular; library: a whole ELF object, as pncw_library_whole): its descriptor
+ * (close-on-exec), or -1 with one line in why. */
+int pncw_memory_copy(const char *path, const char *name, int library, char *why, size_t why_size);
 
 /* The path through which a descriptor of this process is opened: /proc/self/fd/N. */
 void pncw_descriptor_path(int fd, char *path, size_t size);
@@ -66,5 +70,15 @@ void pncw_remove_tree(const char *path);
 
 /* Whether path names a readable file. */
 int pncw_readable(const char *path);
+
+/* path opened for reading without blocking or following a link, only a regular file of at
+ * most PNCW_MAX_FILE bytes: its descriptor (close-on-exec) and *size, or -1 with one line in
+ * why naming the file. */
+int pncw_open_regular(const char *path, off_t *size, char *why, size_t why_size);
+
+/* Whether path is a regular file holding a whole ELF object (its header and every loaded
+ * segment inside the file: a truncated one would crash the process when touched); else 0
+ * with one line in why naming the file. */
+int pncw_library_whole(const char *path, char *why, size_t why_size);
 
 #endif

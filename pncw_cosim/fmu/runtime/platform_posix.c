@@ -59,6 +59,82 @@ int pncw_readable(const char *path) {
     return status_of(path, &info) == 0 && S_ISREG(info.st_mode) && access(path, R_OK) == 0;
 }
 
+static const char *kind_of(mode_t mode) {
+    if (S_ISDIR(mode)) return "a folder";
+    if (S_ISFIFO(mode)) return "a FIFO";
+    if (S_ISCHR(mode) || S_ISBLK(mode)) return "a device";
+    if (S_ISSOCK(mode)) return "a socket";
+    return "not a regular file";
+}
+
+/* The file at path opened for reading, never blocking (a FIFO), never through a link, only a
+ * regular file of at most PNCW_MAX_FILE bytes (a device copies without end): its descriptor
+ * and size, or -1 with one line in why naming the file. */
+int pncw_open_regular(const char *path, off_t *size, char *why, size_t why_size) {
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0) {
+        snprintf(why, why_size, "%s: %s", path,
+                 errno == ELOOP ? "a symbolic link (not followed)" : strerror(errno));
+        return -1;
+    }
+    struct stat info;
+    const char *wrong = NULL;
+    if (syscall(SYS_fstat, fd, &info) != 0)
+        wrong = strerror(errno);
+    else if (!S_ISREG(info.st_mode))
+        wrong = kind_of(info.st_mode);
+    else if (info.st_size > PNCW_MAX_FILE)
+        wrong = "larger than " PNCW_MAX_FILE_TEXT;
+    if (wrong) {
+        snprintf(why, why_size, "%s: %s, expected a regular file", path, wrong);
+        close(fd);
+        return -1;
+    }
+    *size = info.st_size;
+    return fd;
+}
+
+/* Whether the ELF object in fd (size bytes) is whole: a 64-bit ELF header of this machine
+ * whose program headers and loaded segments lie in the file (a truncated one maps pages
+ * past its end: SIGBUS when touched); else 0 with why. */
+static int elf_whole(int fd, off_t size, char *why, size_t why_size) {
+    Elf64_Ehdr eh;
+    if (pread(fd, &eh, sizeof eh, 0) != (ssize_t)sizeof eh || memcmp(eh.e_ident, ELFMAG, SELFMAG) ||
+        eh.e_ident[EI_CLASS] != ELFCLASS64 || eh.e_phentsize != sizeof(Elf64_Phdr) ||
+        eh.e_phnum == 0 || eh.e_phnum > 256) {
+        snprintf(why, why_size, "not a 64-bit ELF shared object");
+        return 0;
+    }
+    if (eh.e_phoff > (uint64_t)size ||
+        (uint64_t)size - eh.e_phoff < eh.e_phnum * sizeof(Elf64_Phdr)) {
+        snprintf(why, why_size, "truncated (its program headers lie past its end)");
+        return 0;
+    }
+    for (int i = 0; i < eh.e_phnum; i++) {
+        Elf64_Phdr ph;
+        if (pread(fd, &ph, sizeof ph, (off_t)(eh.e_phoff + i * sizeof ph)) != (ssize_t)sizeof ph)
+            return snprintf(why, why_size, "unreadable: %s", strerror(errno)), 0;
+        if (ph.p_type == PT_LOAD &&
+            (ph.p_offset > (uint64_t)size || ph.p_filesz > (uint64_t)size - ph.p_offset)) {
+            snprintf(why, why_size, "truncated (%lld bytes; a loaded segment ends at byte %llu)",
+                     (long long)size, (unsigned long long)(ph.p_offset + ph.p_filesz));
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int pncw_library_whole(const char *path, char *why, size_t why_size) {
+    off_t size = 0;
+    int fd = pncw_open_regular(path, &size, why, why_size);
+    if (fd < 0) return 0;
+    char reason[PNCW_WHY / 2];
+    int ok = elf_whole(fd, size, reason, sizeof reason);
+    if (!ok) snprintf(why, why_size, "%s: %s", path, reason);
+    close(fd);
+    return ok;
+}
+
 /* --- files in memory ---------------------------------------------------------------------- */
 
 static int new_memory_file(const char *name, unsigned flags) {
@@ -117,10 +193,16 @@ int pncw_memory_usable(char *why, size_t why_size) {
     return mapped;
 }
 
+/* Copy in to out, at most PNCW_MAX_FILE bytes (a file growing meanwhile: an error). */
 static int copy_descriptor(int in, int out) {
     char buffer[1 << 16];
     ssize_t n;
+    off_t total = 0;
     while ((n = read(in, buffer, sizeof buffer)) > 0) {
+        if ((total += n) > PNCW_MAX_FILE) {
+            errno = EFBIG;
+            return -1;
+        }
         for (ssize_t done = 0; done < n;) {
             ssize_t written = write(out, buffer + done, (size_t)(n - done));
             if (written < 0 && errno == EINTR) continue;
@@ -131,16 +213,23 @@ static int copy_descriptor(int in, int out) {
     return n < 0 ? -1 : 0;
 }
 
-int pncw_memory_copy(const char *path, const char *name) {
-    int in = open(path, O_RDONLY | O_CLOEXEC);
+int pncw_memory_copy(const char *path, const char *name, int library, char *why, size_t why_size) {
+    off_t size = 0;
+    int in = pncw_open_regular(path, &size, why, why_size);
     if (in < 0) return -1;
     int fd = executable_memory_file(name);
     int ok = fd >= 0 && copy_descriptor(in, fd) == 0 &&
              fcntl(fd, F_ADD_SEALS, F_SEAL_SHRINK | F_SEAL_GROW | F_SEAL_WRITE | F_SEAL_SEAL) == 0;
-    int saved = errno;
+    if (!ok) snprintf(why, why_size, "cannot copy %s into memory: %s", name, strerror(errno));
     close(in);
+    struct stat info;
+    char reason[PNCW_WHY / 2];
+    if (ok && library && syscall(SYS_fstat, fd, &info) == 0 &&
+        !elf_whole(fd, info.st_size, reason, sizeof reason)) {
+        snprintf(why, why_size, "%s: %s", path, reason);
+        ok = 0;
+    }
     if (!ok && fd >= 0) close(fd);
-    errno = saved;
     return ok ? fd : -1;
 }
 
@@ -315,8 +404,18 @@ int pncw_folder_executable(const char *folder, char *why, size_t why_size) {
 
 int pncw_folder_usable(const char *folder, char *why, size_t why_size) {
     struct stat info;
-    if (status_of(folder, &info) != 0 || !S_ISDIR(info.st_mode)) {
-        snprintf(why, why_size, "%s", errno == ENOENT || errno == 0 ? "missing" : strerror(errno));
+    if (status_of(folder, &info) != 0) {
+        snprintf(why, why_size, "%s", errno == ENOENT ? "missing" : strerror(errno));
+        return 0;
+    }
+    if (!S_ISDIR(info.st_mode)) {
+        snprintf(why, why_size, "not a folder (%s)", kind_of(info.st_mode));
+        return 0;
+    }
+    /* its owner may rename what others put in it, sticky bit or not: only ours or root's */
+    if (info.st_uid != geteuid() && info.st_uid != 0) {
+        snprintf(why, why_size, "owned by uid %u (another user: neither this user nor root)",
+                 (unsigned)info.st_uid);
         return 0;
     }
     struct statvfs fs;
@@ -342,38 +441,83 @@ static void pid_namespace(char *name, size_t size) {
     name[n > 0 ? n : 0] = '\0';
 }
 
-#define OWNER_FILE "pncw-owner" /* in a private folder: the pid namespace of its process */
+/* When the process pid started, in clock ticks after boot (/proc/pid/stat field 22): fixed
+ * for the process's life, unmoved by clock steps; 0 when unknown. */
+static unsigned long long start_ticks(int pid) {
+    char path[64], line[1024];
+    snprintf(path, sizeof path, "/proc/%d/stat", pid);
+    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    ssize_t n = fd >= 0 ? read(fd, line, sizeof line - 1) : -1;
+    if (fd >= 0) close(fd);
+    line[n > 0 ? n : 0] = '\0';
+    char *after = strrchr(line, ')'); /* the command name may hold spaces */
+    int field = 2;
+    for (char *p = after; p && *p; p++)
+        if (*p == ' ' && ++field == 22) return strtoull(p + 1, NULL, 10);
+    return 0;
+}
+
+#define OWNER_FILE  "pncw-owner" /* in a private folder: "<pid namespace> <start ticks>" */
+#define FOLDER_ROOM 256          /* below a private folder: its longest path inside */
 
 int pncw_private_folder(const char *root, const char *prefix, char *folder, size_t size) {
-    snprintf(folder, size, "%s/%s%d-XXXXXX", root, prefix, (int)getpid());
-    if (!mkdtemp(folder)) return -1;
-    char owner[PATH_MAX], space[128];
+    int length = snprintf(folder, size, "%s/%s%d-XXXXXX", root, prefix, (int)getpid());
+    if (length < 0 || (size_t)length + FOLDER_ROOM >= size || length + FOLDER_ROOM >= PATH_MAX) {
+        folder[0] = '\0'; /* a cut template names another folder: never made, never removed */
+        errno = ENAMETOOLONG;
+        return -1;
+    }
+    if (!mkdtemp(folder)) {
+        int saved = errno;
+        folder[0] = '\0';
+        errno = saved;
+        return -1;
+    }
+    char owner[PATH_MAX], space[128], mark[160];
     snprintf(owner, sizeof owner, "%s/%s", folder, OWNER_FILE);
     pid_namespace(space, sizeof space);
+    int n = snprintf(mark, sizeof mark, "%s %llu", space, start_ticks((int)getpid()));
     int fd = open(owner, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
-    int ok = fd >= 0 && write(fd, space, strlen(space)) == (ssize_t)strlen(space);
+    int ok = fd >= 0 && write(fd, mark, (size_t)n) == n;
     if (fd >= 0 && close(fd) != 0) ok = 0;
-    if (!ok) pncw_remove_tree(folder);
+    if (!ok) {
+        int saved = errno;
+        pncw_remove_tree(folder);
+        folder[0] = '\0';
+        errno = saved;
+    }
     return ok ? 0 : -1;
 }
 
-/* Whether the private folder name in dir was made in this pid namespace (its pid is ours to
- * judge); a folder without the mark (or any doubt): no. */
-static int made_here(int dir, const char *name) {
+/* The start ticks in the mark of the private folder name in dir when it was made in this
+ * pid namespace (its pid is ours to judge); 0 without a sound mark (or any doubt). The mark
+ * is read without blocking (a FIFO planted there) and bounded. */
+static unsigned long long marked_start(int dir, const char *name) {
     int folder = openat(dir, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
-    int fd = folder >= 0 ? openat(folder, OWNER_FILE, O_RDONLY | O_NOFOLLOW | O_CLOEXEC) : -1;
-    char mark[128] = "", space[128];
-    ssize_t n = fd >= 0 ? read(fd, mark, sizeof mark - 1) : -1;
+    int fd = folder >= 0
+                 ? openat(folder, OWNER_FILE, O_RDONLY | O_NONBLOCK | O_NOFOLLOW | O_CLOEXEC)
+                 : -1;
+    struct stat info;
+    char mark[160] = "", space[128];
+    ssize_t n = -1;
+    if (fd >= 0 && syscall(SYS_fstat, fd, &info) == 0 && S_ISREG(info.st_mode))
+        n = read(fd, mark, sizeof mark - 1);
     mark[n > 0 ? n : 0] = '\0';
     if (fd >= 0) close(fd);
     if (folder >= 0) close(folder);
     pid_namespace(space, sizeof space);
-    return n > 0 && space[0] && !strcmp(mark, space);
+    size_t length = strlen(space);
+    if (n <= 0 || !length || strncmp(mark, space, length) != 0 || mark[length] != ' ') return 0;
+    char *end = NULL;
+    unsigned long long ticks = strtoull(mark + length + 1, &end, 10);
+    return end != mark + length + 1 && *end == '\0' ? ticks : 0;
 }
 
 static int copy_file(const char *from, const char *to) {
-    int in = open(from, O_RDONLY | O_CLOEXEC);
-    if (in < 0) return -1;
+    char why[PNCW_WHY];
+    off_t size = 0;
+    int in = pncw_open_regular(from, &size, why, sizeof why);
+    if (in < 0) return 0; /* a FIFO, a link, a device: not part of an interpreter, not copied */
     int out = open(to, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
     int result = out >= 0 ? copy_descriptor(in, out) : -1;
     close(in);
@@ -389,10 +533,12 @@ int pncw_copy_tree(const char *from, const char *to) {
     while (result == 0 && (entry = readdir(dir))) {
         if (!strcmp(entry->d_name, ".") || !strcmp(entry->d_name, "..")) continue;
         char source[PATH_MAX], target[PATH_MAX];
-        snprintf(source, sizeof source, "%s/%s", from, entry->d_name);
-        snprintf(target, sizeof target, "%s/%s", to, entry->d_name);
         struct stat info;
-        if (status_at(dirfd(dir), entry->d_name, &info) != 0) {
+        if (snprintf(source, sizeof source, "%s/%s", from, entry->d_name) >= (int)sizeof source ||
+            snprintf(target, sizeof target, "%s/%s", to, entry->d_name) >= (int)sizeof target) {
+            errno = ENAMETOOLONG;
+            result = -1;
+        } else if (status_at(dirfd(dir), entry->d_name, &info) != 0) {
             result = -1;
         } else if (S_ISDIR(info.st_mode)) {
             result = mkdir(target, 0700) == 0 ? pncw_copy_tree(source, target) : -1;
@@ -430,35 +576,14 @@ void pncw_remove_tree(const char *path) { remove_at(AT_FDCWD, path); }
 
 /* --- process liveness --------------------------------------------------------------------- */
 
-/* When the process pid started, in seconds since the epoch; -1 when unknown. */
-static double process_start(int pid) {
-    char path[64], line[1024];
-    snprintf(path, sizeof path, "/proc/%d/stat", pid);
-    FILE *file = fopen(path, "re");
-    size_t n = file ? fread(line, 1, sizeof line - 1, file) : 0;
-    if (file) fclose(file);
-    line[n] = '\0';
-    char *after = strrchr(line, ')'); /* the command name may hold spaces */
-    unsigned long long ticks = 0;
-    int field = 2;
-    for (char *p = after; p && *p && field < 22; p++)
-        if (*p == ' ' && ++field == 22) ticks = strtoull(p + 1, NULL, 10);
-    FILE *stat = fopen("/proc/stat", "re");
-    double boot = -1;
-    while (stat && fgets(line, sizeof line, stat))
-        if (!strncmp(line, "btime ", 6)) boot = strtod(line + 6, NULL);
-    if (stat) fclose(stat);
-    long hz = sysconf(_SC_CLK_TCK);
-    return field == 22 && boot >= 0 && hz > 0 ? boot + (double)ticks / (double)hz : -1;
-}
-
-/* Whether the process that made an entry (changed last at changed) is gone: no process pid,
- * or one that started after the entry changed (the pid reused). Unsure: not gone. */
-static int process_gone(int pid, double changed) {
+/* Whether the process that made an entry is gone: no process pid, or one whose start ticks
+ * differ from the mark's (marked: known, 0 for none): the pid reused. Unsure: not gone. No
+ * wall-clock time is read: clock steps and backdated times cannot make a live one dead. */
+static int process_gone(int pid, unsigned long long marked) {
     if (pid <= 0) return 0;
     if (kill(pid, 0) != 0 && errno == ESRCH) return 1;
-    double started = process_start(pid);
-    return started > 0 && started > changed + 1.0; /* the clocks tick in whole seconds */
+    unsigned long long now = start_ticks(pid);
+    return marked && now && now != marked;
 }
 
 /* The pid in name = prefix<pid>-XXXXXX (*folder = 1) or prefix<pid>[-n].lock (*folder = 0);
@@ -492,8 +617,9 @@ int pncw_reclaim(const char *root, const char *prefix) {
         struct stat info;
         if (!pid || status_at(fd, entry->d_name, &info) != 0 || info.st_uid != geteuid()) continue;
         if (folder ? !S_ISDIR(info.st_mode) : !S_ISREG(info.st_mode)) continue; /* links too */
-        if (folder && !made_here(fd, entry->d_name)) continue; /* another pid namespace's */
-        if (!process_gone(pid, (double)info.st_mtime)) continue;
+        unsigned long long marked = folder ? marked_start(fd, entry->d_name) : 0;
+        if (folder && !marked) continue; /* another pid namespace's, or no sound mark */
+        if (!process_gone(pid, marked)) continue;
         remove_at(fd, entry->d_name);
         removed++;
     }

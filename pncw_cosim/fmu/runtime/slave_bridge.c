@@ -8,8 +8,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "interpreter.h"
+#include "platform.h"
 
 #define LOG_PENDING PNCW_LOG_PENDING
 
@@ -111,6 +113,13 @@ void queue_exception(Instance *c, const char *call) {
     const char *text = "unknown error";
     PyObject *str = value ? P.PyObject_Str(value) : (type ? P.PyObject_Str(type) : NULL);
     if (str) text = P.PyUnicode_AsUTF8AndSize(str, NULL);
+    if (type && (!text || !text[0])) { /* MemoryError(): no text, its type says it */
+        if (str) P.Py_DecRef(str);
+        PyObject *name = P.PyObject_GetAttrString(type, "__name__");
+        str = name ? P.PyObject_Str(name) : NULL;
+        if (name) P.Py_DecRef(name);
+        text = str ? P.PyUnicode_AsUTF8AndSize(str, NULL) : NULL;
+    }
     char message[1536];
     snprintf(message, sizeof message, "%s: %s", call, text ? text : "unknown error");
     P.PyErr_Clear(); /* PyObject_Str or the UTF-8 view may have failed: nothing stays pending */
@@ -354,15 +363,16 @@ fmi2Status state_of_key(Instance *c, fmi2Status status, PyObject *key, fmi2FMUst
 PyObject *run_bootstrap(Instance *c, const char *resources) {
     char path[PATH_MAX];
     snprintf(path, sizeof path, "%s/bootstrap.py", resources);
-    FILE *file = fopen(path, "rb");
+    char why[PNCW_WHY];
+    off_t size = 0;
+    int fd = pncw_open_regular(path, &size, why, sizeof why); /* no FIFO, link or device */
+    FILE *file = fd >= 0 ? fdopen(fd, "rb") : NULL;
     if (!file) {
-        queue_message(c, fmi2Error, "logStatusError", "resources/bootstrap.py is missing");
+        if (fd >= 0) close(fd);
+        queue_message(c, fmi2Error, "logStatusError", why);
         return NULL;
     }
-    fseek(file, 0, SEEK_END);
-    long size = ftell(file);
-    fseek(file, 0, SEEK_SET);
-    char *source = size >= 0 ? malloc((size_t)size + 1) : NULL;
+    char *source = malloc((size_t)size + 1);
     size_t read = source ? fread(source, 1, (size_t)size, file) : 0;
     fclose(file);
     if (!source || read != (size_t)size) {
