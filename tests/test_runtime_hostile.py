@@ -138,6 +138,10 @@ PLANTED = {
         "rm lib/libz.so.1 && ln -s /dev/zero lib/libz.so.1",
         "lib/libz.so.1: a symbolic link (not followed)",
     ),
+    "an extension module is truncated": (
+        "truncate -s 1000 lib-dynload/_bisect.cpython-311-x86_64-linux-gnu.so",
+        "lib-dynload/_bisect.cpython-311-x86_64-linux-gnu.so: truncated (1000 bytes",
+    ),
     "libpython is truncated": (
         "truncate -s 100000 libpython3.11.so.1.0",
         "libpython3.11.so.1.0: truncated (100000 bytes",
@@ -294,3 +298,18 @@ def test_no_static_tls_left_gives_one_cause_and_its_remedy(fmus, probe_host, tmp
         "finds no room left in the static TLS block"
     )
     assert expected in proc.stderr and "GLIBC_TUNABLES=glibc.rtld.nns=16" in proc.stderr
+
+
+def test_too_many_extension_modules_are_named_so(fmus, csv_host, tmp_path):  # noqa: F811
+    args, out = _servo(fmus, tmp_path / "fmu")
+    dynload = tmp_path / "fmu" / "resources" / "python" / "lib-dynload"
+    module = dynload / "_bisect.cpython-311-x86_64-linux-gnu.so"
+    for k in range(260):  # beside the real ones, never imported
+        os.link(module, dynload / f"extra{k}.cpython-311-x86_64-linux-gnu.so")
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    proc = _run([str(csv_host), *args], tmpdir)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    line = _start_line(proc.stderr)
+    assert "not from memory: more than 256 extension modules in lib-dynload" in line, line
+    _equals_reference(out, fmus)

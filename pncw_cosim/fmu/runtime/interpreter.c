@@ -257,6 +257,37 @@ static int start_from(PncwShared *s, const char *const paths[], int n, const cha
     return USABLE;
 }
 
+/* A module name from an extension module's file name (math.cpython-311-x86_64-linux-gnu.so),
+ * or 0 when it is not one. */
+static int extension_name(const char *file, char *name, size_t size) {
+    size_t n = strcspn(file, ".");
+    if (n == 0 || n >= size || strcmp(file + strlen(file) - 3, ".so") != 0) return 0;
+    for (size_t i = 0; i < n; i++)
+        if (!(file[i] == '_' || (file[i] >= 'a' && file[i] <= 'z') ||
+              (file[i] >= 'A' && file[i] <= 'Z') || (file[i] >= '0' && file[i] <= '9')))
+            return 0;
+    memcpy(name, file, n);
+    name[n] = '\0';
+    return 1;
+}
+
+/* Whether every extension module in folder/lib-dynload is a whole ELF object (as the
+ * libraries: a truncated one would crash the host at its import); else 0 with why. */
+static int extensions_whole(const char *folder, char *why, size_t why_size) {
+    char dynload[PATH_MAX], file[PATH_MAX], name[128];
+    snprintf(dynload, sizeof dynload, "%s/lib-dynload", folder);
+    DIR *dir = opendir(dynload);
+    struct dirent *entry;
+    int ok = 1;
+    while (ok && dir && (entry = readdir(dir))) {
+        if (!extension_name(entry->d_name, name, sizeof name)) continue;
+        snprintf(file, sizeof file, "%s/%s", dynload, entry->d_name);
+        ok = pncw_library_whole(file, why, why_size);
+    }
+    if (dir) closedir(dir);
+    return ok;
+}
+
 /* The files of a folder place (a private copy or the extraction folder): paths to load. */
 static int start_from_folder(PncwShared *s, Plan *plan, const char *folder, char *why,
                              size_t why_size) {
@@ -270,6 +301,7 @@ static int start_from_folder(PncwShared *s, Plan *plan, const char *folder, char
     list[plan->n_carried] = paths[plan->n_carried];
     for (int i = 0; i <= plan->n_carried; i++) /* whole, regular: else a hang or a crash */
         if (!pncw_library_whole(paths[i], why, why_size)) return 0;
+    if (!extensions_whole(folder, why, why_size)) return 0;
     char zip[PATH_MAX], dynload[PATH_MAX];
     snprintf(zip, sizeof zip, "%s/%s", folder, BUNDLED_ZIP);
     snprintf(dynload, sizeof dynload, "%s/lib-dynload", folder);
@@ -279,20 +311,6 @@ static int start_from_folder(PncwShared *s, Plan *plan, const char *folder, char
     close(fd);
     const char *entries[] = {zip, dynload};
     return start_from(s, list, plan->n_carried + 1, folder, entries, 2, NULL, why, why_size);
-}
-
-/* A module name from an extension module's file name (math.cpython-311-x86_64-linux-gnu.so),
- * or 0 when it is not one. */
-static int extension_name(const char *file, char *name, size_t size) {
-    size_t n = strcspn(file, ".");
-    if (n == 0 || n >= size || strcmp(file + strlen(file) - 3, ".so") != 0) return 0;
-    for (size_t i = 0; i < n; i++)
-        if (!(file[i] == '_' || (file[i] >= 'a' && file[i] <= 'z') ||
-              (file[i] >= 'A' && file[i] <= 'Z') || (file[i] >= '0' && file[i] <= '9')))
-            return 0;
-    memcpy(name, file, n);
-    name[n] = '\0';
-    return 1;
 }
 
 /* The Python that installs the finder of the in-memory extension modules: name -> path. */
