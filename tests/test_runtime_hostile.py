@@ -227,10 +227,9 @@ def test_a_tmpdir_not_a_folder_is_named_so(fmus, csv_host, tmp_path, planted):  
     args, _ = _servo(fmus, tmp_path / "fmu")
     proc = _hardened([_host([str(csv_host), *args], tmpdir)], tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    kind = "a FIFO" if "fifo" in planted else "not a regular file"
+    kind = "a FIFO" if "fifo" in planted else "a file"
     line = _start_line(proc.stderr)
-    assert f"TMPDIR {tmpdir}: not a folder" in line, line
-    assert kind in line or "fifo" not in planted, line
+    assert f"TMPDIR {tmpdir}: not a folder ({kind})" in line, line
 
 
 @HARDENED

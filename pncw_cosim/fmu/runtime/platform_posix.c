@@ -60,11 +60,12 @@ int pncw_readable(const char *path) {
 }
 
 static const char *kind_of(mode_t mode) {
+    if (S_ISREG(mode)) return "a file";
     if (S_ISDIR(mode)) return "a folder";
     if (S_ISFIFO(mode)) return "a FIFO";
     if (S_ISCHR(mode) || S_ISBLK(mode)) return "a device";
     if (S_ISSOCK(mode)) return "a socket";
-    return "not a regular file";
+    return "of an unknown kind";
 }
 
 /* The file at path opened for reading, never blocking (a FIFO), never through a link, only a
