@@ -4,8 +4,11 @@ marked incomplete)."""
 
 from __future__ import annotations
 
+import bisect
 import contextlib
+import math
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -119,6 +122,8 @@ def run_twin(
             link.call(server.start(), 30.0)
         link.call(machine.subscribe(), 30.0)
         link.submit(machine.follow())
+        say(f"following {cut(opcua)}: {', '.join(f'{q} {cut(n)}' for q, (_, n) in nodes.items())}")
+        rest = _start_at_rest(sc, machine, say)
         return _run(
             sc,
             stop,
@@ -131,6 +136,7 @@ def run_twin(
             out,
             say,
             (threshold, hold, tau),
+            rest,
         )
     finally:
         if server is not None and hasattr(server, "server"):
@@ -141,9 +147,12 @@ def run_twin(
         link.close()
 
 
-def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, alarm):
+def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, alarm, rest):
     grid = max(inst.step for inst in sc.instances.values())
     source = MachineSource(machine, drive, sc.base_step, grid, say)
+    # step 0 on the grid while the axis was at rest where the rig starts (the FMUs' start
+    # takes a while; the loop catches up from there)
+    source.origin = math.floor(rest[1] / grid) * grid
     watch = ResidualWatch(sc.base_step, *alarm) if pressure is not None else None
     publisher = Publisher(source, link, server, columns, watch, say)
     overrides = {f"{drive}.reference": 1}
@@ -169,6 +178,73 @@ def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, al
             with contextlib.suppress(OSError):
                 unmark_superseded(out, previous)
     return twin
+
+
+#: the axis is at rest when its position has stayed within REST_BAND [m] for REST_TIME [s]
+REST_BAND, REST_TIME = 1e-5, 0.1
+#: the parameter of an FMU's rest (initial) position, the ones below it that must stay below
+REST_PARAMETER, BELOW_REST = "z_top", ("z_bottom",)
+
+
+def at_rest(position, now: float) -> float | None:
+    """The position [m] if the axis has been at rest for REST_TIME before machine time now
+    (its samples within REST_BAND of the newest; no sample in that time: at rest), else None."""
+    with position.lock:
+        if not position.times:
+            return None
+        newest = position.values[-1]
+        start = bisect.bisect_left(position.times, now - REST_TIME)
+        recent = position.values[max(start - 1, 0) :]  # the one held at the window's start too
+        if position.times[0] > now - REST_TIME:  # too short a history to tell
+            return None
+    return newest if all(abs(v - newest) <= REST_BAND for v in recent) else None
+
+
+def _start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float]:
+    """Wait until the machine's axis is at rest (saying so once), then set the rest position
+    of every instance that has one (the plant's initial state, the drive's) to the axis's:
+    the rig starts where the machine is, at rest. Returns that position [m] and the machine
+    time [s since 1970] it was at rest."""
+    said = False
+    while True:
+        now = machine.clock()
+        z = at_rest(machine.samples["position"], now)
+        if z is not None and machine.connected:
+            break
+        if not said:
+            said = True
+            say("the machine's axis is moving: waiting until it is at rest to start the rig there")
+        time.sleep(poll)
+    for inst in sc.instances.values():
+        names = _parameter_names(sc, inst)
+        if REST_PARAMETER not in names:
+            continue
+        rest = inst.parameters.get(REST_PARAMETER, _default(REST_PARAMETER))
+        stroke = inst.parameters.get("L", _default("L"))
+        if not 0.0 <= z <= stroke:
+            raise TwinInputError(
+                f"--position: the machine's axis at rest at z = {z:.6g} m, outside the rig "
+                f"{inst.name}'s stroke (0 to {stroke:g} m, its rest position {rest:g} m); "
+                "expected the axis within the stroke"
+            )
+        inst.parameters[REST_PARAMETER] = z
+        for name in BELOW_REST:
+            below = inst.parameters.get(name, _default(name))
+            if name in names and below >= z:
+                inst.parameters[name] = z / 2
+    if said:
+        say(f"the axis at rest at z = {z:.6g} m: the rig starts there")
+    return z, now
+
+
+def _parameter_names(sc, inst) -> set:
+    return {n for n, v in inst.variables.items() if v.causality == "parameter"}
+
+
+def _default(name: str) -> float:
+    from ..params import PARAMETERS_BY_NAME
+
+    return PARAMETERS_BY_NAME[name].value
 
 
 def _finish(result, source, publisher, machine) -> TwinRun:

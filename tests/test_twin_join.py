@@ -1,0 +1,102 @@
+"""A twin that joins a machine mid-cycle: it waits until the axis is at rest and starts its
+rig there (the plant's and the drive's rest position set to the machine's), so that the
+prediction does not start from the scenario's rest position 0.19 m (a false alarm)."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("asyncua")
+
+from test_twin import Machine, cycle  # noqa: F401  (the stand-in machine's fixtures)
+
+from pncw_cosim.twin import run_twin
+from pncw_cosim.twin.playback import node_id
+from pncw_cosim.twin.run import REST_TIME, at_rest
+from pncw_cosim.twin.signals import Samples
+
+#: the drilling cycle's dwell at the bottom of the feed [s from the pass's start], z [m]
+DWELL, DWELL_END, Z_DWELL = 1.644, 1.944, 0.05
+
+
+@pytest.fixture(scope="module")
+def machine(cycle):  # noqa: F811
+    server = Machine(cycle[1])
+    yield server
+    server.close()
+
+
+def _subscribe_until(url: str, stop: threading.Event) -> None:
+    """Another client of the machine, so that its pass starts before the twin joins."""
+    from asyncua import Client
+
+    class Handler:
+        def datachange_notification(self, node, val, data) -> None:
+            pass
+
+    async def follow() -> None:
+        async with Client(url, timeout=5) as client:
+            subscription = await client.create_subscription(10, Handler())
+            await subscription.subscribe_data_change(client.get_node(node_id("position")))
+            while not stop.is_set():
+                await asyncio.sleep(0.05)
+
+    asyncio.run(follow())
+
+
+def test_a_twin_joining_a_moving_axis_starts_its_rig_where_the_axis_rests(
+    machine,
+    cycle,
+    fmu_dir,  # noqa: F811
+):
+    stop = threading.Event()
+    other = threading.Thread(target=_subscribe_until, args=(machine.url, stop), daemon=True)
+    other.start()
+    try:
+        deadline = time.time() + 20
+        while not machine.passes and time.time() < deadline:
+            time.sleep(0.02)
+        joined = machine.passes[-1]
+        time.sleep(max(0.0, joined + 0.9 - time.time()))  # in the feed, moving
+        messages: list[str] = []
+        twin = run_twin(
+            "cnc_cycle",
+            opcua=machine.url,
+            position=node_id("position"),
+            velocity=node_id("velocity"),
+            pressure=node_id("pressure"),
+            serve=None,
+            duration=1.0,
+            fmu_dir=fmu_dir,
+            say=messages.append,
+        )
+    finally:
+        stop.set()
+        other.join(10)
+    assert any("waiting until it is at rest" in m for m in messages), messages
+    # at rest at the dwell (or, on a slow start, at the top after the pass): where the
+    # machine's axis was at step 0, not the scenario's rest position whatever it is
+    z = twin.result["plant.z"][0]
+    assert any(f"at rest at z = {z:.6g} m" in m for m in messages), messages
+    origin = twin.result.extra["twin"]["origin_machine_time_s"]
+    t, position = cycle[0].t, cycle[0]["drive.z_ref"]
+    assert abs(np.interp(origin - joined, t, position) - z) < 1e-6
+    if origin - joined < DWELL_END:
+        assert abs(z - Z_DWELL) < 1e-6
+    assert twin.alarm is None and not any("CounterweightFault" in m for m in messages)
+
+
+def test_at_rest_needs_the_position_still_for_the_rest_time():
+    position = Samples()
+    assert at_rest(position, 10.0) is None  # no sample yet
+    for i in range(100):
+        position.add(9.0 + 0.002 * i, 0.1 + 0.001 * i)  # moving until 9.2
+    assert at_rest(position, 9.2) is None
+    assert at_rest(position, 9.2 + REST_TIME + 0.01) == pytest.approx(0.1 + 0.099)
+    position.add(9.35, 0.199 + 2e-5)  # a move beyond the band
+    assert at_rest(position, 9.36) is None
