@@ -51,8 +51,8 @@ def _subscribe_until(url: str, stop: threading.Event) -> None:
 
 def test_a_twin_joining_a_moving_axis_starts_its_rig_where_the_axis_rests(
     machine,
-    cycle,
-    fmu_dir,  # noqa: F811
+    cycle,  # noqa: F811
+    fmu_dir,
 ):
     stop = threading.Event()
     other = threading.Thread(target=_subscribe_until, args=(machine.url, stop), daemon=True)
@@ -100,3 +100,26 @@ def test_at_rest_needs_the_position_still_for_the_rest_time():
     assert at_rest(position, 9.2 + REST_TIME + 0.01) == pytest.approx(0.1 + 0.099)
     position.add(9.35, 0.199 + 2e-5)  # a move beyond the band
     assert at_rest(position, 9.36) is None
+
+
+def test_the_playback_plays_a_leak_from_its_command_line(cycle, monkeypatch, capsys):  # noqa: F811
+    import pncw_cosim.master as master
+    from pncw_cosim.twin import playback
+
+    offline = cycle[0]
+    monkeypatch.setattr(master, "run_scenario", lambda *a, **k: offline)
+    parser = playback._parser()
+    assert parser.prog == "python -m pncw_cosim.twin.playback"
+    args = parser.parse_args(["--leak"])
+    assert args.leak == playback.LEAK_ONSET and args.leak_area == playback.LEAK_AREA
+    t, columns = playback._signals(parser, parser.parse_args(["--leak", "0.8"]))
+    _, plain = playback._signals(parser, parser.parse_args([]))
+    drop = plain["pressure"] - columns["pressure"]
+    assert np.array_equal(drop[t <= 0.8], np.zeros((t <= 0.8).sum()))
+    assert drop[t > 1.0].max() > 5e3  # Pa: beyond the alarm's threshold
+    assert "running the drilling cycle offline" in capsys.readouterr().err
+    for bad in (["--leak-area", "-1"], ["--leak", "9"], ["--leak", "--data", "x.npz"]):
+        with pytest.raises(SystemExit) as stop:
+            playback._signals(parser, parser.parse_args(bad))
+        assert stop.value.code == 2
+        assert bad[0] in capsys.readouterr().err

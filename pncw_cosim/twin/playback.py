@@ -1,10 +1,11 @@
 """A stand-in machine: an OPC UA server playing a recorded cycle in real time, as a machine
 tool's control publishes its Z axis (the test suite's, the benchmark's and the docs' server).
 
-``python -m pncw_cosim.twin.playback [--serve URL] [--repeat]`` runs the drilling cycle
-offline (``pncw-cosim run cnc_cycle``) and plays its drive reference (position, velocity)
-and its chamber pressure as the machine's, each sample stamped with the machine time it
-belongs to. A pass starts LEAD seconds after a client subscribes.
+``python -m pncw_cosim.twin.playback [--serve URL] [--repeat] [--leak [ONSET_S]]`` runs the
+drilling cycle offline (``pncw-cosim run cnc_cycle``) and plays its drive reference
+(position, velocity) and its chamber pressure (with ``--leak``: a leak's) as the machine's,
+each sample stamped with the machine time it belongs to. A pass starts LEAD seconds after a
+client subscribes.
 
 Nodes (namespace ``urn:pncw-cosim:machine``, index 2 on a fresh server): ``Z.Position`` [m],
 ``Z.Velocity`` [m/s], ``Z.Acceleration`` [m/s2], ``Counterweight.Pressure`` [Pa], Double,
@@ -230,26 +231,95 @@ def _commands(playback: Playback, lines) -> None:
             return
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--serve", default="opc.tcp://127.0.0.1:4840")
-    parser.add_argument("--repeat", action="store_true", help="play the cycle again and again")
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m pncw_cosim.twin.playback",
+        description=__doc__.split("\n\n")[0],
+        epilog="It prints 'serving URL: NODES' on stdout once it serves (it first runs the "
+        "drilling cycle offline, some seconds; what it does meanwhile goes to stderr), then "
+        "'pass EPOCH' at each pass's start. docs/twin.md has a recipe.",
+    )
+    parser.add_argument(
+        "--serve",
+        default="opc.tcp://127.0.0.1:4840",
+        metavar="URL",
+        help="the machine's OPC UA endpoint, opc.tcp://HOST:PORT (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--repeat",
+        action="store_true",
+        help="play the cycle again and again, 0.5 s apart (each pass replays the offline "
+        "run's pressure from its initial state: docs/twin.md, the accuracy per pass)",
+    )
+    parser.add_argument(
+        "--leak",
+        nargs="?",
+        type=float,
+        const=LEAK_ONSET,
+        metavar="ONSET_S",
+        help="play the measured pressure with a leak from chamber B to ambient opening at "
+        f"ONSET_S [s] into each pass (default {LEAK_ONSET:g} s, in the feed): the twin's "
+        "CounterweightFault fires",
+    )
+    parser.add_argument(
+        "--leak-area",
+        type=float,
+        default=LEAK_AREA,
+        metavar="M2",
+        help=f"the leak's effective orifice area [m2] (default {LEAK_AREA:g} m2 = "
+        f"{LEAK_AREA * 1e6:g} mm2, about a 0.6 mm hole)",
+    )
     parser.add_argument(
         "--data",
-        help="an .npz of t and the signals (position, velocity, [acceleration], pressure and "
-        "other pressures to choose from); default: the drilling cycle run now",
+        metavar="NPZ",
+        help="play an .npz of arrays instead: t [s] and position [m], velocity [m/s], "
+        "optionally acceleration [m/s2], pressure [Pa], and other pressures by name for the "
+        "'pressure NAME' command; default: the drilling cycle, run offline now",
     )
-    parser.add_argument("--commands", action="store_true", help="read commands on stdin")
-    args = parser.parse_args(argv)
+    parser.add_argument(
+        "--commands",
+        action="store_true",
+        help="read commands on stdin, one a line: 'pressure NAME' (that --data array as the "
+        "measured pressure from the next pass on), 'restart SECONDS' (the server away that "
+        "long), 'quit'",
+    )
+    return parser
+
+
+def _say(message: str) -> None:
+    print(f"playback: {message}", file=sys.stderr, flush=True)
+
+
+def _signals(parser, args) -> tuple:
+    """(t, columns) to play: the --data file's or the drilling cycle's, run offline now."""
     if args.data:
+        if args.leak is not None:
+            parser.error("--leak: applies to the drilling cycle run offline, not to --data")
         with np.load(args.data) as data:
             columns = {name: data[name] for name in data.files}
-        t = columns.pop("t")
-    else:
-        from ..master import run_scenario
+        return columns.pop("t"), columns
+    if not (args.leak_area > 0 and math.isfinite(args.leak_area)):
+        parser.error(f"--leak-area {args.leak_area!r}: expected a positive area in m2")
+    from ..master import run_scenario
 
-        t, columns = cycle_signals(run_scenario("cnc_cycle", plots=False))
+    _say("running the drilling cycle offline (pncw-cosim run cnc_cycle; some seconds) ...")
+    result = run_scenario("cnc_cycle", plots=False)
+    t, columns = cycle_signals(result)
+    if args.leak is not None:
+        if not 0 <= args.leak < t[-1]:
+            parser.error(f"--leak {args.leak!r}: expected an onset from 0 to {t[-1]:g} s")
+        _say(f"the measured pressure with a {args.leak_area:g} m2 leak from {args.leak:g} s")
+        step = round((t[1] - t[0]) / result.scenario.base_step)
+        columns["pressure"] = leaky_pressure(result, args.leak_area, args.leak)[::step]
+    return t, columns
+
+
+def main(argv=None) -> None:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    t, columns = _signals(parser, args)
     signals = {q: columns[q] for q in SIGNALS if q in columns}
+    _say(f"starting the OPC UA server at {args.serve} ...")
     playback = Playback(args.serve, t, signals, repeat=args.repeat)
     playback.columns = columns
     playback.on_pass = lambda at: print(f"pass {at!r}", flush=True)
