@@ -277,6 +277,7 @@ def cmd_twin(args) -> None:
     from .master import RunError
     from .twin import run_twin
     from .twin.link import Security
+    from .twin.run import summary_line
 
     if args.out is None:
         stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -295,13 +296,7 @@ def cmd_twin(args) -> None:
     except RunError as exc:
         _say_where_kept(exc, args.out)
         raise
-    timing = twin.timing
-    _stderr(
-        f"twin: {timing['overruns']} overruns in {timing['batches']} batches, worst lag "
-        f"{timing['worst_lag_s'] * 1e3:.1f} ms, latency p50 {timing['latency_p50_s'] * 1e3:.1f} "
-        f"ms, p99 {timing['latency_p99_s'] * 1e3:.1f} ms; "
-        + (f"CounterweightFault at t = {twin.alarm['t_s']:.3f} s" if twin.alarm else "no alarm")
-    )
+    _stderr(summary_line(twin))
     _stderr(f"results written to {args.out}/")
 
 

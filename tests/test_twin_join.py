@@ -5,6 +5,7 @@ prediction does not start from the scenario's rest position 0.19 m (a false alar
 from __future__ import annotations
 
 import asyncio
+import json
 import threading
 import time
 
@@ -17,7 +18,7 @@ from test_twin import Machine, cycle  # noqa: F401  (the stand-in machine's fixt
 
 from pncw_cosim.twin import run_twin
 from pncw_cosim.twin.playback import node_id
-from pncw_cosim.twin.run import REST_TIME, at_rest
+from pncw_cosim.twin.run import REST_TIME, TwinRun, at_rest, count_link, summary_line
 from pncw_cosim.twin.signals import Samples
 
 #: the drilling cycle's dwell at the bottom of the feed [s from the pass's start], z [m]
@@ -53,6 +54,7 @@ def test_a_twin_joining_a_moving_axis_starts_its_rig_where_the_axis_rests(
     machine,
     cycle,  # noqa: F811
     fmu_dir,
+    tmp_path,
 ):
     stop = threading.Event()
     other = threading.Thread(target=_subscribe_until, args=(machine.url, stop), daemon=True)
@@ -73,6 +75,7 @@ def test_a_twin_joining_a_moving_axis_starts_its_rig_where_the_axis_rests(
             serve=None,
             duration=1.0,
             fmu_dir=fmu_dir,
+            out=tmp_path / "twin",
             say=messages.append,
         )
     finally:
@@ -89,6 +92,12 @@ def test_a_twin_joining_a_moving_axis_starts_its_rig_where_the_axis_rests(
     if origin - joined < DWELL_END:
         assert abs(z - Z_DWELL) < 1e-6
     assert twin.alarm is None and not any("CounterweightFault" in m for m in messages)
+    # its summary: valid JSON (no latency without a server: null), no offline stroke windows
+    text = (tmp_path / "twin" / "summary.json").read_text()
+    summary = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in summary"))
+    assert "strokes" not in summary and summary["twin"]["timing"]["latency_p50_s"] is None
+    assert summary["twin"]["link"] == {"losses": 0, "reconnections": 0}
+    assert "latency p50 n/a" in summary_line(twin)
 
 
 def test_at_rest_needs_the_position_still_for_the_rest_time():
@@ -123,3 +132,38 @@ def test_the_playback_plays_a_leak_from_its_command_line(cycle, monkeypatch, cap
             playback._signals(parser, parser.parse_args(bad))
         assert stop.value.code == 2
         assert bad[0] in capsys.readouterr().err
+
+
+class _Result:
+    def __init__(self, complete: bool):
+        self.complete, self.extra = complete, {}
+        self.t = np.array([0.0, 0.001, 0.002])
+        self.columns = {
+            "plant.P_b": np.array([1.0, 2.0, 3.0]),
+            "drive.F_m": np.array([1.0, 2.0, np.nan]),
+        }
+
+
+class _Machine:
+    losses, reconnections = 0, 0
+
+
+def test_the_summary_counts_a_loss_after_the_run_and_writes_no_nan():
+    twin = TwinRun(_Result(True), timing={"latency_p50_s": float("nan")}, origin=12.0)
+    machine = _Machine()
+    count_link(twin, machine)
+    machine.losses = machine.reconnections = 1  # while the results are written
+    count_link(twin, machine)
+    assert twin.result.extra["twin"]["link"] == {"losses": 1, "reconnections": 1}
+    assert twin.result.extra["twin"]["timing"]["latency_p50_s"] is None
+    assert twin.result.extra["twin"]["origin_machine_time_s"] == 12.0
+
+
+def test_an_interrupted_runs_last_row_without_its_drive_outputs_is_dropped():
+    from pncw_cosim.twin.run import _drop_unfinished_row
+
+    interrupted, complete = _Result(False), _Result(True)
+    _drop_unfinished_row(interrupted)
+    _drop_unfinished_row(complete)  # a file run's (complete) rows stay as they are
+    assert len(interrupted.t) == 2 and not np.isnan(interrupted.columns["drive.F_m"]).any()
+    assert len(complete.t) == 3

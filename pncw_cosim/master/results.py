@@ -149,7 +149,7 @@ def _summary(result, reason: str | None, overrides: dict | None) -> dict:
         "overrides": overrides or {},
         "identity": run_identity(result.scenario),
         "stop_time_s": float(result.t[-1]),
-        "strokes": result.metrics,
+        **({} if result.metrics is None else {"strokes": result.metrics}),  # None: no strokes
         **result.extra,
     }
 

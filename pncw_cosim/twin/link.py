@@ -26,6 +26,9 @@ from .units import ACCEPTED, SI_UNIT, code_of
 
 #: how long a request to the machine's server may take at start [s]
 TIMEOUT = 3.0
+#: asyncua's liveness probe: every WATCHDOG [s] a read of the server's state, which must
+#: answer within WATCHDOG; shorter, a loaded machine's slow event loop reads as a loss
+WATCHDOG = 2.0
 #: the subscription's publishing interval [ms] and each monitored item's queue (a 500 Hz
 #: signal fills 5 entries per interval; the rest absorbs a stalled publish)
 PUBLISHING_MS, QUEUE = 10.0, 1000
@@ -185,7 +188,7 @@ class Machine:
     async def _connect(self, first: bool):
         from asyncua import Client
 
-        client = Client(self.url, timeout=TIMEOUT, watchdog_intervall=0.5)
+        client = Client(self.url, timeout=TIMEOUT, watchdog_intervall=WATCHDOG)
         client.name = client.description = "pncw-cosim twin"
         client.application_uri = APPLICATION_URI  # the URI its certificate names
         try:

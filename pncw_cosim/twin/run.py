@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from ..master import RunError, prepare_scenario
-from ..master.experiment import summary_of
 from ..master.results import (
     check_output_folder,
     mark_superseded,
@@ -50,6 +49,7 @@ class TwinRun:
     alarm: dict | None = None
     link: dict = field(default_factory=dict)
     written: Path | None = None
+    origin: float | None = None  # machine time of step 0 [s since 1970]
 
 
 def _stderr(message: str) -> None:
@@ -166,11 +166,13 @@ def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, al
                 raise
             exc.twin = twin = _finish(exc.result, source, publisher, machine)
             if out is not None:
+                count_link(twin, machine)
                 twin.written = write_results(exc.result, out, False, str(exc), overrides)
                 exc.written, replaced = twin.written, twin.written == out
             raise
         twin = _finish(result, source, publisher, machine)
         if out is not None:
+            count_link(twin, machine)
             twin.written = write_results(result, out, plots=False, overrides=overrides)
             replaced = twin.written == out
     finally:
@@ -249,6 +251,7 @@ def _default(name: str) -> float:
 
 def _finish(result, source, publisher, machine) -> TwinRun:
     """The twin's columns and summary entries added to the recorded run."""
+    _drop_unfinished_row(result)
     rows = len(result.t)
     if publisher.watch is not None:
         for (column, unit), key in zip(TWIN_COLUMNS, publisher.log, strict=True):
@@ -265,10 +268,7 @@ def _finish(result, source, publisher, machine) -> TwinRun:
     if flags and len(flags) < rows:
         good[len(flags) :] = flags[-1]
     result.columns["twin.input_good"], result.units["twin.input_good"] = good, "1"
-    try:
-        result.metrics = summary_of(result)
-    except Exception:  # a motion without strokes the metrics can cut
-        result.metrics = {}
+    result.metrics = None  # the offline cycle's stroke windows mean nothing on a machine's time
     timing = publisher.timing()
     twin = TwinRun(
         result,
@@ -284,17 +284,64 @@ def _finish(result, source, publisher, machine) -> TwinRun:
             "policy_when_behind": "catch up: every step computed, published late",
         },
         alarm=publisher.alarm,
-        link={"losses": machine.losses, "reconnections": machine.reconnections},
+        origin=source.origin,
     )
-    result.extra = {
-        "twin": {
-            "origin_machine_time_s": source.origin,
-            "timing": twin.timing,
-            "alarm": twin.alarm,
-            "link": twin.link,
-        }
-    }
+    count_link(twin, machine)
     return twin
+
+
+def summary_line(twin: TwinRun) -> str:
+    """The run's figures in one line (a figure without samples: n/a)."""
+    timing = twin.timing
+
+    def ms(key: str) -> str:
+        value = timing.get(key)
+        return "n/a" if value is None or not math.isfinite(value) else f"{value * 1e3:.1f} ms"
+
+    alarm = f"CounterweightFault at t = {twin.alarm['t_s']:.3f} s" if twin.alarm else "no alarm"
+    link = twin.link
+    return (
+        f"twin: {timing['overruns']} overruns in {timing['batches']} batches, worst lag "
+        f"{ms('worst_lag_s')}, latency p50 {ms('latency_p50_s')}, p99 {ms('latency_p99_s')}; "
+        f"link lost {link['losses']} times, back {link['reconnections']}; {alarm}"
+    )
+
+
+def count_link(twin: TwinRun, machine) -> None:
+    """The link's losses and reconnections so far into the TwinRun and its summary (again
+    just before writing: a loss after the run's end counts too)."""
+    twin.link = {"losses": machine.losses, "reconnections": machine.reconnections}
+    twin.result.extra = {
+        "twin": _json_safe(
+            {
+                "origin_machine_time_s": twin.origin,
+                "timing": twin.timing,
+                "alarm": twin.alarm,
+                "link": twin.link,
+            }
+        )
+    }
+
+
+def _json_safe(value):
+    """NaN (a figure without samples, e.g. no latency without a server) as None: null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    return value
+
+
+def _drop_unfinished_row(result) -> None:
+    """An interrupted run's last row holds NaN for the instances whose outputs of a step are
+    recorded one row later (read before they step): that row is dropped, every row kept has
+    all its values."""
+    if result.complete or len(result.t) < 2:
+        return
+    if not any(np.isnan(column[-1]) for column in result.columns.values()):
+        return
+    result.t = result.t[:-1]
+    result.columns = {name: column[:-1] for name, column in result.columns.items()}
 
 
 def _scenario(path, fmu_dir):
