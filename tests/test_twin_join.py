@@ -167,3 +167,13 @@ def test_an_interrupted_runs_last_row_without_its_drive_outputs_is_dropped():
     _drop_unfinished_row(complete)  # a file run's (complete) rows stay as they are
     assert len(interrupted.t) == 2 and not np.isnan(interrupted.columns["drive.F_m"]).any()
     assert len(complete.t) == 3
+
+
+def test_the_residuals_units_are_pressure_differences():
+    from pncw_cosim.twin.follow import RESIDUALS
+    from pncw_cosim.twin.units import PUBLISHED
+
+    described = {name: PUBLISHED[unit] for name, unit, _ in RESIDUALS if unit in PUBLISHED}
+    assert described["MeasuredPressure"] == ("PAL", "Pa", "pascal (absolute pressure)")
+    for name in ("Residual", "FilteredResidual"):
+        assert described[name] == ("PAL", "Pa", "pascal (a pressure difference)")

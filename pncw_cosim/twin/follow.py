@@ -23,6 +23,7 @@ import time
 from ..master import STOP
 from ..master.streaming import InputSource, Observer
 from .signals import DERIVATIVE_SPAN, percentile
+from .units import DIFFERENCE_PA
 
 #: how far behind the machine the twin runs [s]; its batches [base steps]
 INPUT_DELAY, BATCH_STEPS, CATCH_UP_STEPS = 0.03, 10, 100
@@ -120,8 +121,8 @@ TIMING = (
 )
 RESIDUALS = (
     ("MeasuredPressure", "Pa", "the machine's measured chamber pressure, as received"),
-    ("Residual", "Pa", "measured minus predicted chamber pressure"),
-    ("FilteredResidual", "Pa", "the residual through the first-order filter of the alarm"),
+    ("Residual", DIFFERENCE_PA, "measured minus predicted chamber pressure"),
+    ("FilteredResidual", DIFFERENCE_PA, "the residual through the alarm's first-order filter"),
     ("CounterweightFault", "bool", "the filtered residual beyond the threshold for the hold"),
 )
 

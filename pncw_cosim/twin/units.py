@@ -6,9 +6,12 @@ from __future__ import annotations
 #: the namespace of UNECE unit ids in EUInformation
 UNECE_URI = "http://www.opcfoundation.org/UA/units/un/cefact"
 
+#: the unit text of a published pressure difference (a residual): Pa, not absolute
+DIFFERENCE_PA = "Pa difference"
 #: SI unit text (as in units.json) -> (UNECE common code, display name, description)
 PUBLISHED = {
     "Pa": ("PAL", "Pa", "pascal (absolute pressure)"),
+    "Pa difference": ("PAL", "Pa", "pascal (a pressure difference)"),
     "V": ("VLT", "V", "volt"),
     "m": ("MTR", "m", "metre"),
     "N": ("NEW", "N", "newton"),
