@@ -341,7 +341,11 @@ def _add_twin_parser(sub) -> None:
     twin.add_argument("--serve", default="opc.tcp://127.0.0.1:4841", help="the twin's server")
     twin.add_argument("--no-serve", action="store_true", help="publish nothing")
     twin.add_argument("--out", type=place_argument, help="results folder")
-    twin.add_argument("--duration", type=float, help="seconds to follow (default: stop_time)")
+    twin.add_argument(
+        "--duration",
+        type=float,
+        help="seconds to follow, finite and bounded (default: 600, or until Ctrl-C)",
+    )
     twin.add_argument("--name", help="the twin's object on its server (default: the scenario)")
     twin.add_argument(
         "--threshold", type=float, default=THRESHOLD, help=f"alarm threshold [Pa] ({THRESHOLD:g})"

@@ -177,3 +177,13 @@ def test_the_residuals_units_are_pressure_differences():
     assert described["MeasuredPressure"] == ("PAL", "Pa", "pascal (absolute pressure)")
     for name in ("Residual", "FilteredResidual"):
         assert described[name] == ("PAL", "Pa", "pascal (a pressure difference)")
+
+
+def test_the_default_duration_is_many_cycles_and_stated_in_the_help(capsys):
+    from pncw_cosim.cli import main
+    from pncw_cosim.twin.run import DEFAULT_DURATION
+
+    assert DEFAULT_DURATION >= 60.0  # many passes of the 2.8 s cycle, not one
+    with pytest.raises(SystemExit):
+        main(["twin", "--help"])
+    assert f"default: {DEFAULT_DURATION:g}" in " ".join(capsys.readouterr().out.split())

@@ -31,6 +31,9 @@ from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 
 #: the twin's server unless told otherwise
 DEFAULT_SERVE = "opc.tcp://127.0.0.1:4841"
+#: how long a twin follows unless told [s] (or until Ctrl-C): many cycles; the run is
+#: recorded in memory (some 0.3 MB a second at the 1 ms step)
+DEFAULT_DURATION = 600.0
 #: the extra columns of a twin's results.csv: name, unit
 TWIN_COLUMNS = (
     ("twin.P_measured", "Pa"),
@@ -75,10 +78,10 @@ def run_twin(
     fmu_dir=None,
     say=_stderr,
 ) -> TwinRun:
-    """Follow a machine over OPC UA with a scenario's rig for duration [s] (default: the
-    scenario's stop time); returns a TwinRun. Bad input at start (the server, a node, an
-    option): TwinInputError, one line. Stopped by a signal: Interrupted, with the run so far
-    written to out (marked incomplete) and its TwinRun as ``exc.twin``."""
+    """Follow a machine over OPC UA with a scenario's rig for duration [s] (default:
+    DEFAULT_DURATION; a signal stops it sooner); returns a TwinRun. Bad input at start (the
+    server, a node, an option): TwinInputError, one line. Stopped by a signal: Interrupted,
+    with the run so far written to out (marked incomplete) and its TwinRun as ``exc.twin``."""
     check_url(opcua, "--opcua")
     if serve is not None:
         check_url(serve, "--serve")
@@ -91,7 +94,7 @@ def run_twin(
     if out is not None:
         out = check_output_folder(Path(out), "run", "--out")
     sc = _scenario(scenario, fmu_dir)
-    stop = float(duration) if duration is not None else float(sc.stop_time or 0.0)
+    stop = float(duration) if duration is not None else DEFAULT_DURATION
     if not stop > 0:
         raise TwinInputError(f"--duration {duration}: expected a positive number of seconds")
     drive = _instance(sc, "LinearMotor")
