@@ -81,6 +81,7 @@ def test_a_twin_joining_a_moving_axis_starts_its_rig_where_the_axis_rests(
     finally:
         stop.set()
         other.join(10)
+    assert messages[0].startswith(f"following {machine.url}: position ns=2;s=Z.Position")
     assert any("waiting until it is at rest" in m for m in messages), messages
     # at rest at the dwell (or, on a slow start, at the top after the pass): where the
     # machine's axis was at step 0, not the scenario's rest position whatever it is
@@ -187,3 +188,20 @@ def test_the_default_duration_is_many_cycles_and_stated_in_the_help(capsys):
     with pytest.raises(SystemExit):
         main(["twin", "--help"])
     assert f"default: {DEFAULT_DURATION:g}" in " ".join(capsys.readouterr().out.split())
+
+
+def test_progress_is_one_line_every_ten_seconds_of_the_run():
+    from types import SimpleNamespace
+
+    from pncw_cosim.twin.run import PROGRESS_S, Progress
+
+    source = SimpleNamespace(origin=1.8e9, overruns=3, due=lambda: 25.5)
+    publisher, machine = SimpleNamespace(alarm=None), SimpleNamespace(connected=True)
+    lines: list[str] = []
+    progress = Progress(source, publisher, machine, lines.append)
+    progress.started(SimpleNamespace(base_step=0.001))
+    for k in range(0, 25_001, 10):  # batches of 10 steps to 25 s
+        progress.batch(k)
+    assert PROGRESS_S == 10.0 and len(lines) == 2
+    assert lines[1].startswith("t = 20 s (machine time 2027-01-15T08:00:20.000Z)")
+    assert "5500 ms behind, 3 overruns, link up, no alarm" in lines[1]

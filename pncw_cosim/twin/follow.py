@@ -31,6 +31,8 @@ INPUT_DELAY, BATCH_STEPS, CATCH_UP_STEPS = 0.03, 10, 100
 LOOKAHEAD = 2 * DERIVATIVE_SPAN
 #: how long past the input delay a late sample is waited for [s]
 SAMPLE_WAIT = 0.2
+#: the run time [s] from which lags count even if the start-up has not caught up yet
+STARTUP_S = 2.0
 #: the longest sleep between checks for a stop request [s]
 NAP = 0.05
 
@@ -47,6 +49,7 @@ class MachineSource(InputSource):
         self.batch_period = BATCH_STEPS * h
         self.overruns, self.worst_lag, self.batches = 0, 0.0, 0
         self.behind_said = False
+        self.caught_up = False
         self._last_k = 0
         self.good: list[bool] = []  # per step: the link was up
 
@@ -66,8 +69,12 @@ class MachineSource(InputSource):
         lag = self.due() - k * self.h
         if k > self._last_k:  # a batch was computed: how late it ended
             self.batches += 1
-            self.worst_lag = max(self.worst_lag, lag)
-            if lag > self.batch_period:
+            # the start-up's catching up (from the rest seen before the FMUs' start) is not an
+            # overrun: lags count once a batch ended in time, or from STARTUP_S on
+            self.caught_up |= lag <= self.batch_period or k * self.h >= STARTUP_S
+            if self.caught_up:
+                self.worst_lag = max(self.worst_lag, lag)
+            if lag > self.batch_period and self.caught_up:
                 self.overruns += 1
                 if not self.behind_said:
                     self.behind_said = True

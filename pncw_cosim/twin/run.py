@@ -23,8 +23,9 @@ from ..master.results import (
 )
 from ..master.runner import run_scenario_object
 from ..master.scenario import resolve_scenario
+from ..master.streaming import Observer
 from .errors import TwinInputError
-from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher
+from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher, _iso
 from .link import Link, Machine, Security, check_url, cut, is_loopback
 from .server import Published, TwinServer
 from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
@@ -123,6 +124,7 @@ def run_twin(
                 published += [Published(n, u, d) for n, u, d in RESIDUALS]
             server = TwinServer(serve, name or Path(sc.path).stem, published)
             link.call(server.start(), 30.0)
+            say(f"serving the predictions at {cut(serve)} (object {cut(server.instance)})")
         link.call(machine.subscribe(), 30.0)
         link.submit(machine.follow())
         say(f"following {cut(opcua)}: {', '.join(f'{q} {cut(n)}' for q, (_, n) in nodes.items())}")
@@ -163,7 +165,8 @@ def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, al
     replaced = False  # whether out now holds this run (else an older one gets its note back)
     try:
         try:
-            result = run_scenario_object(sc, stop, source=source, observers=[publisher])
+            observers = [publisher, Progress(source, publisher, machine, say)]
+            result = run_scenario_object(sc, stop, source=source, observers=observers)
         except RunError as exc:
             if exc.result is None:
                 raise
@@ -250,6 +253,39 @@ def _default(name: str) -> float:
     from ..params import PARAMETERS_BY_NAME
 
     return PARAMETERS_BY_NAME[name].value
+
+
+#: a progress line every PROGRESS_S seconds of run time
+PROGRESS_S = 10.0
+
+
+class Progress(Observer):
+    """A line every PROGRESS_S of the run: the machine time reached, the lag, the overruns,
+    the link and the alarm."""
+
+    def __init__(self, source, publisher, machine, say, every: float = PROGRESS_S):
+        self.source, self.publisher, self.machine = source, publisher, machine
+        self.say, self.every, self._next = say, every, every
+
+    def started(self, view) -> None:
+        self.h = view.base_step
+
+    def batch(self, k: int) -> None:
+        t = k * self.h
+        if t < self._next or self.source.origin is None:
+            return
+        self._next = (math.floor(t / self.every) + 1) * self.every
+        self.say(progress_line(t, self.source, self.publisher, self.machine))
+
+
+def progress_line(t: float, source, publisher, machine) -> str:
+    lag = max(0.0, source.due() - t)
+    alarm = publisher.alarm
+    return (
+        f"t = {t:.0f} s (machine time {_iso(source.origin + t)}): {lag * 1e3:.0f} ms behind, "
+        f"{source.overruns} overruns, link {'up' if machine.connected else 'down'}, "
+        + ("CounterweightFault" if alarm else "no alarm")
+    )
 
 
 def _finish(result, source, publisher, machine) -> TwinRun:
