@@ -154,10 +154,7 @@ def run_twin(
 
 def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, alarm, rest):
     grid = max(inst.step for inst in sc.instances.values())
-    source = MachineSource(machine, drive, sc.base_step, grid, say)
-    # step 0 on the grid while the axis was at rest where the rig starts (the FMUs' start
-    # takes a while; the loop catches up from there)
-    source.origin = math.floor(rest[1] / grid) * grid
+    source = RestStartSource(machine, drive, sc.base_step, grid, say, rest=rest)
     watch = ResidualWatch(sc.base_step, *alarm) if pressure is not None else None
     publisher = Publisher(source, link, server, columns, watch, say)
     overrides = {f"{drive}.reference": 1}
@@ -213,13 +210,13 @@ def _start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float]:
     of every instance that has one (the plant's initial state, the drive's) to the axis's:
     the rig starts where the machine is, at rest. Returns that position [m] and the machine
     time [s since 1970] it was at rest."""
-    said = False
+    said, since = False, time.monotonic()
     while True:
         now = machine.clock()
         z = at_rest(machine.samples["position"], now)
         if z is not None and machine.connected:
             break
-        if not said:
+        if not said and time.monotonic() - since > 2 * REST_TIME:  # not just starting
             said = True
             say("the machine's axis is moving: waiting until it is at rest to start the rig there")
         time.sleep(poll)
@@ -253,6 +250,26 @@ def _default(name: str) -> float:
     from ..params import PARAMETERS_BY_NAME
 
     return PARAMETERS_BY_NAME[name].value
+
+
+class RestStartSource(MachineSource):
+    """The machine's axis from step 0 on, step 0 where the rig starts at rest: now (on the
+    grid) while the axis is still at rest where it was seen, else (it moved while the FMUs
+    started) the instant it was seen at rest, the loop catching up from there."""
+
+    def __init__(self, *args, rest: tuple[float, float], **kwargs):
+        super().__init__(*args, **kwargs)
+        self.rest = rest  # (position [m], machine time [s since 1970])
+
+    def advance(self, k: int, n: int) -> int:
+        if self.origin is None:
+            now = self.machine.clock()
+            still = at_rest(self.machine.samples["position"], now)
+            if still is not None and abs(still - self.rest[0]) <= REST_BAND:
+                self.origin = math.ceil(now / self.grid) * self.grid
+            else:
+                self.origin = math.floor(self.rest[1] / self.grid) * self.grid
+        return super().advance(k, n)
 
 
 #: a progress line every PROGRESS_S seconds of run time
