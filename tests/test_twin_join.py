@@ -205,3 +205,25 @@ def test_progress_is_one_line_every_ten_seconds_of_the_run():
     assert PROGRESS_S == 10.0 and len(lines) == 2
     assert lines[1].startswith("t = 20 s (machine time 2027-01-15T08:00:20.000Z)")
     assert "5500 ms behind, 3 overruns, link up, no alarm" in lines[1]
+
+
+def test_the_start_ups_lag_is_no_overrun_a_later_one_is():
+    from types import SimpleNamespace
+
+    from pncw_cosim.twin.follow import MachineSource
+
+    now = [0.0]
+    machine = SimpleNamespace(connected=False, clock=lambda: now[0])
+    messages: list[str] = []
+    source = MachineSource(machine, "drive", 0.001, 0.01, messages.append, delay=0.0)
+    source.origin = 0.0
+    now[0] = 0.3  # the first batch ends 0.29 s late: warming up
+    source.advance(0, 3000)
+    source.advance(10, 3000)
+    assert source.overruns == 0 and not messages
+    now[0] = 2.5  # 1.5 s behind at t = 1 s: after the start-up, still catching up
+    source.advance(1000, 3000)
+    assert source.overruns == 0
+    now[0] = 3.0  # from STARTUP_S on, a lag is an overrun
+    source.advance(2100, 3000)
+    assert source.overruns == 1 and "behind the machine" in messages[0]
