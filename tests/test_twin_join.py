@@ -227,3 +227,20 @@ def test_the_start_ups_lag_is_no_overrun_a_later_one_is():
     now[0] = 3.0  # from STARTUP_S on, a lag is an overrun
     source.advance(2100, 3000)
     assert source.overruns == 1 and "behind the machine" in messages[0]
+
+
+def test_ctrl_c_while_waiting_for_the_axis_at_rest_ends_the_wait():
+    from types import SimpleNamespace
+
+    from pncw_cosim.master import STOP
+    from pncw_cosim.twin.run import _start_at_rest
+
+    position = Samples()
+    for i in range(100):
+        position.add(0.002 * i, 0.1 + 0.001 * i)  # moving
+    machine = SimpleNamespace(samples={"position": position}, clock=lambda: 0.2, connected=True)
+    STOP.signal = 2
+    try:
+        assert _start_at_rest(SimpleNamespace(instances={}), machine, print) is None
+    finally:
+        STOP.signal = None

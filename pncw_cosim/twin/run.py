@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..master import RunError, prepare_scenario
+from ..master import STOP, RunError, prepare_scenario
 from ..master.results import (
     check_output_folder,
     mark_superseded,
@@ -205,17 +205,19 @@ def at_rest(position, now: float) -> float | None:
     return newest if all(abs(v - newest) <= REST_BAND for v in recent) else None
 
 
-def _start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float]:
+def _start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float] | None:
     """Wait until the machine's axis is at rest (saying so once), then set the rest position
     of every instance that has one (the plant's initial state, the drive's) to the axis's:
     the rig starts where the machine is, at rest. Returns that position [m] and the machine
-    time [s since 1970] it was at rest."""
+    time [s since 1970] it was at rest; None when a signal stopped the wait."""
     said, since = False, time.monotonic()
     while True:
         now = machine.clock()
         z = at_rest(machine.samples["position"], now)
         if z is not None and machine.connected:
             break
+        if STOP.signal is not None:  # Ctrl-C while waiting: the loop stops before step 0
+            return None
         if not said and time.monotonic() - since > 2 * REST_TIME:  # not just starting
             said = True
             say("the machine's axis is moving: waiting until it is at rest to start the rig there")
@@ -257,12 +259,12 @@ class RestStartSource(MachineSource):
     grid) while the axis is still at rest where it was seen, else (it moved while the FMUs
     started) the instant it was seen at rest, the loop catching up from there."""
 
-    def __init__(self, *args, rest: tuple[float, float], **kwargs):
+    def __init__(self, *args, rest: tuple[float, float] | None, **kwargs):
         super().__init__(*args, **kwargs)
         self.rest = rest  # (position [m], machine time [s since 1970])
 
     def advance(self, k: int, n: int) -> int:
-        if self.origin is None:
+        if self.origin is None and self.rest is not None:
             now = self.machine.clock()
             still = at_rest(self.machine.samples["position"], now)
             if still is not None and abs(still - self.rest[0]) <= REST_BAND:
