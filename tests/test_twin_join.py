@@ -18,7 +18,8 @@ from test_twin import Machine, cycle  # noqa: F401  (the stand-in machine's fixt
 
 from pncw_cosim.twin import run_twin
 from pncw_cosim.twin.playback import node_id
-from pncw_cosim.twin.run import REST_TIME, TwinRun, at_rest, count_link, summary_line
+from pncw_cosim.twin.rest import REST_TIME, at_rest
+from pncw_cosim.twin.run import TwinRun, count_link, summary_line
 from pncw_cosim.twin.signals import Samples
 
 #: the drilling cycle's dwell at the bottom of the feed [s from the pass's start], z [m]
@@ -193,7 +194,7 @@ def test_the_default_duration_is_many_cycles_and_stated_in_the_help(capsys):
 def test_progress_is_one_line_every_ten_seconds_of_the_run():
     from types import SimpleNamespace
 
-    from pncw_cosim.twin.run import PROGRESS_S, Progress
+    from pncw_cosim.twin.progress import PROGRESS_S, Progress
 
     source = SimpleNamespace(origin=1.8e9, overruns=3, due=lambda: 25.5)
     publisher, machine = SimpleNamespace(alarm=None), SimpleNamespace(connected=True)
@@ -233,7 +234,7 @@ def test_ctrl_c_while_waiting_for_the_axis_at_rest_ends_the_wait():
     from types import SimpleNamespace
 
     from pncw_cosim.master import STOP
-    from pncw_cosim.twin.run import _start_at_rest
+    from pncw_cosim.twin.rest import start_at_rest
 
     position = Samples()
     for i in range(100):
@@ -241,6 +242,6 @@ def test_ctrl_c_while_waiting_for_the_axis_at_rest_ends_the_wait():
     machine = SimpleNamespace(samples={"position": position}, clock=lambda: 0.2, connected=True)
     STOP.signal = 2
     try:
-        assert _start_at_rest(SimpleNamespace(instances={}), machine, print) is None
+        assert start_at_rest(SimpleNamespace(instances={}), machine, print) is None
     finally:
         STOP.signal = None

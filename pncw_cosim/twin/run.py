@@ -4,17 +4,15 @@ marked incomplete)."""
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import math
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..master import STOP, RunError, prepare_scenario
+from ..master import RunError, prepare_scenario
 from ..master.results import (
     check_output_folder,
     mark_superseded,
@@ -23,10 +21,11 @@ from ..master.results import (
 )
 from ..master.runner import run_scenario_object
 from ..master.scenario import resolve_scenario
-from ..master.streaming import Observer
 from .errors import TwinInputError
-from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher, _iso
+from .follow import PREDICTIONS, RESIDUALS, TIMING, Publisher
 from .link import Link, Machine, Security, check_url, cut, is_loopback
+from .progress import Progress
+from .rest import RestStartSource, start_at_rest
 from .server import Published, TwinServer
 from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 
@@ -128,7 +127,7 @@ def run_twin(
         link.call(machine.subscribe(), 30.0)
         link.submit(machine.follow())
         say(f"following {cut(opcua)}: {', '.join(f'{q} {cut(n)}' for q, (_, n) in nodes.items())}")
-        rest = _start_at_rest(sc, machine, say)
+        rest = start_at_rest(sc, machine, say)
         return _run(
             sc,
             stop,
@@ -183,128 +182,6 @@ def _run(sc, stop, machine, link, server, drive, columns, pressure, out, say, al
             with contextlib.suppress(OSError):
                 unmark_superseded(out, previous)
     return twin
-
-
-#: the axis is at rest when its position has stayed within REST_BAND [m] for REST_TIME [s]
-REST_BAND, REST_TIME = 1e-5, 0.1
-#: the parameter of an FMU's rest (initial) position, the ones below it that must stay below
-REST_PARAMETER, BELOW_REST = "z_top", ("z_bottom",)
-
-
-def at_rest(position, now: float) -> float | None:
-    """The position [m] if the axis has been at rest for REST_TIME before machine time now
-    (its samples within REST_BAND of the newest; no sample in that time: at rest), else None."""
-    with position.lock:
-        if not position.times:
-            return None
-        newest = position.values[-1]
-        start = bisect.bisect_left(position.times, now - REST_TIME)
-        recent = position.values[max(start - 1, 0) :]  # the one held at the window's start too
-        if position.times[0] > now - REST_TIME:  # too short a history to tell
-            return None
-    return newest if all(abs(v - newest) <= REST_BAND for v in recent) else None
-
-
-def _start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float] | None:
-    """Wait until the machine's axis is at rest (saying so once), then set the rest position
-    of every instance that has one (the plant's initial state, the drive's) to the axis's:
-    the rig starts where the machine is, at rest. Returns that position [m] and the machine
-    time [s since 1970] it was at rest; None when a signal stopped the wait."""
-    said, since = False, time.monotonic()
-    while True:
-        now = machine.clock()
-        z = at_rest(machine.samples["position"], now)
-        if z is not None and machine.connected:
-            break
-        if STOP.signal is not None:  # Ctrl-C while waiting: the loop stops before step 0
-            return None
-        if not said and time.monotonic() - since > 2 * REST_TIME:  # not just starting
-            said = True
-            say("the machine's axis is moving: waiting until it is at rest to start the rig there")
-        time.sleep(poll)
-    for inst in sc.instances.values():
-        names = _parameter_names(sc, inst)
-        if REST_PARAMETER not in names:
-            continue
-        rest = inst.parameters.get(REST_PARAMETER, _default(REST_PARAMETER))
-        stroke = inst.parameters.get("L", _default("L"))
-        if not 0.0 <= z <= stroke:
-            raise TwinInputError(
-                f"--position: the machine's axis at rest at z = {z:.6g} m, outside the rig "
-                f"{inst.name}'s stroke (0 to {stroke:g} m, its rest position {rest:g} m); "
-                "expected the axis within the stroke"
-            )
-        inst.parameters[REST_PARAMETER] = z
-        for name in BELOW_REST:
-            below = inst.parameters.get(name, _default(name))
-            if name in names and below >= z:
-                inst.parameters[name] = z / 2
-    if said:
-        say(f"the axis at rest at z = {z:.6g} m: the rig starts there")
-    return z, now
-
-
-def _parameter_names(sc, inst) -> set:
-    return {n for n, v in inst.variables.items() if v.causality == "parameter"}
-
-
-def _default(name: str) -> float:
-    from ..params import PARAMETERS_BY_NAME
-
-    return PARAMETERS_BY_NAME[name].value
-
-
-class RestStartSource(MachineSource):
-    """The machine's axis from step 0 on, step 0 where the rig starts at rest: now (on the
-    grid) while the axis is still at rest where it was seen, else (it moved while the FMUs
-    started) the instant it was seen at rest, the loop catching up from there."""
-
-    def __init__(self, *args, rest: tuple[float, float] | None, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.rest = rest  # (position [m], machine time [s since 1970])
-
-    def advance(self, k: int, n: int) -> int:
-        if self.origin is None and self.rest is not None:
-            now = self.machine.clock()
-            still = at_rest(self.machine.samples["position"], now)
-            if still is not None and abs(still - self.rest[0]) <= REST_BAND:
-                self.origin = math.ceil(now / self.grid) * self.grid
-            else:
-                self.origin = math.floor(self.rest[1] / self.grid) * self.grid
-        return super().advance(k, n)
-
-
-#: a progress line every PROGRESS_S seconds of run time
-PROGRESS_S = 10.0
-
-
-class Progress(Observer):
-    """A line every PROGRESS_S of the run: the machine time reached, the lag, the overruns,
-    the link and the alarm."""
-
-    def __init__(self, source, publisher, machine, say, every: float = PROGRESS_S):
-        self.source, self.publisher, self.machine = source, publisher, machine
-        self.say, self.every, self._next = say, every, every
-
-    def started(self, view) -> None:
-        self.h = view.base_step
-
-    def batch(self, k: int) -> None:
-        t = k * self.h
-        if t < self._next or self.source.origin is None:
-            return
-        self._next = (math.floor(t / self.every) + 1) * self.every
-        self.say(progress_line(t, self.source, self.publisher, self.machine))
-
-
-def progress_line(t: float, source, publisher, machine) -> str:
-    lag = max(0.0, source.due() - t)
-    alarm = publisher.alarm
-    return (
-        f"t = {t:.0f} s (machine time {_iso(source.origin + t)}): {lag * 1e3:.0f} ms behind, "
-        f"{source.overruns} overruns, link {'up' if machine.connected else 'down'}, "
-        + ("CounterweightFault" if alarm else "no alarm")
-    )
 
 
 def _finish(result, source, publisher, machine) -> TwinRun:
