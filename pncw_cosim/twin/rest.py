@@ -38,7 +38,7 @@ def start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float] |
     of every instance that has one (the plant's initial state, the drive's) to the axis's:
     the rig starts where the machine is, at rest. Returns that position [m] and the machine
     time [s since 1970] it was at rest; None when a signal stopped the wait."""
-    said, since = False, time.monotonic()
+    said, since, since_machine = False, time.monotonic(), machine.clock()
     while True:
         now = machine.clock()
         z = at_rest(machine.samples["position"], now)
@@ -46,7 +46,8 @@ def start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float] |
             break
         if STOP.signal is not None:  # Ctrl-C while waiting: the loop stops before step 0
             return None
-        if not said and time.monotonic() - since > 2 * REST_TIME:  # not just starting
+        moving = machine.samples["position"].newest > since_machine  # seen, and not still
+        if not said and moving and time.monotonic() - since > 2 * REST_TIME:
             said = True
             say("the machine's axis is moving: waiting until it is at rest to start the rig there")
         time.sleep(poll)
