@@ -32,7 +32,7 @@ from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 #: the twin's server unless told otherwise
 DEFAULT_SERVE = "opc.tcp://127.0.0.1:4841"
 #: how long a twin follows unless told [s] (or until Ctrl-C): many cycles; the run is
-#: recorded in memory (some 0.3 MB a second at the 1 ms step)
+#: recorded in memory (the loop's log of 25 outputs alone 0.2 MB a second at the 1 ms step)
 DEFAULT_DURATION = 600.0
 #: the extra columns of a twin's results.csv: name, unit
 TWIN_COLUMNS = (
