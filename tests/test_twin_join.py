@@ -222,11 +222,8 @@ def test_the_start_ups_lag_is_no_overrun_a_later_one_is():
     source.advance(0, 3000)
     source.advance(10, 3000)
     assert source.overruns == 0 and not messages
-    now[0] = 2.5  # 1.5 s behind at t = 1 s: after the start-up, still catching up
-    source.advance(1000, 3000)
-    assert source.overruns == 0
-    now[0] = 3.0  # from STARTUP_S on, a lag is an overrun
-    source.advance(2100, 3000)
+    now[0] = 1.0  # from WARM_UP_S on, a lag is an overrun
+    source.advance(600, 3000)
     assert source.overruns == 1 and "behind the machine" in messages[0]
 
 

@@ -31,9 +31,8 @@ INPUT_DELAY, BATCH_STEPS, CATCH_UP_STEPS = 0.03, 10, 100
 LOOKAHEAD = 2 * DERIVATIVE_SPAN
 #: how long past the input delay a late sample is waited for [s]
 SAMPLE_WAIT = 0.2
-#: the start-up [s of run time]: lags count from the first batch in time after WARM_UP_S,
-#: from STARTUP_S at the latest
-WARM_UP_S, STARTUP_S = 0.5, 2.0
+#: the start-up [s of run time]: lags count from WARM_UP_S on
+WARM_UP_S = 0.5
 #: the longest sleep between checks for a stop request [s]
 NAP = 0.05
 
@@ -70,11 +69,8 @@ class MachineSource(InputSource):
         lag = self.due() - k * self.h
         if k > self._last_k:  # a batch was computed: how late it ended
             self.batches += 1
-            # the start-up (the first batches' warming up, a catching up from the rest seen
-            # before the FMUs' start) is no overrun: lags count once a batch after WARM_UP_S
-            # ended in time, or from STARTUP_S on
-            t = k * self.h
-            self.caught_up |= (t >= WARM_UP_S and lag <= self.batch_period) or t >= STARTUP_S
+            # the first batches' warming up is no overrun: lags count from WARM_UP_S on
+            self.caught_up |= k * self.h >= WARM_UP_S
             if self.caught_up:
                 self.worst_lag = max(self.worst_lag, lag)
             if lag > self.batch_period and self.caught_up:

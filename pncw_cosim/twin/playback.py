@@ -139,8 +139,11 @@ class Playback:
         duration = float(self.t[-1])
         while True:
             await asyncio.sleep(PERIOD / 2)
+            # looked at during a pass too: a follower's subscription made again during a pass
+            # (a reconnection) is no new follower after it
+            new = self._new_subscription()
             if self.pass_start is None:
-                if self._new_subscription():
+                if new:
                     self.start_pass()
                 continue
             due = np.searchsorted(self.t, time.time() - self.pass_start, side="right")

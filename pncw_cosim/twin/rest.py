@@ -17,6 +17,8 @@ from .follow import MachineSource
 REST_BAND, REST_TIME = 1e-5, 0.1
 #: the parameter of an FMU's rest (initial) position, the ones below it that must stay below
 REST_PARAMETER, BELOW_REST = "z_top", ("z_bottom",)
+#: how long the first position sample is waited for [s] (a server may send none at rest)
+NO_SAMPLE_S = 1.0
 
 
 def at_rest(position, now: float) -> float | None:
@@ -37,7 +39,8 @@ def start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float] |
     """Wait until the machine's axis is at rest (saying so once), then set the rest position
     of every instance that has one (the plant's initial state, the drive's) to the axis's:
     the rig starts where the machine is, at rest. Returns that position [m] and the machine
-    time [s since 1970] it was at rest; None when a signal stopped the wait."""
+    time [s since 1970] it was at rest; None (the scenario's rest position kept) when a signal
+    stopped the wait or no sample came in NO_SAMPLE_S."""
     said, since, since_machine = False, time.monotonic(), machine.clock()
     while True:
         now = machine.clock()
@@ -45,6 +48,12 @@ def start_at_rest(sc, machine, say, poll: float = 0.01) -> tuple[float, float] |
         if z is not None and machine.connected:
             break
         if STOP.signal is not None:  # Ctrl-C while waiting: the loop stops before step 0
+            return None
+        if not machine.samples["position"].times and time.monotonic() - since > NO_SAMPLE_S:
+            say(
+                f"no position sample from the machine in {NO_SAMPLE_S:g} s (a server that sends "
+                "none until the axis moves): the rig starts at the scenario's rest position"
+            )
             return None
         moving = machine.samples["position"].newest > since_machine  # seen, and not still
         if not said and moving and time.monotonic() - since > 2 * REST_TIME:
