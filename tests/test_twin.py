@@ -310,7 +310,7 @@ def test_sigint_writes_the_run_and_a_stalled_process_counts_overruns(machine, fm
         deadline = time.time() + 60
         while len(machine.passes) <= before and time.time() < deadline:  # it has subscribed
             time.sleep(0.05)
-        time.sleep(max(1.0, machine.passes[-1] + 0.5 - time.time()))  # its loop runs
+        time.sleep(max(1.0, machine.passes[-1] + 1.0 - time.time()))  # its loop runs
         proc.send_signal(signal.SIGSTOP)  # slowed on purpose: the wall clock goes on
         time.sleep(0.4)
         proc.send_signal(signal.SIGCONT)

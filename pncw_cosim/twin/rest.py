@@ -18,7 +18,7 @@ REST_BAND, REST_TIME = 1e-5, 0.1
 #: the parameter of an FMU's rest (initial) position, the ones below it that must stay below
 REST_PARAMETER, BELOW_REST = "z_top", ("z_bottom",)
 #: how long the first position sample is waited for [s] (a server may send none at rest)
-NO_SAMPLE_S = 1.0
+NO_SAMPLE_S = 0.5
 
 
 def at_rest(position, now: float) -> float | None:
