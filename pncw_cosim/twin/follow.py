@@ -24,6 +24,7 @@ import time
 from ..master import STOP
 from ..master.streaming import InputSource, Observer
 from .signals import DERIVATIVE_SPAN, STALE, Latencies
+from .units import DIFFERENCE_PA
 
 #: how far behind the machine the twin runs [s]; its batches [base steps]
 INPUT_DELAY, BATCH_STEPS, CATCH_UP_STEPS = 0.03, 10, 100
@@ -31,6 +32,8 @@ INPUT_DELAY, BATCH_STEPS, CATCH_UP_STEPS = 0.03, 10, 100
 LOOKAHEAD = 2 * DERIVATIVE_SPAN
 #: how long past the input delay a late sample is waited for [s]
 SAMPLE_WAIT = 0.2
+#: the start-up [s of run time]: lags count from WARM_UP_S on
+WARM_UP_S = 0.5
 #: the longest sleep between checks for a stop request [s]
 NAP = 0.05
 
@@ -47,6 +50,7 @@ class MachineSource(InputSource):
         self.batch_period = BATCH_STEPS * h
         self.overruns, self.worst_lag, self.batches = 0, 0.0, 0
         self.behind_said = False
+        self.caught_up = False
         self._last_k = 0
         self.good: list[bool] = []  # per step: the link up, the inputs usable
         self.stale_said: set[str] = set()
@@ -67,8 +71,11 @@ class MachineSource(InputSource):
         lag = self.due() - k * self.h
         if k > self._last_k:  # a batch was computed: how late it ended
             self.batches += 1
-            self.worst_lag = max(self.worst_lag, lag)
-            if lag > self.batch_period:
+            # the first batches' warming up is no overrun: lags count from WARM_UP_S on
+            self.caught_up |= k * self.h >= WARM_UP_S
+            if self.caught_up:
+                self.worst_lag = max(self.worst_lag, lag)
+            if lag > self.batch_period and self.caught_up:
                 self.overruns += 1
                 if not self.behind_said:
                     self.behind_said = True
@@ -141,8 +148,8 @@ TIMING = (
 )
 RESIDUALS = (
     ("MeasuredPressure", "Pa", "the machine's measured chamber pressure, as received"),
-    ("Residual", "Pa", "measured minus predicted chamber pressure"),
-    ("FilteredResidual", "Pa", "the residual through the first-order filter of the alarm"),
+    ("Residual", DIFFERENCE_PA, "measured minus predicted chamber pressure"),
+    ("FilteredResidual", DIFFERENCE_PA, "the residual through the alarm's first-order filter"),
     ("CounterweightFault", "bool", "the filtered residual beyond the threshold for the hold"),
 )
 

@@ -5,6 +5,7 @@ marked incomplete)."""
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -13,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from ..master import STOP, RunError, prepare_scenario
-from ..master.experiment import summary_of
 from ..master.results import (
     check_output_folder,
     mark_superseded,
@@ -24,8 +24,10 @@ from ..master.runner import run_scenario_object
 from ..master.scenario import resolve_scenario
 from .checks import check_alarm, check_duration, check_node_id
 from .errors import TwinInputError
-from .follow import PREDICTIONS, RESIDUALS, TIMING, MachineSource, Publisher
+from .follow import PREDICTIONS, RESIDUALS, TIMING, Publisher
 from .link import Link, Machine, Security, check_url, cut, is_loopback
+from .progress import Progress
+from .rest import RestStartSource, start_at_rest
 from .server import Published, TwinServer
 from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 
@@ -33,6 +35,9 @@ from .signals import HOLD, TAU, THRESHOLD, ResidualWatch
 FIRST_SAMPLE_WAIT = 3.0
 #: the twin's server unless told otherwise
 DEFAULT_SERVE = "opc.tcp://127.0.0.1:4841"
+#: how long a twin follows unless told [s] (or until Ctrl-C): many cycles; the run is
+#: recorded in memory (the loop's log of 25 outputs alone 0.2 MB a second at the 1 ms step)
+DEFAULT_DURATION = 600.0
 #: the extra columns of a twin's results.csv: name, unit
 TWIN_COLUMNS = (
     ("twin.P_measured", "Pa"),
@@ -51,6 +56,7 @@ class TwinRun:
     alarm: dict | None = None
     link: dict = field(default_factory=dict)
     written: Path | None = None
+    origin: float | None = None  # machine time of step 0 [s since 1970]
 
 
 def _stderr(message: str) -> None:
@@ -76,10 +82,10 @@ def run_twin(
     fmu_dir=None,
     say=_stderr,
 ) -> TwinRun:
-    """Follow a machine over OPC UA with a scenario's rig for duration [s] (default: the
-    scenario's stop time); returns a TwinRun. Bad input at start (the server, a node, an
-    option): TwinInputError, one line. Stopped by a signal: Interrupted, with the run so far
-    written to out (marked incomplete) and its TwinRun as ``exc.twin``."""
+    """Follow a machine over OPC UA with a scenario's rig for duration [s] (default:
+    DEFAULT_DURATION; a signal stops it sooner); returns a TwinRun. Bad input at start (the
+    server, a node, an option): TwinInputError, one line. Stopped by a signal: Interrupted,
+    with the run so far written to out (marked incomplete) and its TwinRun as ``exc.twin``."""
     check_url(opcua, "--opcua")
     if duration is not None:
         duration = check_duration(duration)
@@ -103,7 +109,7 @@ def run_twin(
     if out is not None:
         out = check_output_folder(Path(out), "run", "--out")
     sc = _scenario(scenario, fmu_dir)
-    stop = duration if duration is not None else check_duration(float(sc.stop_time or 0.0))
+    stop = duration if duration is not None else DEFAULT_DURATION
     drive = _instance(sc, "LinearMotor")
     columns = _prediction_columns(sc)
     nodes = {"position": ("--position", position)}
@@ -130,10 +136,13 @@ def run_twin(
                 published += [Published(n, u, d) for n, u, d in RESIDUALS]
             server = TwinServer(serve, name or Path(sc.path).stem, published)
             server_link.call(server.start(), 30.0, interruptible=True)
+            say(f"serving the predictions at {cut(serve)} (object {cut(server.instance)})")
         link.call(machine.open(), 30.0, interruptible=True)
         link.call(machine.subscribe(), 30.0, interruptible=True)
         _first_position(machine, position)
         link.submit(machine.follow())
+        say(f"following {cut(opcua)}: {', '.join(f'{q} {cut(n)}' for q, (_, n) in nodes.items())}")
+        rest = start_at_rest(sc, machine, say)
         return _run(
             sc,
             stop,
@@ -146,6 +155,7 @@ def run_twin(
             out,
             say,
             (threshold, hold, tau),
+            rest,
         )
     finally:
         if server is not None and hasattr(server, "server"):
@@ -174,9 +184,9 @@ def _first_position(machine, node: str) -> None:
         )
 
 
-def _run(sc, stop, machine, server_link, server, drive, columns, pressure, out, say, alarm):
+def _run(sc, stop, machine, server_link, server, drive, columns, pressure, out, say, alarm, rest):
     grid = max(inst.step for inst in sc.instances.values())
-    source = MachineSource(machine, drive, sc.base_step, grid, say)
+    source = RestStartSource(machine, drive, sc.base_step, grid, say, rest=rest)
     watch = ResidualWatch(sc.base_step, *alarm) if pressure is not None else None
     publisher = Publisher(source, server_link, server, columns, watch, say)
     overrides = {f"{drive}.reference": 1}
@@ -184,17 +194,20 @@ def _run(sc, stop, machine, server_link, server, drive, columns, pressure, out, 
     replaced = False  # whether out now holds this run (else an older one gets its note back)
     try:
         try:
-            result = run_scenario_object(sc, stop, source=source, observers=[publisher])
+            observers = [publisher, Progress(source, publisher, machine, say)]
+            result = run_scenario_object(sc, stop, source=source, observers=observers)
         except RunError as exc:
             if exc.result is None:
                 raise
             exc.twin = twin = _finish(exc.result, source, publisher, machine)
             if out is not None:
+                count_link(twin, machine)
                 twin.written = write_results(exc.result, out, False, str(exc), overrides)
                 exc.written, replaced = twin.written, twin.written == out
             raise
         twin = _finish(result, source, publisher, machine)
         if out is not None:
+            count_link(twin, machine)
             twin.written = write_results(result, out, plots=False, overrides=overrides)
             replaced = twin.written == out
     finally:
@@ -206,6 +219,7 @@ def _run(sc, stop, machine, server_link, server, drive, columns, pressure, out, 
 
 def _finish(result, source, publisher, machine) -> TwinRun:
     """The twin's columns and summary entries added to the recorded run."""
+    _drop_unfinished_row(result)
     rows = len(result.t)
     if publisher.watch is not None and hasattr(publisher, "log"):  # (else failed at start)
         for (column, unit), key in zip(TWIN_COLUMNS, publisher.log, strict=True):
@@ -222,10 +236,7 @@ def _finish(result, source, publisher, machine) -> TwinRun:
     if flags and len(flags) < rows:
         good[len(flags) :] = flags[-1]
     result.columns["twin.input_good"], result.units["twin.input_good"] = good, "1"
-    try:
-        result.metrics = summary_of(result)
-    except Exception:  # a motion without strokes the metrics can cut
-        result.metrics = {}
+    result.metrics = None  # the offline cycle's stroke windows mean nothing on a machine's time
     timing = publisher.timing()
     twin = TwinRun(
         result,
@@ -241,22 +252,69 @@ def _finish(result, source, publisher, machine) -> TwinRun:
             "policy_when_behind": "catch up: every step computed, published late",
         },
         alarm=publisher.alarm,
-        link={
-            "losses": machine.losses,
-            "reconnections": machine.reconnections,
-            "rejected_samples": {q: dict(s.rejected) for q, s in machine.samples.items()},
-            "steps_without_usable_pressure": publisher.watch.blind if publisher.watch else 0,
-        },
+        link={"steps_without_usable_pressure": publisher.watch.blind if publisher.watch else 0},
+        origin=source.origin,
     )
-    result.extra = {
-        "twin": {
-            "origin_machine_time_s": source.origin,
-            "timing": twin.timing,
-            "alarm": twin.alarm,
-            "link": twin.link,
-        }
-    }
+    count_link(twin, machine)
     return twin
+
+
+def summary_line(twin: TwinRun) -> str:
+    """The run's figures in one line (a figure without samples: n/a)."""
+    timing = twin.timing
+
+    def ms(key: str) -> str:
+        value = timing.get(key)
+        return "n/a" if value is None or not math.isfinite(value) else f"{value * 1e3:.1f} ms"
+
+    alarm = f"CounterweightFault at t = {twin.alarm['t_s']:.3f} s" if twin.alarm else "no alarm"
+    link = twin.link
+    return (
+        f"twin: {timing['overruns']} overruns in {timing['batches']} batches, worst lag "
+        f"{ms('worst_lag_s')}, latency p50 {ms('latency_p50_s')}, p99 {ms('latency_p99_s')}; "
+        f"link lost {link['losses']} times, back {link['reconnections']}; {alarm}"
+    )
+
+
+def count_link(twin: TwinRun, machine) -> None:
+    """The link's losses and reconnections so far into the TwinRun and its summary (again
+    just before writing: a loss after the run's end counts too)."""
+    twin.link.update(
+        losses=machine.losses,
+        reconnections=machine.reconnections,
+        rejected_samples={q: dict(s.rejected) for q, s in machine.samples.items()},
+    )
+    twin.result.extra = {
+        "twin": _json_safe(
+            {
+                "origin_machine_time_s": twin.origin,
+                "timing": twin.timing,
+                "alarm": twin.alarm,
+                "link": twin.link,
+            }
+        )
+    }
+
+
+def _json_safe(value):
+    """NaN (a figure without samples, e.g. no latency without a server) as None: null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    return value
+
+
+def _drop_unfinished_row(result) -> None:
+    """An interrupted run's last row holds NaN for the instances whose outputs of a step are
+    recorded one row later (read before they step): that row is dropped, every row kept has
+    all its values."""
+    if result.complete or len(result.t) < 2:
+        return
+    if not any(np.isnan(column[-1]) for column in result.columns.values()):
+        return
+    result.t = result.t[:-1]
+    result.columns = {name: column[:-1] for name, column in result.columns.items()}
 
 
 def _scenario(path, fmu_dir):
