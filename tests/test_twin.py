@@ -306,18 +306,29 @@ def test_sigint_writes_the_run_and_a_stalled_process_counts_overruns(machine, fm
         "--fmu-dir",
         str(fmu_dir),
     )
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    reader.start()
     try:
         deadline = time.time() + 60
         while len(machine.passes) <= before and time.time() < deadline:  # it has subscribed
             time.sleep(0.05)
         time.sleep(max(1.0, machine.passes[-1] + 1.0 - time.time()))  # its loop runs
+        waiting = any("waiting until it is at rest" in m for m in lines)
+        while waiting and time.time() < deadline:  # (a twin that joined a moving axis)
+            if any("the rig starts there" in m for m in lines):
+                time.sleep(0.5)  # its loop runs from that rest
+                break
+            time.sleep(0.05)
         proc.send_signal(signal.SIGSTOP)  # slowed on purpose: the wall clock goes on
         time.sleep(0.4)
         proc.send_signal(signal.SIGCONT)
         time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
-        err = proc.stderr.read()
-        assert proc.wait(60) == 130, err
+        status = proc.wait(60)
+        reader.join(10)
+        err = "".join(lines)
+        assert status == 130, err
     finally:
         if proc.poll() is None:
             proc.kill()

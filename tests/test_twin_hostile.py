@@ -288,3 +288,49 @@ def test_the_twins_server_refuses_a_taken_port_in_one_line():
                 link.call(server.start())
         finally:
             link.close()
+
+
+class _Value:
+    """A data change's DataValue as asyncua hands it over."""
+
+    def __init__(self, stamp: float):
+        from asyncua import ua
+
+        self.StatusCode = ua.StatusCode()
+        self.SourceTimestamp = datetime.datetime.fromtimestamp(stamp, datetime.UTC)
+        self.ServerTimestamp = None
+
+
+def _feed(lead: float, n: int, hostile_at: int | None = None):
+    """n position samples stamped lead [s] ahead of a machine clock read as ours, one of
+    them (hostile_at) a year ahead: the samples, the clock corrections said."""
+    from types import SimpleNamespace
+
+    from pncw_cosim.twin.link import _Handler
+    from pncw_cosim.twin.signals import Samples
+
+    samples, said, offset = Samples(1.0, -0.05, 0.25), [], [0.0]
+
+    def correct(by):
+        offset[0] += by
+        said.append(by)
+
+    handler = _Handler({"z": ("position", samples)}, lambda: offset[0], set(), print, correct)
+    for k in range(n):
+        stamp = time.time() + lead + (3.15e7 if k == hostile_at else 0.0)
+        data = SimpleNamespace(monitored_item=SimpleNamespace(Value=_Value(stamp)))
+        handler.datachange_notification(SimpleNamespace(nodeid="z"), 0.1, data)
+    return samples, said
+
+
+def test_a_machine_clock_lagging_its_samples_is_corrected_by_the_samples():
+    samples, said = _feed(lead=5.0, n=100)  # CurrentTime read 5 s stale (a loaded server)
+    assert len(said) == 1 and 4.9 < said[0] < 5.1
+    assert samples.good and samples.rejected.get("stamped ahead of the machine's clock") == 31
+
+
+def test_one_sample_a_year_ahead_or_a_clock_an_hour_off_moves_no_clock():
+    samples, said = _feed(lead=0.0, n=100, hostile_at=50)
+    assert said == [] and samples.rejected == {"stamped ahead of the machine's clock": 1}
+    samples, said = _feed(lead=3600.0, n=100)  # beyond LEAD_MAX: refused, not followed
+    assert said == [] and samples.rejected["stamped ahead of the machine's clock"] == 100

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import calendar
+import collections
 import concurrent.futures
 import contextlib
 import datetime
@@ -57,6 +58,10 @@ RANGES = {
 NAP = 0.1
 #: the server clock node (Server_ServerStatus_CurrentTime)
 CURRENT_TIME = 2258
+#: a CurrentTime that lags the samples' stamps (servers update it once a second): corrected
+#: when each of this many samples in a row leads it by LEAD_MIN to LEAD_MAX [s] (see
+#: _Handler._clock_behind); a correction of LEAD_SAID or more is said
+LEAD_SAMPLES, LEAD_MIN, LEAD_MAX, LEAD_SAID = 32, 0.02, 60.0, 1.0
 #: the largest offset of the machine's clock from ours the twin accepts [s]
 MAX_OFFSET = 86400.0
 
@@ -155,9 +160,12 @@ class _Handler:
     """Data changes to samples, on the machine's clock; the first rejected sample of each
     signal and reason said once (the rest counted by the samples)."""
 
-    def __init__(self, signals: dict, offset, said: set, say):
-        # nodeid -> (quantity, Samples); offset() [s]; said: (quantity, reason) already said
+    def __init__(self, signals: dict, offset, said: set, say, correct=None):
+        # nodeid -> (quantity, Samples); offset() [s]; said: (quantity, reason) already said;
+        # correct(lead): the machine's clock found behind its own samples by lead [s]
         self.signals, self.offset, self.said, self.say = signals, offset, said, say
+        self.correct = correct
+        self.leads: collections.deque = collections.deque(maxlen=LEAD_SAMPLES)
 
     def datachange_notification(self, node, val, data) -> None:
         value = data.monitored_item.Value
@@ -170,6 +178,8 @@ class _Handler:
             at = epoch(value.SourceTimestamp) or epoch(value.ServerTimestamp)
         except (OverflowError, ValueError, OSError):
             at = math.nan
+        if at is not None and math.isfinite(at) and self.correct is not None:
+            now += self._clock_behind(at - now)
         reason = samples.add(now if at is None else at, val, now)
         if reason is not None and (quantity, reason) not in self.said:
             self.said.add((quantity, reason))
@@ -179,6 +189,20 @@ class _Handler:
                 "near the machine's clock): the last usable value held, outputs Uncertain, "
                 "rejections counted"
             )
+
+    def _clock_behind(self, lead: float) -> float:
+        """The correction [s] of a machine clock read from a CurrentTime that lags (servers
+        update it once a second, a loaded one later): when each of the last LEAD_SAMPLES
+        samples is stamped at least LEAD_MIN ahead of it (at most LEAD_MAX: a clock hours
+        off stays refused), the clock moves by the smallest lead; one sample stamped
+        ahead alone moves nothing."""
+        self.leads.append(lead)
+        smallest = min(self.leads)
+        if len(self.leads) < LEAD_SAMPLES or not LEAD_MIN <= smallest <= LEAD_MAX:
+            return 0.0
+        self.leads.clear()
+        self.correct(smallest)
+        return smallest
 
     def status_change_notification(self, status) -> None:
         pass
@@ -194,6 +218,7 @@ class Machine:
         self.said: set = set()  # (quantity, reason) of rejected samples said
         self.connected = False
         self.offset = 0.0  # machine clock minus ours [s]
+        self.clock_corrections, self.clock_said = 0, False
         self.losses, self.reconnections = 0, 0
         self._client = None
         self._stopping = False
@@ -201,6 +226,16 @@ class Machine:
     def clock(self) -> float:
         """Now on the machine's clock [s since 1970]."""
         return time.time() + self.offset
+
+    def _behind(self, lead: float) -> None:
+        self.offset += lead
+        self.clock_corrections += 1
+        if lead >= LEAD_SAID and not self.clock_said:
+            self.clock_said = True
+            self.say(
+                f"the machine's clock read {lead:.3f} s behind its samples' stamps: the twin "
+                "follows the samples' clock"
+            )
 
     async def open(self) -> None:
         """Connect, check every node, read the machine's clock: TwinInputError (one line)
@@ -351,7 +386,7 @@ class Machine:
 
     async def _subscribe(self, client, resolved: dict) -> None:
         signals = {node.nodeid: (q, self.samples[q]) for q, node in resolved.items()}
-        handler = _Handler(signals, lambda: self.offset, self.said, self.say)
+        handler = _Handler(signals, lambda: self.offset, self.said, self.say, self._behind)
         subscription = await client.create_subscription(PUBLISHING_MS, handler)
         await subscription.subscribe_data_change(
             list(resolved.values()), queuesize=QUEUE, sampling_interval=0.0
