@@ -256,78 +256,60 @@ def source_identity(bundle: Path | None = None) -> bytes:
     return b"\0".join(parts)
 
 
-@cache
-def runtime_binary() -> bytes:
-    """The runtime compiled for this machine (once per process)."""
+def _compiled(what: str, name: str, arguments: list[str]) -> bytes:
+    """A shared object compiled with the system C compiler from arguments (sources, flags,
+    libraries), stripped: its bytes; RuntimeError naming ``what`` when it fails."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc or gcc) found: build with --runtime pythonfmu")
-    with tempfile.TemporaryDirectory(prefix="pncw_runtime_") as tmp:
-        target = Path(tmp) / "runtime.so"
-        command = [
-            cc,
-            "-O2",
-            "-std=gnu11",
-            "-Wall",
-            "-Wextra",
-            "-Wno-format-truncation",
-            "-shared",
-            "-fPIC",
-            "-I",
-            str(fmi_headers()),
-            "-I",
-            str(RUNTIME),
-            "-fvisibility=hidden",  # exported: fmi2* and pncw_runtime_shared only
-            f"-Wl,-soname,{SONAME}",
-            *(
-                str(RUNTIME / name)
-                for name in C_SOURCES
-                if name.endswith(".c") and name not in ("bundled.c", KEYS_SHIM)
-            ),
-        ]
-        headers = python_headers()
-        if headers is not None and can_bundle():
-            command += [str(RUNTIME / "bundled.c"), "-I", str(headers)]
-        else:
-            command += ["-DPNCW_NO_BUNDLED_PYTHON"]
-        # -z defs: no Python symbol is referenced at link time; -z nodelete: hosts that
-        # dlclose the binary at every fmi2FreeInstance must not unload a running runtime
-        command += ["-ldl", "-lpthread", "-Wl,-z,defs", "-Wl,-z,nodelete", "-o", str(target)]
+    with tempfile.TemporaryDirectory(prefix="pncw_cc_") as tmp:
+        target = Path(tmp) / name
+        common = ["-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"]
+        command = [cc, *common, "-shared", "-fPIC", *arguments, "-o", str(target)]
         proc = subprocess.run(command, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise RuntimeError(f"compiling the native runtime failed: {proc.stderr[-2000:]}")
+            raise RuntimeError(f"compiling {what} failed: {proc.stderr[-2000:]}")
         _strip(target)
         return target.read_bytes()
+
+
+@cache
+def runtime_binary() -> bytes:
+    """The runtime compiled for this machine (once per process)."""
+    arguments = [
+        "-I",
+        str(fmi_headers()),
+        "-I",
+        str(RUNTIME),
+        "-fvisibility=hidden",  # exported: fmi2* and pncw_runtime_shared only
+        f"-Wl,-soname,{SONAME}",
+        *(
+            str(RUNTIME / name)
+            for name in C_SOURCES
+            if name.endswith(".c") and name not in ("bundled.c", KEYS_SHIM)
+        ),
+    ]
+    headers = python_headers()
+    if headers is not None and can_bundle():
+        arguments += [str(RUNTIME / "bundled.c"), "-I", str(headers)]
+    else:
+        arguments += ["-DPNCW_NO_BUNDLED_PYTHON"]
+    # -z defs: no Python symbol is referenced at link time; -z nodelete: hosts that
+    # dlclose the binary at every fmi2FreeInstance must not unload a running runtime
+    arguments += ["-ldl", "-lpthread", "-Wl,-z,defs", "-Wl,-z,nodelete"]
+    return _compiled("the native runtime", "runtime.so", arguments)
 
 
 @cache
 def keys_shim_binary() -> bytes:
     """The keys library (runtime/keys_shim.c) compiled for this machine (once per process)."""
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler (cc or gcc) found: build with --runtime pythonfmu")
-    with tempfile.TemporaryDirectory(prefix="pncw_keys_") as tmp:
-        target = Path(tmp) / KEYS_LIBRARY
-        command = [
-            cc,
-            "-O2",
-            "-std=gnu11",
-            "-Wall",
-            "-Wextra",
-            "-shared",
-            "-fPIC",
-            "-fvisibility=hidden",  # exported: pthread_key_*, pthread_create, the configure
-            str(RUNTIME / KEYS_SHIM),
-            "-ldl",
-            "-Wl,-z,defs",
-            "-o",
-            str(target),
-        ]
-        proc = subprocess.run(command, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the keys library failed: {proc.stderr[-2000:]}")
-        _strip(target)
-        return target.read_bytes()
+    arguments = [
+        "-fvisibility=hidden",  # exported: pthread_key_*, pthread_create, the configure
+        str(RUNTIME / KEYS_SHIM),
+        "-ldl",
+        "-Wl,-z,defs",
+    ]
+    return _compiled("the keys library", KEYS_LIBRARY, arguments)
 
 
 def _strip(path: Path) -> None:
