@@ -24,15 +24,20 @@ import time
 import numpy as np
 
 from .link import Link, stamp_of
-from .units import UNECE_URI, unit_id
+from .units import ACCEPTED, SI_UNIT, UNECE_URI, unit_id
 
 NAMESPACE = "urn:pncw-cosim:machine"
-#: node name, unit code, display name
+NODE_NAMES = {
+    "position": "Z.Position",
+    "velocity": "Z.Velocity",
+    "acceleration": "Z.Acceleration",
+    "pressure": "Counterweight.Pressure",
+}
+#: quantity -> node name, unit code, display name: each in its SI unit (the code the twin
+#: accepts with factor 1)
 SIGNALS = {
-    "position": ("Z.Position", "MTR", "m"),
-    "velocity": ("Z.Velocity", "MTS", "m/s"),
-    "acceleration": ("Z.Acceleration", "MSK", "m/s2"),
-    "pressure": ("Counterweight.Pressure", "PAL", "Pa"),
+    q: (name, next(c for c, f in ACCEPTED[q].items() if f == 1.0), SI_UNIT[q])
+    for q, name in NODE_NAMES.items()
 }
 #: seconds from the first subscription to the start of a pass
 LEAD = 2.0
