@@ -63,9 +63,34 @@ STARTUP_PACKAGES = ("encodings",)
 NOT_CARRIED = ("_hashlib",)
 
 
+#: the runtime's C for win64: the platform layer on Win32 in place of POSIX's, no keys library
+#: (a Windows process has one C runtime for host and interpreter)
+WIN64_C_SOURCES = tuple(
+    "platform_win32.c" if name == "platform_posix.c" else name
+    for name in C_SOURCES
+    if name != KEYS_SHIM
+)
+WIN64_COMPILER = "x86_64-w64-mingw32-gcc"
+
+
 def compiler() -> str | None:
     """The system C compiler (cc or gcc), or None."""
     return shutil.which("cc") or shutil.which("gcc")
+
+
+def win64_compiler() -> str | None:
+    """mingw-w64's cross compiler for win64 (Debian: gcc-mingw-w64-x86-64), or None."""
+    return shutil.which(WIN64_COMPILER)
+
+
+def win64_problem() -> str | None:
+    """Why the runtime cannot be compiled for win64 here (one line), or None."""
+    if win64_compiler() is None:
+        return f"no mingw-w64 cross compiler ({WIN64_COMPILER}) found"
+    missing = [name for name in WIN64_C_SOURCES if not (RUNTIME / name).is_file()]
+    if missing:
+        return f"the runtime has no Win32 sources yet (runtime/{missing[0]} missing)"
+    return None
 
 
 def fmi_headers() -> Path:
@@ -310,6 +335,54 @@ def keys_shim_binary() -> bytes:
         "-Wl,-z,defs",
     ]
     return _compiled("the keys library", KEYS_LIBRARY, arguments)
+
+
+@cache
+def win64_runtime_binary() -> bytes:
+    """The runtime cross-compiled for win64 (once per process): statically linked libgcc
+    and winpthreads (no MinGW DLL at run time), stripped, reproducible: no link timestamp
+    (--no-insert-timestamp), a fixed image base (not one hashed from the output path), no
+    build folder in the binary."""
+    problem = win64_problem()
+    if problem is not None:
+        raise RuntimeError(f"cannot compile the runtime for win64: {problem}")
+    with tempfile.TemporaryDirectory(prefix="pncw_mingw_") as tmp:
+        target = Path(tmp) / "runtime.dll"
+        command = [
+            str(win64_compiler()),
+            "-O2",
+            "-std=gnu11",
+            "-Wall",
+            "-Wextra",
+            "-Wno-format-truncation",
+            "-shared",
+            f"-ffile-prefix-map={RUNTIME}=runtime",
+            "-I",
+            str(fmi_headers()),
+            "-I",
+            str(RUNTIME),
+            *(str(RUNTIME / name) for name in WIN64_C_SOURCES if name.endswith(".c")),
+            "-static-libgcc",
+            "-static",
+            "-lpthread",
+            "-Wl,--no-insert-timestamp",
+            "-Wl,--disable-auto-image-base",
+            "-s",
+            "-o",
+            str(target),
+        ]
+        proc = subprocess.run(command, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the runtime for win64 failed: {proc.stderr[-2000:]}")
+        return target.read_bytes()
+
+
+def win64_identity() -> bytes:
+    """What the win64 binary is made of, for the build's content hash: its sources."""
+    return b"\0".join(
+        (RUNTIME / name).read_bytes() if (RUNTIME / name).is_file() else name.encode()
+        for name in WIN64_C_SOURCES
+    )
 
 
 def _strip(path: Path) -> None:
