@@ -339,41 +339,32 @@ def keys_shim_binary() -> bytes:
 
 @cache
 def win64_runtime_binary() -> bytes:
-    """The runtime cross-compiled for win64 (once per process): statically linked libgcc
-    and winpthreads (no MinGW DLL at run time), stripped, reproducible: no link timestamp
-    (--no-insert-timestamp), a fixed image base (not one hashed from the output path), no
-    build folder in the binary."""
+    """The runtime cross-compiled for win64 (once per process)."""
     problem = win64_problem()
     if problem is not None:
         raise RuntimeError(f"cannot compile the runtime for win64: {problem}")
+    sources = [RUNTIME / name for name in WIN64_C_SOURCES if name.endswith(".c")]
+    return win64_compiled("the runtime for win64", sources, [fmi_headers(), RUNTIME])
+
+
+def win64_compiled(what: str, sources: list[Path], includes: list[Path]) -> bytes:
+    """A DLL cross-compiled from sources with mingw-w64: libgcc and winpthreads linked
+    statically (no MinGW DLL at run time), stripped, reproducible: no link timestamp
+    (--no-insert-timestamp), a fixed image base (not one hashed from the output path), no
+    source folder in it. RuntimeError naming ``what`` when it fails."""
+    compiler = win64_compiler()
+    if compiler is None:
+        raise RuntimeError(f"cannot compile {what}: no {WIN64_COMPILER} found")
     with tempfile.TemporaryDirectory(prefix="pncw_mingw_") as tmp:
         target = Path(tmp) / "runtime.dll"
-        command = [
-            str(win64_compiler()),
-            "-O2",
-            "-std=gnu11",
-            "-Wall",
-            "-Wextra",
-            "-Wno-format-truncation",
-            "-shared",
-            f"-ffile-prefix-map={RUNTIME}=runtime",
-            "-I",
-            str(fmi_headers()),
-            "-I",
-            str(RUNTIME),
-            *(str(RUNTIME / name) for name in WIN64_C_SOURCES if name.endswith(".c")),
-            "-static-libgcc",
-            "-static",
-            "-lpthread",
-            "-Wl,--no-insert-timestamp",
-            "-Wl,--disable-auto-image-base",
-            "-s",
-            "-o",
-            str(target),
-        ]
-        proc = subprocess.run(command, capture_output=True, text=True)
+        command = [compiler, "-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"]
+        command += ["-shared", *(f"-ffile-prefix-map={p.parent}=." for p in sources[:1])]
+        command += [f"-I{folder}" for folder in includes] + [str(p) for p in sources]
+        command += ["-static-libgcc", "-static", "-lpthread"]
+        command += ["-Wl,--no-insert-timestamp", "-Wl,--disable-auto-image-base", "-s"]
+        proc = subprocess.run([*command, "-o", str(target)], capture_output=True, text=True)
         if proc.returncode != 0:
-            raise RuntimeError(f"compiling the runtime for win64 failed: {proc.stderr[-2000:]}")
+            raise RuntimeError(f"compiling {what} failed: {proc.stderr[-2000:]}")
         return target.read_bytes()
 
 

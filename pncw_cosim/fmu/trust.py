@@ -15,11 +15,9 @@ docs/security.md.
 from __future__ import annotations
 
 import atexit
-import grp
 import hashlib
 import json
 import os
-import pwd
 import shutil
 import stat
 import tempfile
@@ -64,6 +62,9 @@ def privacy_problem(path: Path, owners: tuple[int, ...] | None = None) -> str | 
 def _own_group(gid: int) -> bool:
     """Whether gid is this user's private group (named after the user, no other members:
     the umask 002 convention), whose write permission lets nobody else in."""
+    import grp  # POSIX only: imported here, so that the build imports on Windows
+    import pwd
+
     try:
         user, group = pwd.getpwuid(os.getuid()).pw_name, grp.getgrgid(gid)
     except KeyError:
