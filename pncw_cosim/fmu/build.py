@@ -135,8 +135,10 @@ def platforms_argument(text: str) -> tuple[str, ...]:
 
 
 def default_runtime() -> str:
-    """native wherever a C compiler is found, else pythonfmu's binaries."""
-    return "native" if native_build.compiler() is not None else "pythonfmu"
+    """native on Linux wherever a C compiler is found (the linux64 half is made from the
+    build machine's toolchain), else pythonfmu's binaries."""
+    native = sys.platform.startswith("linux") and native_build.compiler() is not None
+    return "native" if native else "pythonfmu"
 
 
 def embedded_files() -> list[Path]:
