@@ -420,86 +420,90 @@ def _imports_of(code: dict, package: str) -> set[str]:
     return found
 
 
+#: marshal's one-byte objects: NULL, None, False, True, Ellipsis, StopIteration
+_CONSTANTS = {ord("0"): None, ord("N"): None, ord("F"): False, ord("T"): True}
+_CONSTANTS |= {ord("."): ..., ord("S"): StopIteration}
+
+
 class _Marshal:
     """Just enough of marshal's format (version 4, as 3.13 writes it) to read code objects'
     bytecode, constants and names."""
 
     def __init__(self, data: bytes):
         self.data, self.at, self.refs = data, 0, []
+        self.readers = {
+            ord("i"): self._int,
+            ord("l"): self._long,
+            ord("g"): lambda: self.take(8),
+            ord("y"): lambda: self.take(16),
+            ord("s"): lambda: self.take(self._int()),
+            ord(")"): lambda: tuple([self.read() for _ in range(self.take(1)[0])]),
+            ord("{"): self._dict,
+            ord("c"): self._code,
+        }
+        for kind in "auAt":
+            self.readers[ord(kind)] = self._text
+        for kind in "zZ":
+            self.readers[ord(kind)] = lambda: self.take(self.take(1)[0]).decode("latin-1")
+        for kind in "([<>":
+            self.readers[ord(kind)] = lambda: tuple([self.read() for _ in range(self._int())])
 
     def take(self, count: int) -> bytes:
-        chunk = self.data[self.at : self.at + count]
-        if len(chunk) != count:
+        at = self.at
+        self.at = at + count
+        if self.at > len(self.data):
             raise BundleUnusable("a truncated .pyc in python313.zip")
-        self.at += count
-        return chunk
+        return self.data[at : self.at]
 
-    def long(self) -> int:
-        return int.from_bytes(self.take(4), "little", signed=True)
-
-    def read(self):
-        code = self.take(1)[0]
-        kind, ref = chr(code & 0x7F), code & 0x80
-        if kind == "r":
-            return self.refs[self.long()]
-        slot = len(self.refs)
-        if ref:
-            self.refs.append(None)
-        value = self._value(kind)
-        if ref:
-            self.refs[slot] = value
+    def _int(self) -> int:
+        value = int.from_bytes(self.data[self.at : self.at + 4], "little", signed=True)
+        self.at += 4
         return value
 
-    def _value(self, kind: str):
-        simple = {"0": None, "N": None, "F": False, "T": True, ".": ..., "S": StopIteration}
-        if kind in simple:
-            return simple[kind]
-        if kind == "i":
-            return self.long()
-        if kind == "l":
-            digits = self.long()
-            value = sum(
-                int.from_bytes(self.take(2), "little") << (15 * i) for i in range(abs(digits))
-            )
-            return -value if digits < 0 else value
-        if kind == "g":
-            return self.take(8)
-        if kind == "y":
-            return self.take(16)
-        if kind in "sauAt":
-            data = self.take(self.long())
-            return data if kind == "s" else data.decode("utf-8", "surrogatepass")
-        if kind in "zZ":
-            return self.take(self.take(1)[0]).decode("latin-1")
-        if kind == ")":
-            return tuple(self.read() for _ in range(self.take(1)[0]))
-        if kind in "([<>":
-            items = [self.read() for _ in range(self.long())]
-            return tuple(items) if kind == "(" else items
-        if kind == "{":
-            while self.read_pair():
-                pass
-            return {}
-        if kind == "c":
-            return self._code()
-        raise BundleUnusable(f"a .pyc in python313.zip holds marshal type {kind!r} not read here")
+    def read(self):
+        code = self.data[self.at]
+        self.at += 1
+        kind = code & 0x7F
+        if kind == 0x72:  # "r": a reference to an object read before
+            return self.refs[self._int()]
+        if kind in _CONSTANTS:
+            return _CONSTANTS[kind]
+        reader = self.readers.get(kind)
+        if reader is None:
+            raise BundleUnusable(f"a .pyc in python313.zip holds marshal type {chr(kind)!r}")
+        if not code & 0x80:
+            return reader()
+        slot = len(self.refs)
+        self.refs.append(None)
+        self.refs[slot] = value = reader()
+        return value
 
-    def read_pair(self) -> bool:
-        if self.data[self.at] == ord("0"):
-            self.at += 1
-            return False
-        self.read()
-        self.read()
-        return True
+    def _text(self) -> str:
+        return self.take(self._int()).decode("utf-8", "surrogatepass")
+
+    def _long(self) -> int:
+        digits = self._int()
+        chunk = self.take(2 * abs(digits))
+        value = sum(
+            int.from_bytes(chunk[2 * i : 2 * i + 2], "little") << (15 * i)
+            for i in range(abs(digits))
+        )
+        return -value if digits < 0 else value
+
+    def _dict(self) -> dict:
+        while self.data[self.at] != ord("0"):
+            self.read()
+            self.read()
+        self.at += 1
+        return {}
 
     def _code(self) -> dict:
-        for _ in range(4):  # argcount, posonlyargcount, kwonlyargcount, stacksize
-            self.long()
-        code = {"flags": self.long()}
+        self.at += 16  # argcount, posonlyargcount, kwonlyargcount, stacksize
+        code = {"flags": self._int()}
         code |= {"code": self.read(), "consts": self.read(), "names": self.read()}
         for _ in range(5):  # localsplusnames, localspluskinds, filename, name, qualname
             self.read()
-        self.long()  # firstlineno
+        self.at += 4  # firstlineno
         self.read()  # linetable
         self.read()  # exceptiontable
         return code
