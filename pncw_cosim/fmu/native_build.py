@@ -38,6 +38,8 @@ C_SOURCES = (
     "slave_bridge.c",
     "interpreter.c",
     "platform_posix.c",
+    "interpreter_win32.c",
+    "platform_win32.c",
     "bundled.c",
     "keys_shim.c",
     "contract.h",
@@ -47,6 +49,9 @@ C_SOURCES = (
     "python_api.h",
     "glibc_compat.h",
 )
+#: the sources of one platform's runtime only (the other .c files serve both)
+WIN32_SOURCES = ("interpreter_win32.c", "platform_win32.c")
+POSIX_SOURCES = ("interpreter.c", "platform_posix.c", "bundled.c", "keys_shim.c")
 #: the bundled interpreter's pthread keys handed to the host's libc (its own small library,
 #: first in the interpreter's namespace): its source and its name in resources/python
 KEYS_SHIM = "keys_shim.c"
@@ -286,7 +291,7 @@ def runtime_binary() -> bytes:
         *(
             str(RUNTIME / name)
             for name in C_SOURCES
-            if name.endswith(".c") and name not in ("bundled.c", KEYS_SHIM)
+            if name.endswith(".c") and name not in ("bundled.c", KEYS_SHIM, *WIN32_SOURCES)
         ),
     ]
     headers = python_headers()
@@ -298,6 +303,57 @@ def runtime_binary() -> bytes:
     # dlclose the binary at every fmi2FreeInstance must not unload a running runtime
     arguments += ["-ldl", "-lpthread", "-Wl,-z,defs", "-Wl,-z,nodelete"]
     return _compiled("the native runtime", "runtime.so", arguments)
+
+
+#: the mingw-w64 cross compiler of the win64 runtime
+WIN64_COMPILER = "x86_64-w64-mingw32-gcc"
+
+
+def win64_runtime_command(cc: str, target: Path) -> list[str]:
+    """The command that cross-compiles the runtime into the win64 DLL at target: the fmi2*
+    functions exported (fmi2Functions.h's dllexport), only system DLLs imported (libgcc and
+    winpthreads linked statically), Windows 10 API, stripped, neither a link time stamp nor
+    an image base derived from the path (the bytes depend on the sources only)."""
+    sources = [
+        str(RUNTIME / name)
+        for name in C_SOURCES
+        if name.endswith(".c") and name not in POSIX_SOURCES
+    ]
+    return [
+        cc,
+        *("-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"),
+        "-Wno-cast-function-type",  # GetProcAddress's FARPROC cast to each function's type
+        "-shared",
+        "-D_WIN32_WINNT=0x0A00",
+        "-I",
+        str(fmi_headers()),
+        "-I",
+        str(RUNTIME),
+        *sources,
+        "-static-libgcc",
+        "-static",
+        "-lpthread",
+        "-Wl,--no-insert-timestamp",
+        "-Wl,--disable-auto-image-base",  # else a base from the output path's hash
+        "-s",
+        "-o",
+        str(target),
+    ]
+
+
+@cache
+def win64_runtime_binary() -> bytes:
+    """The runtime cross-compiled for win64 (binaries/win64/<modelIdentifier>.dll), once per
+    process; RuntimeError when the cross compiler is missing or fails."""
+    cc = shutil.which(WIN64_COMPILER)
+    if cc is None:
+        raise RuntimeError(f"no mingw-w64 cross compiler ({WIN64_COMPILER}) found")
+    with tempfile.TemporaryDirectory(prefix="pncw_cc_") as tmp:
+        target = Path(tmp) / "runtime.dll"
+        proc = subprocess.run(win64_runtime_command(cc, target), capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the win64 runtime failed: {proc.stderr[-2000:]}")
+        return target.read_bytes()
 
 
 @cache

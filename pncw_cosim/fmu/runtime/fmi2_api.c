@@ -15,7 +15,6 @@
  * GIL released.
  */
 #define _GNU_SOURCE
-#include <dlfcn.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,6 +23,7 @@
 #include "fmi2Functions.h"
 #include "glibc_compat.h"
 #include "interpreter.h"
+#include "platform.h"
 #include "slave_bridge.h"
 
 #define MAX_CATEGORIES  1024        /* fmi2SetDebugLogging: more categories than any FMU has */
@@ -51,46 +51,13 @@ const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
-/* fmuResourceLocation as a path: file:/, file:// and file:/// URIs, every %XX decoded. */
-static char *resource_path(const char *uri) {
-    if (!uri) return NULL;
-    const char *path = uri;
-    if (!strncmp(path, "file:", 5)) {
-        path += 5;
-        if (!strncmp(path, "//", 2)) {
-            path += 2;
-            if (!strncmp(path, "localhost/", 10))
-                path += 9;
-            else if (*path != '/')
-                return NULL; /* a remote host */
-        }
-    }
-    char *out = malloc(strlen(path) + 1);
-    if (!out) return NULL;
-    size_t n = 0;
-    for (const char *p = path; *p; p++) {
-        unsigned int byte;
-        if (p[0] == '%' && p[1] && p[2] && sscanf(p + 1, "%2x", &byte) == 1) {
-            out[n++] = (char)byte;
-            p += 2;
-        } else {
-            out[n++] = *p;
-        }
-    }
-    while (n > 1 && out[n - 1] == '/') n--;
-    out[n] = '\0';
-    return out;
-}
+/* fmuResourceLocation as a path (platform.h). */
+static char *resource_path(const char *uri) { return pncw_resource_path(uri); }
 
 /* The model identifier: the binary's own file name without its extension. */
 static void model_identifier(char *identifier, size_t size) {
-    Dl_info self;
-    identifier[0] = '\0';
-    if (dladdr((void *)fmi2Instantiate, &self) && self.dli_fname) {
-        const char *base = strrchr(self.dli_fname, '/');
-        snprintf(identifier, size, "%s", base ? base + 1 : self.dli_fname);
-        identifier[strcspn(identifier, ".")] = '\0';
-    }
+    pncw_binary_name((void *)fmi2Instantiate, identifier, size);
+    identifier[strcspn(identifier, ".")] = '\0';
 }
 
 /* Whether the arguments of fmi2Instantiate can make an instance (else logged). */

@@ -1,11 +1,19 @@
-/* What the runtime needs of the operating system, behind one small interface (POSIX here,
- * platform_posix.c; the win64 port adds platform_win32.c): loading libraries into a
- * namespace of their own, files in memory, private folders, process liveness. */
+/* What the runtime needs of the operating system, behind one small interface (POSIX:
+ * platform_posix.c; Windows: platform_win32.c): loading libraries into a namespace of their
+ * own, files in memory, private folders, process liveness, the FMU's own files. Paths are
+ * UTF-8 everywhere (Windows: converted to UTF-16 at each system call). Where a facility has
+ * no meaning on a platform it answers "not usable here" with the reason. */
 #ifndef PNCW_PLATFORM_H
 #define PNCW_PLATFORM_H
 
 #include <stddef.h>
 #include <sys/types.h>
+
+#ifdef _WIN32
+#include <limits.h>
+#undef PATH_MAX
+#define PATH_MAX 4096 /* UTF-8 bytes: MAX_PATH's 260 UTF-16 units need up to 780 */
+#endif
 
 #define PNCW_WHY           512                /* room for one reason */
 #define PNCW_MAX_FILE      ((off_t)256 << 20) /* no file of an interpreter is larger */
@@ -82,5 +90,16 @@ int pncw_open_regular(const char *path, off_t *size, char *why, size_t why_size)
  * segment inside the file: a truncated one would crash the process when touched); else 0
  * with one line in why naming the file. */
 int pncw_library_whole(const char *path, char *why, size_t why_size);
+
+/* --- the FMU's own files ------------------------------------------------------------------- */
+
+/* fmuResourceLocation as a local path (malloc'd; NULL for no URI or a remote host): file:/,
+ * file:// and file:/// URIs and plain paths, every %XX decoded, no trailing separator. On
+ * Windows also file:///C:/... -> C:\... and file://host/share/... -> \\host\share\...
+ * (backslashes: the Windows loader's altered search path needs them). */
+char *pncw_resource_path(const char *uri);
+
+/* The file name (without its folder) of the binary holding address, in name; "" if unknown. */
+void pncw_binary_name(const void *address, char *name, size_t size);
 
 #endif

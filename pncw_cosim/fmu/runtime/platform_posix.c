@@ -604,3 +604,44 @@ int pncw_reclaim(const char *root, const char *prefix) {
     closedir(dir);
     return removed;
 }
+
+/* --- the FMU's own files ------------------------------------------------------------------- */
+
+char *pncw_resource_path(const char *uri) {
+    if (!uri) return NULL;
+    const char *path = uri;
+    if (!strncmp(path, "file:", 5)) {
+        path += 5;
+        if (!strncmp(path, "//", 2)) {
+            path += 2;
+            if (!strncmp(path, "localhost/", 10))
+                path += 9;
+            else if (*path != '/')
+                return NULL; /* a remote host */
+        }
+    }
+    char *out = malloc(strlen(path) + 1);
+    if (!out) return NULL;
+    size_t n = 0;
+    for (const char *p = path; *p; p++) {
+        unsigned int byte;
+        if (p[0] == '%' && p[1] && p[2] && sscanf(p + 1, "%2x", &byte) == 1) {
+            out[n++] = (char)byte;
+            p += 2;
+        } else {
+            out[n++] = *p;
+        }
+    }
+    while (n > 1 && out[n - 1] == '/') n--;
+    out[n] = '\0';
+    return out;
+}
+
+void pncw_binary_name(const void *address, char *name, size_t size) {
+    Dl_info self;
+    name[0] = '\0';
+    if (dladdr(address, &self) && self.dli_fname) {
+        const char *base = strrchr(self.dli_fname, '/');
+        snprintf(name, size, "%s", base ? base + 1 : self.dli_fname);
+    }
+}
