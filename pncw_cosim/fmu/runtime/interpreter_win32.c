@@ -205,35 +205,60 @@ static int images_whole(const char *folder, char *why, size_t why_size) {
     return ok;
 }
 
-/* Set an int flag of the legacy configuration (still read by Py_InitializeEx in 3.13). */
-static void set_flag(HMODULE handle, const char *name, int value) {
-    int *flag = (int *)SYMBOL(handle, name);
-    if (flag) *flag = value;
+/* Py_InitializeFromConfig's result: PyStatus, a public struct of the same layout in 3.8-3.13. */
+typedef struct {
+    int type; /* 0: OK */
+    const char *func;
+    const char *err_msg;
+    int exitcode;
+} StartStatus;
+
+#define CONFIG_ROOM 16384 /* more than any version's PyConfig (about 600 bytes in 3.13) */
+#define PTH_FILE    "python313._pth"
+#define PTH_TEXT    BUNDLED_ZIP "\r\n.\r\n" /* sys.path: the zip, the folder of the .pyd */
+/* no bytecode written into the FMU; a line printed is a line out (no Py_Finalize flushes) */
+#define AFTER_START                                                   \
+    "import sys\n"                                                    \
+    "sys.dont_write_bytecode = True\n"                                \
+    "for stream in (sys.stdout, sys.stderr):\n"                       \
+    "    getattr(stream, 'reconfigure', lambda **_: None)(line_buffering=True)\n" \
+    "del stream\n"
+
+/* Write the interpreter's path file into a private copy (whatever the FMU carried). */
+static int write_path_file(const char *folder) {
+    char path[PATH_MAX];
+    snprintf(path, sizeof path, "%s\\%s", folder, PTH_FILE);
+    wchar_t *w = wide(path);
+    FILE *file = w ? _wfopen(w, L"wb") : NULL;
+    free(w);
+    int ok = file && fwrite(PTH_TEXT, 1, sizeof PTH_TEXT - 1, file) == sizeof PTH_TEXT - 1;
+    if (file && fclose(file) != 0) ok = 0;
+    return ok;
 }
 
 /* Start the carried interpreter whose files are in folder: USABLE, 0 when the place does
- * not serve (why), or UNUSABLE (the interpreter is unusable: S.why). */
+ * not serve (why), or UNUSABLE (the interpreter is unusable: S.why).
+ *
+ * The isolated configuration (no environment, no user site, no signal handlers) and the path
+ * file beside python313.dll (its whole sys.path; no site) make it private to the FMUs. The
+ * configuration stays opaque here: the embeddable distribution carries no headers, and
+ * Py_InitializeFromConfig answers a failure with a status where Py_InitializeEx would end
+ * the host's process. */
 static int start_in(const char *folder, char *why, size_t why_size) {
-    char library[PATH_MAX], zip[PATH_MAX], path[2 * PATH_MAX + 2];
+    char library[PATH_MAX], zip[PATH_MAX], pth[PATH_MAX];
     snprintf(library, sizeof library, "%s\\%s", folder, BUNDLED_LIBRARY);
     snprintf(zip, sizeof zip, "%s\\%s", folder, BUNDLED_ZIP);
+    snprintf(pth, sizeof pth, "%s\\%s", folder, PTH_FILE);
     if (!images_whole(folder, why, why_size)) return 0;
     off_t size = 0;
     int fd = pncw_open_regular(zip, &size, why, why_size);
+    if (fd >= 0) _close(fd), fd = pncw_open_regular(pth, &size, why, why_size);
     if (fd < 0) return 0;
     _close(fd);
-    snprintf(path, sizeof path, "%s;%s", zip, folder);
-    static wchar_t *home, *search; /* kept: the interpreter may read them at any time */
     wchar_t *wide_library = wide(library);
-    free(home), free(search);
-    home = wide(folder), search = wide(path);
-    if (!wide_library || !home || !search) {
-        free(wide_library);
-        snprintf(why, why_size, "%s: not a UTF-8 path", folder);
-        return 0;
-    }
     /* its dependencies (vcruntime140.dll, python3.dll) from its own folder first */
-    HMODULE handle = LoadLibraryExW(wide_library, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+    HMODULE handle =
+        wide_library ? LoadLibraryExW(wide_library, NULL, LOAD_WITH_ALTERED_SEARCH_PATH) : NULL;
     DWORD error = GetLastError();
     free(wide_library);
     if (!handle) {
@@ -242,28 +267,34 @@ static int start_in(const char *folder, char *why, size_t why_size) {
         return 0;
     }
     if (use_interpreter(handle, "bundled") != USABLE) return UNUSABLE;
-    set_flag(handle, "Py_IsolatedFlag", 1); /* no environment, no user site, safe path */
-    set_flag(handle, "Py_IgnoreEnvironmentFlag", 1);
-    set_flag(handle, "Py_NoUserSiteDirectory", 1);
-    set_flag(handle, "Py_NoSiteFlag", 1);
-    set_flag(handle, "Py_DontWriteBytecodeFlag", 1);
-    set_flag(handle, "Py_UnbufferedStdioFlag", 1); /* nothing waits for a Py_Finalize */
-    void (*set_home)(const wchar_t *) = (void (*)(const wchar_t *))SYMBOL(handle, "Py_SetPythonHome");
-    void (*set_path)(const wchar_t *) = (void (*)(const wchar_t *))SYMBOL(handle, "Py_SetPath");
-    void (*initialize)(int) = (void (*)(int))SYMBOL(handle, "Py_InitializeEx");
-    if (!set_home || !set_path || !initialize) {
-        snprintf(S.why, sizeof S.why,
-                 "the bundled Python has no Py_SetPythonHome, Py_SetPath or Py_InitializeEx");
+    void (*init)(void *) = (void (*)(void *))SYMBOL(handle, "PyConfig_InitIsolatedConfig");
+    StartStatus (*start)(const void *) =
+        (StartStatus(*)(const void *))SYMBOL(handle, "Py_InitializeFromConfig");
+    void (*clear)(void *) = (void (*)(void *))SYMBOL(handle, "PyConfig_Clear");
+    int (*run)(const char *, void *) =
+        (int (*)(const char *, void *))SYMBOL(handle, "PyRun_SimpleStringFlags");
+    if (!init || !start || !clear || !run) {
+        snprintf(S.why, sizeof S.why, "the bundled Python has no PyConfig_InitIsolatedConfig, "
+                                      "Py_InitializeFromConfig, PyConfig_Clear or PyRun_SimpleStringFlags");
         return UNUSABLE;
     }
-    set_home(home);
-    set_path(search); /* the whole sys.path: the zip, and the folder of the .pyd modules */
-    initialize(0);    /* 0: the host's signal handlers stay */
-    if (!P.Py_IsInitialized()) {
-        snprintf(S.why, sizeof S.why, "the bundled Python did not start");
+    static _Alignas(16) unsigned char config[CONFIG_ROOM]; /* under the process lock */
+    memset(config, 0, sizeof config);
+    init(config);
+    StartStatus status = start(config);
+    clear(config);
+    if (status.type != 0 || !P.Py_IsInitialized()) {
+        snprintf(S.why, sizeof S.why, "starting the bundled Python failed%s%s: %s",
+                 status.func ? " at " : "", status.func ? status.func : "",
+                 status.err_msg ? status.err_msg : "unknown error");
         return UNUSABLE;
     }
+    int after = run(AFTER_START, NULL);
     P.PyEval_SaveThread(); /* the GIL is taken per call, by any thread */
+    if (after != 0) {
+        snprintf(S.why, sizeof S.why, "the bundled Python started, but not its first lines");
+        return UNUSABLE;
+    }
     snprintf(S.folder, sizeof S.folder, "%s", folder);
     S.kind = BUNDLED;
     return USABLE;
@@ -295,7 +326,7 @@ static int start_from_copy(const char *source, char *why, size_t why_size) {
         snprintf(why, why_size, "%%TEMP%% %s: cannot make a private folder there", root);
         return 0;
     }
-    if (pncw_copy_tree(source, folder) != 0) {
+    if (pncw_copy_tree(source, folder) != 0 || !write_path_file(folder)) {
         snprintf(why, why_size, "%%TEMP%% %s: cannot copy the interpreter there", root);
         pncw_remove_tree(folder);
         return 0;
