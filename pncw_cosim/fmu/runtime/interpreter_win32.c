@@ -353,10 +353,13 @@ static int start_bundled(const char *resources, HMODULE namesake, char *line, si
     }
     if (namesake) {
         snprintf(S.why, sizeof S.why,
-                 "the host has its own " BUNDLED_LIBRARY " loaded, not started: the one this FMU "
+                 "the host has its own " BUNDLED_LIBRARY " loaded (%s): the one this FMU "
                  "carries cannot run beside it (Windows binds every extension module to the "
-                 "first module of that name); start the host's Python first, or run the FMU "
-                 "in a host without it");
+                 "first module of that name); %s",
+                 started(namesake) ? "started" : "not started",
+                 started(namesake) ? "unset " PNCW_PYTHON_VARIABLE " to run on the host's"
+                                   : "start the host's Python first, or run the FMU in a "
+                                     "host without it");
         return UNUSABLE;
     }
     int result = start_from_copy(source, tried, sizeof tried);
