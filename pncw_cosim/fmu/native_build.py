@@ -68,16 +68,6 @@ STARTUP_PACKAGES = ("encodings",)
 NOT_CARRIED = ("_hashlib",)
 
 
-#: the runtime's C for win64: the platform layer on Win32 in place of POSIX's, no keys library
-#: (a Windows process has one C runtime for host and interpreter)
-WIN64_C_SOURCES = tuple(
-    "platform_win32.c" if name == "platform_posix.c" else name
-    for name in C_SOURCES
-    if name != KEYS_SHIM
-)
-WIN64_COMPILER = "x86_64-w64-mingw32-gcc"
-
-
 def compiler() -> str | None:
     """The system C compiler (cc or gcc), or None."""
     return shutil.which("cc") or shutil.which("gcc")
@@ -92,9 +82,6 @@ def win64_problem() -> str | None:
     """Why the runtime cannot be compiled for win64 here (one line), or None."""
     if win64_compiler() is None:
         return f"no mingw-w64 cross compiler ({WIN64_COMPILER}) found"
-    missing = [name for name in WIN64_C_SOURCES if not (RUNTIME / name).is_file()]
-    if missing:
-        return f"the runtime has no Win32 sources yet (runtime/{missing[0]} missing)"
     return None
 
 
@@ -393,43 +380,9 @@ def keys_shim_binary() -> bytes:
     return _compiled("the keys library", KEYS_LIBRARY, arguments)
 
 
-@cache
-def win64_runtime_binary() -> bytes:
-    """The runtime cross-compiled for win64 (once per process)."""
-    problem = win64_problem()
-    if problem is not None:
-        raise RuntimeError(f"cannot compile the runtime for win64: {problem}")
-    sources = [RUNTIME / name for name in WIN64_C_SOURCES if name.endswith(".c")]
-    return win64_compiled("the runtime for win64", sources, [fmi_headers(), RUNTIME])
-
-
-def win64_compiled(what: str, sources: list[Path], includes: list[Path]) -> bytes:
-    """A DLL cross-compiled from sources with mingw-w64: libgcc and winpthreads linked
-    statically (no MinGW DLL at run time), stripped, reproducible: no link timestamp
-    (--no-insert-timestamp), a fixed image base (not one hashed from the output path), no
-    source folder in it. RuntimeError naming ``what`` when it fails."""
-    compiler = win64_compiler()
-    if compiler is None:
-        raise RuntimeError(f"cannot compile {what}: no {WIN64_COMPILER} found")
-    with tempfile.TemporaryDirectory(prefix="pncw_mingw_") as tmp:
-        target = Path(tmp) / "runtime.dll"
-        command = [compiler, "-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"]
-        command += ["-shared", *(f"-ffile-prefix-map={p.parent}=." for p in sources[:1])]
-        command += [f"-I{folder}" for folder in includes] + [str(p) for p in sources]
-        command += ["-static-libgcc", "-static", "-lpthread"]
-        command += ["-Wl,--no-insert-timestamp", "-Wl,--disable-auto-image-base", "-s"]
-        proc = subprocess.run([*command, "-o", str(target)], capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling {what} failed: {proc.stderr[-2000:]}")
-        return target.read_bytes()
-
-
 def win64_identity() -> bytes:
     """What the win64 binary is made of, for the build's content hash: its sources."""
-    return b"\0".join(
-        (RUNTIME / name).read_bytes() if (RUNTIME / name).is_file() else name.encode()
-        for name in WIN64_C_SOURCES
-    )
+    return b"\0".join((RUNTIME / n).read_bytes() for n in C_SOURCES if n not in POSIX_SOURCES)
 
 
 def _strip(path: Path) -> None:
