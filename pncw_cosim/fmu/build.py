@@ -240,11 +240,10 @@ def _pythonfmu_binaries(name: str) -> dict[str, bytes]:
 
 def _native_files(name: str, platforms: tuple[str, ...]) -> dict[str, bytes]:
     """What a native FMU carries besides its Python: the binaries, the loader, interpreters."""
-    files = {
-        f"binaries/linux64/{name}.so": native_build.runtime_binary(),
-        "resources/bootstrap.py": native_build.BOOTSTRAP.read_bytes(),
-    }
-    if native_build.can_bundle():
+    files = {"resources/bootstrap.py": native_build.BOOTSTRAP.read_bytes()}
+    if "linux64" in platforms:
+        files[f"binaries/linux64/{name}.so"] = native_build.runtime_binary()
+    if "linux64" in platforms and native_build.can_bundle():
         bundle = native_build.bundled_interpreter()
         files |= {f"resources/python/{n}": data for n, data in bundle.items()}
     if "win64" in platforms:
@@ -298,7 +297,7 @@ def build_one(
     }
     if native:
         info["platforms"] = list(platforms)
-    if native and native_build.can_bundle():
+    if native and "linux64" in platforms and native_build.can_bundle():
         info |= native_build.bundle_info()
     module = f"{name.lower()}_{build_id}"
     script = TEMPLATE.format(

@@ -114,8 +114,8 @@ def problem() -> str | None:
 
 def identity() -> bytes:
     """What the win64 interpreter is made of, for the build's content hash: the digests of
-    the distribution's files an FMU may take."""
-    digest = hashlib.sha256()
+    the distribution's files an FMU may take, and this module (what it takes of them)."""
+    digest = hashlib.sha256(Path(__file__).read_bytes())
     for name, data in sorted(embed_source().files.items()):
         digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
     return digest.hexdigest().encode()
