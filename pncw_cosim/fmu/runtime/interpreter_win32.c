@@ -143,8 +143,7 @@ static Loaded loaded_pythons(void) {
     Loaded found = {NULL, 0, NULL};
     static HMODULE modules[MAX_MODULES]; /* under the process lock */
     DWORD bytes = 0;
-    if (!K32EnumProcessModules(GetCurrentProcess(), modules, sizeof modules, &bytes))
-        return found;
+    if (!K32EnumProcessModules(GetCurrentProcess(), modules, sizeof modules, &bytes)) return found;
     DWORD n = bytes / sizeof modules[0];
     for (DWORD i = 0; i < n && i < MAX_MODULES; i++) {
         wchar_t path[PATH_MAX];
@@ -217,10 +216,10 @@ typedef struct {
 #define PTH_FILE    "python313._pth"
 #define PTH_TEXT    BUNDLED_ZIP "\r\n.\r\n" /* sys.path: the zip, the folder of the .pyd */
 /* no bytecode written into the FMU; a line printed is a line out (no Py_Finalize flushes) */
-#define AFTER_START                                                   \
-    "import sys\n"                                                    \
-    "sys.dont_write_bytecode = True\n"                                \
-    "for stream in (sys.stdout, sys.stderr):\n"                       \
+#define AFTER_START                                                               \
+    "import sys\n"                                                                \
+    "sys.dont_write_bytecode = True\n"                                            \
+    "for stream in (sys.stdout, sys.stderr):\n"                                   \
     "    getattr(stream, 'reconfigure', lambda **_: None)(line_buffering=True)\n" \
     "del stream\n"
 
@@ -274,8 +273,9 @@ static int start_in(const char *folder, char *why, size_t why_size) {
     int (*run)(const char *, void *) =
         (int (*)(const char *, void *))SYMBOL(handle, "PyRun_SimpleStringFlags");
     if (!init || !start || !clear || !run) {
-        snprintf(S.why, sizeof S.why, "the bundled Python has no PyConfig_InitIsolatedConfig, "
-                                      "Py_InitializeFromConfig, PyConfig_Clear or PyRun_SimpleStringFlags");
+        snprintf(S.why, sizeof S.why,
+                 "the bundled Python has no PyConfig_InitIsolatedConfig, "
+                 "Py_InitializeFromConfig, PyConfig_Clear or PyRun_SimpleStringFlags");
         return UNUSABLE;
     }
     static _Alignas(16) unsigned char config[CONFIG_ROOM]; /* under the process lock */
@@ -378,8 +378,10 @@ static int start_bundled(const char *resources, HMODULE namesake, char *line, si
                  "delete it while this process runs; not from %s",
                  version_number(), source, tried);
     else if (result == 0)
-        snprintf(S.why, sizeof S.why, "no place can run the bundled CPython: %s; the extraction "
-                 "folder: %s", tried, why);
+        snprintf(S.why, sizeof S.why,
+                 "no place can run the bundled CPython: %s; the extraction "
+                 "folder: %s",
+                 tried, why);
     return result ? result : UNUSABLE;
 }
 
@@ -456,8 +458,7 @@ int pncw_python_ensure(const char *resources, char *start_line, size_t size) {
 }
 
 int pncw_python_gone(void) {
-    return S.state == USABLE &&
-           (!P.Py_IsInitialized() || (P.is_finalizing && P.is_finalizing()));
+    return S.state == USABLE && (!P.Py_IsInitialized() || (P.is_finalizing && P.is_finalizing()));
 }
 
 static int python_usable(void) {

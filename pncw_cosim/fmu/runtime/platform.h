@@ -66,7 +66,8 @@ int pncw_folder_executable(const char *folder, char *why, size_t why_size);
 /* Remove the private folders named prefix<pid>-XXXXXX in root that the current user's dead
  * processes left (pid gone, or its process started after the folder changed last: a reused
  * pid), and their lock files prefix<pid>[-n].lock; never following a link, never another
- * user's entry. The count removed. */
+ * user's entry. The count removed. Windows: the folders only, judged by their owner mark
+ * (pid and process creation time), in the user's own %TEMP%. */
 int pncw_reclaim(const char *root, const char *prefix);
 
 /* A new folder root/prefix<pid>-XXXXXX, mode 0700, into folder; 0, or -1 with errno. */
@@ -87,8 +88,8 @@ int pncw_readable(const char *path);
 int pncw_open_regular(const char *path, off_t *size, char *why, size_t why_size);
 
 /* Whether path is a regular file holding a whole ELF object (its header and every loaded
- * segment inside the file: a truncated one would crash the process when touched); else 0
- * with one line in why naming the file. */
+ * segment inside the file: a truncated one would crash the process when touched; Windows: a
+ * whole x86-64 PE image, every section inside); else 0 with one line in why naming it. */
 int pncw_library_whole(const char *path, char *why, size_t why_size);
 
 /* --- the FMU's own files ------------------------------------------------------------------- */

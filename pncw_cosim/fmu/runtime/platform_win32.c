@@ -46,11 +46,11 @@ static int narrow(const wchar_t *text, char *out, size_t size) {
 /* One line for the last Windows error (the system's message, in English where it can). */
 static const char *system_error(DWORD code) {
     static __thread char text[256];
-    DWORD n = FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL,
-                             code, MAKELANGID(LANG_ENGLISH, SUBLANG_DEFAULT), text, sizeof text,
-                             NULL);
-    if (n == 0) n = FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS,
-                                   NULL, code, 0, text, sizeof text, NULL);
+    DWORD n = FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL, code,
+                             MAKELANGID(LANG_ENGLISH, SUBLANG_DEFAULT), text, sizeof text, NULL);
+    if (n == 0)
+        n = FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL, code,
+                           0, text, sizeof text, NULL);
     while (n > 0 && (text[n - 1] == '\n' || text[n - 1] == '\r' || text[n - 1] == '.'))
         text[--n] = '\0';
     if (n == 0) snprintf(text, sizeof text, "Windows error %lu", (unsigned long)code);
@@ -62,8 +62,9 @@ static const char *system_error(DWORD code) {
 void *pncw_load_namespace(const char *const paths[], int n, long *namespace_id, char *why,
                           size_t why_size) {
     (void)paths, (void)n, (void)namespace_id;
-    snprintf(why, why_size, "Windows has no link-map namespaces (a DLL's imports bind by "
-                            "module name, process-wide)");
+    snprintf(why, why_size,
+             "Windows has no link-map namespaces (a DLL's imports bind by "
+             "module name, process-wide)");
     return NULL;
 }
 
@@ -260,8 +261,8 @@ static int write_mark(const wchar_t *folder) {
     DWORD pid = GetCurrentProcessId();
     int n = snprintf(mark, sizeof mark, "%lu %llu", (unsigned long)pid, creation_time(pid));
     if (!join(folder, OWNER_FILE, path)) return 0;
-    HANDLE file = CreateFileW(path, GENERIC_WRITE, 0, NULL, CREATE_NEW, FILE_ATTRIBUTE_NORMAL,
-                              NULL);
+    HANDLE file =
+        CreateFileW(path, GENERIC_WRITE, 0, NULL, CREATE_NEW, FILE_ATTRIBUTE_NORMAL, NULL);
     DWORD written = 0;
     int ok = file != INVALID_HANDLE_VALUE && WriteFile(file, mark, (DWORD)n, &written, NULL) &&
              written == (DWORD)n;
@@ -277,7 +278,8 @@ int pncw_private_folder(const char *root, const char *prefix, char *folder, size
         unsigned long long seed = (unsigned long long)tick.QuadPart * 6364136223846793005ULL +
                                   (unsigned long long)InterlockedIncrement(&counter);
         char tail[7];
-        for (int i = 0; i < 6; i++, seed /= 36) tail[i] = "0123456789abcdefghijklmnopqrstuvwxyz"[seed % 36];
+        for (int i = 0; i < 6; i++, seed /= 36)
+            tail[i] = "0123456789abcdefghijklmnopqrstuvwxyz"[seed % 36];
         tail[6] = '\0';
         int length = snprintf(folder, size, "%s\\%s%lu-%s", root, prefix,
                               (unsigned long)GetCurrentProcessId(), tail);
@@ -323,7 +325,8 @@ static DWORD marked_owner(const wchar_t *folder, unsigned long long *created) {
                               FILE_FLAG_OPEN_REPARSE_POINT, NULL);
     DWORD got = 0;
     if (file != INVALID_HANDLE_VALUE) {
-        if (GetFileType(file) != FILE_TYPE_DISK || !ReadFile(file, mark, sizeof mark - 1, &got, NULL))
+        if (GetFileType(file) != FILE_TYPE_DISK ||
+            !ReadFile(file, mark, sizeof mark - 1, &got, NULL))
             got = 0;
         CloseHandle(file);
     }
