@@ -322,7 +322,6 @@ def win64_runtime_command(cc: str, target: Path) -> list[str]:
     return [
         cc,
         *("-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"),
-        "-Wno-cast-function-type",  # GetProcAddress's FARPROC cast to each function's type
         "-shared",
         "-D_WIN32_WINNT=0x0A00",
         "-I",
