@@ -15,6 +15,7 @@ import re
 import shutil
 import subprocess
 import sys
+import textwrap
 import zipfile
 from pathlib import Path
 
@@ -86,6 +87,33 @@ def test_build_imports_without_posix_only_modules():
     code += "import pncw_cosim.fmu.build, pncw_cosim.fmu.windows_bundle, pncw_cosim.cli\n"
     proc = subprocess.run(
         [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_the_manifest_works_without_posix_owners(tmp_path):
+    """Where files have no POSIX owner (Windows: no os.getuid), a build records and trusts
+    its manifest by content (links still refused)."""
+    code = textwrap.dedent(
+        """
+        import os, sys
+        del os.getuid, os.getgid
+        from pathlib import Path
+        from pncw_cosim.fmu.trust import Manifest, privacy_problem
+        folder = Path(sys.argv[1])
+        (folder / "x.fmu").write_bytes(b"built")
+        Manifest(folder).record("x.fmu", runtime="native")
+        manifest = Manifest(folder)
+        assert manifest.problem is None and manifest.matches("x.fmu"), manifest.problem
+        (folder / "link").symlink_to(folder / "x.fmu")
+        assert privacy_problem(folder / "link") == "it is a symbolic link"
+        """
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path)],
         capture_output=True,
         text=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},

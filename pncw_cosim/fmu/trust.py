@@ -27,6 +27,9 @@ from pathlib import Path
 from ..files import process_alive
 
 MANIFEST = ".pncw-cosim-manifest.json"
+#: files have a POSIX owner and mode bits (not on Windows, where ACLs say who may write: there
+#: only links are refused, and a user's profile folders are private to the user by default)
+POSIX_OWNERS = hasattr(os, "getuid")
 CHUNK = 1 << 20  # bytes read at a time when hashing
 
 
@@ -51,6 +54,8 @@ def privacy_problem(path: Path, owners: tuple[int, ...] | None = None) -> str | 
         return "it does not exist"
     if stat.S_ISLNK(info.st_mode):
         return "it is a symbolic link"
+    if not POSIX_OWNERS:
+        return None
     if info.st_uid not in (owners or (os.getuid(),)):
         return f"it is owned by uid {info.st_uid}, not by this user (uid {os.getuid()})"
     others = 0o002 | (0 if _own_group(info.st_gid) else 0o020)
@@ -76,6 +81,8 @@ def ancestors_problem(path: Path) -> str | None:
     """Why a folder above path lets another user swap path for a folder of theirs (None
     when none does): each must be owned by this user or root and writable by nobody else,
     unless sticky (as /tmp is: there only an entry's owner may rename or remove it)."""
+    if not POSIX_OWNERS:
+        return None
     trusted = (os.getuid(), 0)
     for folder in Path(os.path.realpath(path)).parents:
         info = os.stat(folder)
@@ -277,7 +284,7 @@ class Manifest:
         self.entries: dict[str, dict] = self._read() if self.problem is None else {}
 
     def _problem(self) -> str | None:
-        owners = (os.getuid(), 0)
+        owners = (os.getuid(), 0) if POSIX_OWNERS else None
         for path in (self.folder, self.path):
             problem = os.path.lexists(path) and privacy_problem(path, owners)
             if problem:
