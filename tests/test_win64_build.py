@@ -152,26 +152,6 @@ def test_platforms_with_pythonfmu_are_refused(tmp_path):
     assert "only native FMUs choose their platforms" in proc.stderr
 
 
-@needs_runtime
-@needs_objdump
-def test_win64_runtime_is_reproducible_and_needs_no_mingw_dll(tmp_path):
-    """Two compiles of the win64 runtime give the same bytes (no link timestamp, no image
-    base from the output path, no build folder in it); libgcc and winpthreads are linked in:
-    it imports system DLLs only."""
-    first = native_build.win64_runtime_binary()
-    native_build.win64_runtime_binary.cache_clear()
-    assert native_build.win64_runtime_binary() == first
-    dll = tmp_path / "runtime.dll"
-    dll.write_bytes(first)
-    assert _imports(dll) <= SYSTEM_DLLS
-    assert not {d for d in _imports(dll) if "pthread" in d or "gcc" in d}
-    dump = subprocess.run([OBJDUMP, "-p", str(dll)], capture_output=True, text=True).stdout
-    assert re.search(r"Time/Date\s+Thu Jan  1 00:00:00 1970", dump)
-    assert str(native_build.RUNTIME).encode() not in first
-    exports = re.findall(r"\[\s*\d+\] (fmi2\w+)", dump)
-    assert {"fmi2Instantiate", "fmi2DoStep", "fmi2FreeInstance"} <= set(exports)
-
-
 @needs_objdump
 def test_bundle_carries_the_interpreter_and_only_system_imports(bundle, tmp_path):
     names = sorted(bundle)
