@@ -1,4 +1,5 @@
-"""SI units used by the project, as FMI 2.0 UnitDefinitions: exponents of the base units."""
+"""SI units used by the project, as FMI UnitDefinitions: exponents of the base units, and the
+display units tools may show them in."""
 
 from __future__ import annotations
 
@@ -29,4 +30,16 @@ UNITS: dict[str, dict[str, int] | None] = {
     "V/Pa": {"m": 3, "s": -1, "A": -1},
     "V/(Pa.s)": {"m": 3, "s": -2, "A": -1},
     "m2/(s2.K0.5.V)": None,  # kg-1 s A K-1/2: the flow gain b of eq. (13)
+}
+
+#: unit name -> the display units FMI tools may show its values in: (name, factor, offset),
+#: display value = factor * value + offset (FMI DisplayUnit); a variable shows the first
+DISPLAY_UNITS: dict[str, tuple[tuple[str, float, float], ...]] = {
+    "Pa": (("kPa", 1e-3, 0.0), ("bar", 1e-5, 0.0)),
+    "Pa/s": (("kPa/s", 1e-3, 0.0),),
+    "m": (("mm", 1e3, 0.0),),
+    "m/s": (("mm/s", 1e3, 0.0),),
+    "m3": (("L", 1e3, 0.0),),
+    "K": (("degC", 1.0, -273.15),),
+    "kg/s": (("g/s", 1e3, 0.0),),
 }

@@ -1,4 +1,4 @@
-"""Build the FMI 2.0 co-simulation FMUs of pncw-cosim with pythonfmu.
+"""Build the FMI 2.0 (or, with ``--fmi 3``, FMI 3.0) co-simulation FMUs of pncw-cosim.
 
 ``python build_fmus.py`` and ``pncw-cosim build`` share one parser (:func:`add_build_arguments`)
 and :func:`run_build`; the master calls :func:`ensure_built` before a run.
@@ -14,6 +14,13 @@ FMU's name and flavour, the Python and pythonfmu versions names the build; the G
 private package name derive from it, and the archive is written with sorted entries and
 fixed timestamps, so the same sources give byte-identical FMUs. An FMU is stale when the
 hash it carries differs from its sources' hash.
+
+FMI 3.0 FMUs (``--fmi 3``, native runtime only) carry the same runtime binary (it exports
+the fmi3 functions too) under FMI 3.0's platform folders (:mod:`.platforms`), the same
+resources and documentation, the model description translated from the FMI 2.0 one
+(:mod:`.model_description3`) and ``terminalsAndIcons/terminalsAndIcons.xml``; they are
+named ``<Name>-fmi3.fmu`` (:func:`fmu_file_name`), so both versions share a folder, its
+manifest and the per-user cache.
 """
 
 from __future__ import annotations
@@ -40,8 +47,9 @@ from ..components import COMPONENTS, component
 from ..files import PlaceError, check_writable_folder, cut, place_argument, refuse_protected
 from ..shipped import shipped_file
 from ..version import __version__
-from . import native_build
+from . import native_build, platforms
 from .documentation import documentation_files, documentation_sources
+from .model_description3 import model_description3, terminals_and_icons
 from .trust import MANIFEST, Manifest, cache_root, in_cache, private_folder
 
 LIBRARY = Path(__file__).resolve().parents[1]
@@ -109,6 +117,17 @@ PINS = """
 _NAMESPACE_PINS = [globals()] * 100_000
 """
 RUNTIMES = ("native", "pythonfmu")
+FMI_VERSIONS = tuple(platforms.FMI_VERSIONS)  # --fmi: 2 (the default) or 3
+MODEL_DESCRIPTION3 = Path(__file__).with_name("model_description3.py")
+
+
+class BuildRefused(OSError):
+    """A combination of build options that cannot be built (CLI exit 2, one line)."""
+
+
+def fmu_file_name(name: str, fmi: int = 2) -> str:
+    """The file an FMU is built into: CylinderTank.fmu, CylinderTank-fmi3.fmu."""
+    return f"{name}.fmu" if fmi == 2 else f"{name}-fmi{fmi}.fmu"
 
 
 def default_runtime() -> str:
@@ -129,17 +148,24 @@ def _pythonfmu_version() -> str:
 
 
 def source_hash(
-    name: str, passthrough: bool = False, runtime: str | None = None, bundle: Path | None = None
+    name: str,
+    passthrough: bool = False,
+    runtime: str | None = None,
+    bundle: Path | None = None,
+    fmi: int = 2,
 ) -> str:
     """SHA-256 of everything that makes the FMU ``name``: embedded files, template, versions,
     its shipped resources and documentation, and for the native runtime its C sources,
-    loader and bundled interpreter (the one at ``bundle``, None: the one running the build)."""
+    loader and bundled interpreter (the one at ``bundle``, None: the one running the build);
+    for FMI 3.0 the version and its model description's translator."""
     runtime = runtime or default_runtime()
     digest = hashlib.sha256()
     flavour = "passthrough" if passthrough else "slave"
     head = [name, flavour, runtime, platform.python_version(), _pythonfmu_version(), __version__]
     for text in (*head, TEMPLATE, PINS):
         digest.update(text.encode() + b"\0")
+    if fmi != 2:  # an FMI 2.0 FMU's hash is as before the choice existed
+        digest.update(f"fmi {fmi}".encode() + b"\0" + MODEL_DESCRIPTION3.read_bytes() + b"\0")
     if runtime == "native":
         digest.update(native_build.source_identity(bundle) + b"\0")
     for relative in embedded_files():
@@ -204,10 +230,10 @@ def _pythonfmu_binaries(name: str) -> dict[str, bytes]:
     return {f"binaries/{b.parent.name}/{name}{b.suffix}": b.read_bytes() for b in found}
 
 
-def _native_files(name: str) -> dict[str, bytes]:
+def _native_files(name: str, fmi: int = 2) -> dict[str, bytes]:
     """What a native FMU carries besides its Python: the binary, the loader, an interpreter."""
     files = {
-        f"binaries/linux64/{name}.so": native_build.runtime_binary(),
+        platforms.binary_path("linux64", name, fmi): native_build.runtime_binary(),
         "resources/bootstrap.py": native_build.BOOTSTRAP.read_bytes(),
     }
     if native_build.can_bundle():
@@ -216,8 +242,11 @@ def _native_files(name: str) -> dict[str, bytes]:
     return files
 
 
-def _model_description(resources: dict[str, bytes], module: str, name: str, native: bool) -> bytes:
-    """modelDescription.xml, from the FMU's slave class loaded from its own resources."""
+def _model_description(
+    resources: dict[str, bytes], module: str, name: str, native: bool, fmi: int = 2
+) -> bytes:
+    """modelDescription.xml, from the FMU's slave class loaded from its own resources (FMI
+    3.0: translated from the FMI 2.0 one)."""
     with tempfile.TemporaryDirectory(prefix=f"pncw_{name}_") as stage_dir:
         stage = Path(stage_dir)
         for arcname, data in resources.items():
@@ -231,13 +260,21 @@ def _model_description(resources: dict[str, bytes], module: str, name: str, nati
         spec.loader.exec_module(loaded)
         slave = getattr(loaded, name)(instance_name="build", resources=str(path.parent))
         xml = slave.to_xml({"needsExecutionTool": not native})
+    return _pretty(model_description3(xml) if fmi == 3 else xml)
+
+
+def _pretty(xml) -> bytes:
     return parseString(tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
 
 
-def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
+def build_one(name: str, passthrough: bool, dest: Path, runtime: str, fmi: int = 2) -> Path:
     """Build one FMU into dest; returns the .fmu path."""
     native = runtime == "native"
-    content_hash = source_hash(name, passthrough, runtime, native_build.selected_bundle())
+    if fmi != 2 and not native:
+        raise BuildRefused(
+            f"--fmi {fmi} needs the native runtime: pythonfmu's binaries are FMI 2.0 only"
+        )
+    content_hash = source_hash(name, passthrough, runtime, native_build.selected_bundle(), fmi)
     build_id = content_hash[:12]
     private = f"pncw_cosim_{build_id}"
     info = {
@@ -251,6 +288,7 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
         "pythonfmu": _pythonfmu_version(),
         "platform": sys.platform,
         "runtime": runtime,
+        "fmi_version": platforms.FMI_VERSIONS[fmi],
     }
     if native and native_build.can_bundle():
         info |= native_build.bundle_info()
@@ -276,10 +314,12 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
             "resources/slavemodule.txt": module.encode(),
         }
     )
-    binaries = _native_files(name) if native else _pythonfmu_binaries(name)
+    binaries = _native_files(name, fmi) if native else _pythonfmu_binaries(name)
     entries = resources | binaries | documentation_files(name)
-    entries["modelDescription.xml"] = _model_description(resources, module, name, native)
-    fmu = Path(dest) / f"{name}.fmu"
+    entries["modelDescription.xml"] = _model_description(resources, module, name, native, fmi)
+    if fmi == 3:
+        entries["terminalsAndIcons/terminalsAndIcons.xml"] = _pretty(terminals_and_icons(name))
+    fmu = Path(dest) / fmu_file_name(name, fmi)
     _normalise_archive(fmu, entries)
     return fmu
 
@@ -315,6 +355,14 @@ def add_build_arguments(parser: argparse.ArgumentParser, default_out: Path = DEF
         "default wherever a C compiler is found) or pythonfmu's (needs Python on the host)",
     )
     parser.add_argument(
+        "--fmi",
+        type=int,
+        choices=FMI_VERSIONS,
+        default=2,
+        help="the FMI version: 2 (default; <Name>.fmu) or 3 (FMI 3.0, native runtime only; "
+        "<Name>-fmi3.fmu)",
+    )
+    parser.add_argument(
         "--bundle-python",
         type=_interpreter,
         metavar="PATH",
@@ -342,8 +390,14 @@ def run_build(args: argparse.Namespace, log=print) -> int:
     refuse_protected(out, "--out")
     check_writable_folder(out)
     names = args.names or COMPONENTS
-    _refuse_foreign_fmus(out, names)
+    fmi = getattr(args, "fmi", 2)
+    _refuse_foreign_fmus(out, names, fmi)
     runtime = args.runtime or default_runtime()
+    if fmi != 2 and runtime != "native":
+        raise BuildRefused(
+            f"--fmi {fmi} needs the native runtime (a C compiler): pythonfmu's binaries are "
+            f"FMI 2.0 only (the runtime is {runtime})"
+        )
     bundle = getattr(args, "bundle_python", None)
     if bundle is not None and runtime != "native":
         raise native_build.BundleRefused(
@@ -359,17 +413,17 @@ def run_build(args: argparse.Namespace, log=print) -> int:
             "and need a Python host (--bundle-python PATH bundles a CPython 3.11)"
         )
     for name in names:
-        log(f"built {build_into(name, out, args.passthrough, runtime)}")
+        log(f"built {build_into(name, out, args.passthrough, runtime, fmi)}")
     return 0
 
 
-def _refuse_foreign_fmus(out: Path, names) -> None:
+def _refuse_foreign_fmus(out: Path, names, fmi: int = 2) -> None:
     """PlaceError before a build would replace an FMU file this tool did not write there."""
     manifest = Manifest(out)
-    for name in names:
-        if (out / f"{name}.fmu").exists() and not manifest.matches(f"{name}.fmu"):
+    for file_name in (fmu_file_name(name, fmi) for name in names):
+        if (out / file_name).exists() and not manifest.matches(file_name):
             raise PlaceError(
-                f"--out {out}: {name}.fmu is not one pncw-cosim built there (not in "
+                f"--out {out}: {file_name} is not one pncw-cosim built there (not in "
                 f"{MANIFEST}, or changed since); it is never replaced: move it away or "
                 "build into another folder"
             )
@@ -382,22 +436,23 @@ def main(argv: list[str] | None = None, default_out: Path = DEFAULT_DEST) -> int
     args = parser.parse_args(argv)
     try:
         return run_build(args)
-    except (PlaceError, native_build.BundleRefused) as exc:
+    except (PlaceError, native_build.BundleRefused, BuildRefused) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
 
 
 def build_into(
-    name: str, dest: Path, passthrough: bool = False, runtime: str | None = None
+    name: str, dest: Path, passthrough: bool = False, runtime: str | None = None, fmi: int = 2
 ) -> Path:
-    """Build one FMU to dest/<name>.fmu atomically (safe with concurrent builders), recorded
-    in dest's manifest as this tool's (its SHA-256, sources' hash, flavour and runtime)."""
+    """Build one FMU to dest/<name>.fmu (FMI 3.0: <name>-fmi3.fmu) atomically (safe with
+    concurrent builders), recorded in dest's manifest as this tool's (its SHA-256, sources'
+    hash, flavour, runtime and FMI version)."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     runtime = runtime or default_runtime()
     with tempfile.TemporaryDirectory(dir=dest, prefix=".build-") as scratch:
-        built = build_one(name, passthrough, Path(scratch), runtime)
-        target = dest / f"{name}.fmu"
+        built = build_one(name, passthrough, Path(scratch), runtime, fmi)
+        target = dest / built.name
         with open(dest / ".manifest.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             os.replace(built, target)
@@ -409,6 +464,7 @@ def build_into(
                     source_hash=built_hash(target),
                     passthrough=passthrough,
                     runtime=runtime,
+                    fmi=fmi,
                     **({"bundle_python": str(bundle)} if bundle is not None else {}),
                 )
     return target
@@ -428,11 +484,11 @@ class ForeignFmuWarning(UserWarning):
     """An FMU in the FMU folder that this tool did not build there: run, never replaced."""
 
 
-def ensure_built(dest: Path, names, log=print) -> dict[str, Path]:
+def ensure_built(dest: Path, names, log=print, fmi: int = 2) -> dict[str, Path]:
     """Build those of the FMUs ``names`` that are ours and missing in dest, or that this tool
     built there (its manifest says so, their bytes unchanged) from other sources, with the
     flavour and runtime they were built with (other names are left alone); a lock file
-    serialises concurrent callers.
+    serialises concurrent callers. ``fmi``: the FMI version of the files (:func:`fmu_file_name`).
 
     An FMU in dest that this tool did not write there (not in the manifest, or changed since)
     is the user's: it is used as it is and never replaced, and one line (and a
@@ -445,7 +501,7 @@ def ensure_built(dest: Path, names, log=print) -> dict[str, Path]:
         private_folder(cache_root())
         private_folder(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    paths = {name: dest / f"{name}.fmu" for name in names if name in COMPONENTS}
+    paths = {name: dest / fmu_file_name(name, fmi) for name in names if name in COMPONENTS}
     with open(dest / ".build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         manifest = Manifest(dest)
@@ -463,13 +519,15 @@ def ensure_built(dest: Path, names, log=print) -> dict[str, Path]:
                 flavour = (False, default_runtime(), None)
             if flavour is None:
                 foreign.append(path.name)
-            elif not os.path.lexists(path) or built_hash(path) != source_hash(name, *flavour):
+            elif not os.path.lexists(path) or built_hash(path) != source_hash(
+                name, *flavour, fmi=fmi
+            ):
                 builds.setdefault(flavour, []).append(name)
         if foreign:
             _warn_foreign(dest, foreign, log)
         for (passthrough, runtime, bundle), stale in builds.items():
             log(f"building {', '.join(stale)} into {dest} (missing or built from other sources)")
-            _build_in_fresh_process(dest, stale, passthrough, runtime, bundle)
+            _build_in_fresh_process(dest, stale, passthrough, runtime, bundle, fmi)
     return paths
 
 
@@ -519,6 +577,7 @@ def _build_in_fresh_process(
     passthrough: bool = False,
     runtime: str | None = None,
     bundle: Path | None = None,
+    fmi: int = 2,
 ) -> None:
     """Build in a new interpreter: a process that has loaded pythonfmu FMUs imports their
     embedded pythonfmu (no binaries) instead of the installed one."""
@@ -526,6 +585,7 @@ def _build_in_fresh_process(
     flags = ["--passthrough"] if passthrough else []
     flags += ["--runtime", runtime] if runtime else []
     flags += ["--bundle-python", str(bundle)] if bundle else []
+    flags += ["--fmi", str(fmi)] if fmi != 2 else []
     command = [sys.executable, "-m", "pncw_cosim.fmu.build", "--dest", str(dest), *flags, *names]
     proc = subprocess.run(command, capture_output=True, text=True, env=env)
     if proc.returncode != 0:

@@ -38,7 +38,7 @@ from ..components.base import (
     Variable,
 )
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
-from ..units import UNITS
+from ..units import DISPLAY_UNITS, UNITS
 from ..version import BUILD_INFO, __version__
 
 
@@ -616,6 +616,9 @@ def _complete_model_description(root: Element, variables: tuple[Variable, ...]) 
         unit = SubElement(units, "Unit", name=name)
         if UNITS[name] is not None:
             SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+        for shown, factor, offset in DISPLAY_UNITS.get(name, ()):
+            scale = {"factor": repr(factor)} | ({"offset": repr(offset)} if offset else {})
+            SubElement(unit, "DisplayUnit", name=shown, **scale)
     children = list(root)
     position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
     root.insert(position, units)
@@ -626,6 +629,8 @@ def _complete_model_description(root: Element, variables: tuple[Variable, ...]) 
         typed = sv[0]
         if var.type == "Real":
             typed.set("unit", var.unit)
+            if var.unit in DISPLAY_UNITS:
+                typed.set("displayUnit", DISPLAY_UNITS[var.unit][0][0])
         if var.minimum is not None and var.type != "Boolean":
             typed.set("min", f"{var.minimum:.16g}")
         if var.maximum is not None and var.type != "Boolean":
