@@ -50,6 +50,7 @@ from ..version import __version__
 from . import native_build, platforms
 from .documentation import documentation_files, documentation_sources
 from .model_description3 import model_description3, terminals_and_icons
+from .platforms import fmu_file_name
 from .trust import MANIFEST, Manifest, cache_root, in_cache, private_folder
 
 LIBRARY = Path(__file__).resolve().parents[1]
@@ -123,11 +124,6 @@ MODEL_DESCRIPTION3 = Path(__file__).with_name("model_description3.py")
 
 class BuildRefused(OSError):
     """A combination of build options that cannot be built (CLI exit 2, one line)."""
-
-
-def fmu_file_name(name: str, fmi: int = 2) -> str:
-    """The file an FMU is built into: CylinderTank.fmu, CylinderTank-fmi3.fmu."""
-    return f"{name}.fmu" if fmi == 2 else f"{name}-fmi{fmi}.fmu"
 
 
 def default_runtime() -> str:

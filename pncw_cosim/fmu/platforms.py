@@ -1,8 +1,11 @@
-"""Where an FMU's binary for a platform lives, in FMI 2.0 and in FMI 3.0.
+"""Where an FMU's binary for a platform lives, in FMI 2.0 and in FMI 3.0, and its file name.
 
 FMI 2.0 names the folders below ``binaries/`` linux64, win64, darwin64; FMI 3.0 names them by
 platform tuple (FMI 3.0, 2.5.1.1). :data:`PLATFORMS` is the one table of both: the build
-writes its binaries by it and the master looks an FMU's binary up by it.
+writes its binaries by it and the master looks an FMU's binary up by it. FMI 3.0 builds of
+the registry's FMUs are named ``<Name>-fmi3.fmu`` (:func:`fmu_file_name`), beside the FMI 2.0
+``<Name>.fmu`` in one folder: the build, ``ensure_built`` and the scenarios' ``fmi = 3`` find
+them by this one function.
 """
 
 from __future__ import annotations
@@ -30,6 +33,11 @@ def binary_path(folder: str, model_identifier: str, fmi: int) -> str:
 def host_folder() -> str | None:
     """The FMI 2.0 platform folder of this machine (None: a system FMI does not name)."""
     return _SYSTEMS.get(platform.system())
+
+
+def fmu_file_name(name: str, fmi: int = 2) -> str:
+    """The file the FMU called name is built into: CylinderTank.fmu, CylinderTank-fmi3.fmu."""
+    return f"{name}.fmu" if fmi == 2 else f"{name}-fmi{fmi}.fmu"
 
 
 def fmi_major(fmi_version: str) -> int:

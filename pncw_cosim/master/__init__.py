@@ -47,6 +47,17 @@ def _fmu_names(path: Path) -> list[str]:
     return [n for n in names if isinstance(n, str) and not n.endswith(".fmu")]
 
 
+def _fmi_of(path: Path) -> int:
+    """The FMI version a scenario file's FMUs named by model name are built for (``fmi``)."""
+    if Path(path).suffix == ".ssp":
+        return 2
+    try:
+        fmi = read_toml(Path(path)).get("fmi", 2)
+    except ScenarioError:
+        return 2  # load_scenario reports it
+    return int(fmi) if fmi in (2, 3) else 2  # load_scenario reports another value
+
+
 #: the largest results a run writes unless forced (the paper's runs: about 1 MB each)
 MAX_RESULTS_BYTES = 1e9
 #: the largest record a run keeps in memory, forced or not
@@ -132,7 +143,8 @@ def prepare_scenario(path, *, fmu_dir=None, overrides=None, build=True, progress
     path = resolve_scenario(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(path)
     if build:
-        ensure_built(fmu_dir, _fmu_names(path), log=lambda m: progress and progress(m))
+        log = lambda m: progress and progress(m)  # noqa: E731
+        ensure_built(fmu_dir, _fmu_names(path), log=log, fmi=_fmi_of(path))
     return load_scenario(path, fmu_dir=fmu_dir, overrides=overrides)
 
 

@@ -121,10 +121,14 @@ class Logs:
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
 
     def _log(self, component, instance, status, category, message):
+        self.add(instance.decode(errors="replace"), status, message)
+
+    def add(self, instance: str, status: int, message: bytes) -> None:
+        """One message of the instance (FMI 3.0's logger names none: fmi3.py says which)."""
         text = (
             f"[{STATUS[status] if 0 <= status < 6 else status}] {message.decode(errors='replace')}"
         )
-        self.by_instance.setdefault(instance.decode(errors="replace"), []).append(text)
+        self.by_instance.setdefault(instance, []).append(text)
 
 
 _REAL_IO = [
@@ -155,13 +159,18 @@ class _Slave:
     def __init__(self, scenario: Scenario, name: str, folder: str, logs: Logs):
         inst = scenario.instances[name]
         self.name, self.inst = name, inst
-        self.fmu = FMU2Slave(
-            guid=inst.guid,
-            unzipDirectory=folder,
-            modelIdentifier=inst.model_identifier,
-            instanceName=name,
-        )
-        self.fmu.instantiate(callbacks=logs.callbacks, loggingOn=True)
+        if inst.fmi_version.startswith("3"):  # the FMI 3.0 calls behind the same interface
+            from .fmi3 import Fmu3
+
+            self.fmu = Fmu3(inst.guid, folder, inst.model_identifier, name, logs)
+        else:
+            self.fmu = FMU2Slave(
+                guid=inst.guid,
+                unzipDirectory=folder,
+                modelIdentifier=inst.model_identifier,
+                instanceName=name,
+            )
+            self.fmu.instantiate(callbacks=logs.callbacks, loggingOn=True)
         self.decimation = inst.decimation
         self.feedthrough = False  # some output it feeds depends directly on its inputs
         self.due = -1  # macro step at which the outputs of the last step become valid
@@ -198,6 +207,10 @@ class _Slave:
         self.copies = [
             (i, source.out_val, index) for i, (_, source, index) in enumerate(self.inputs)
         ]
+        if not isinstance(self.fmu, FMU2Slave):  # FMI 3.0 (module fmi3)
+            sizes = (self.out_vr, len(self.out_names), self.in_vr, len(self.inputs))
+            self.get, self.put, self.step = self.fmu.per_step_calls(*sizes, self.in_val)
+            return
         dll, c = self.fmu.dll, self.fmu.component
         get = _prototype(dll, "fmi2GetReal", _REAL_IO)
         put = _prototype(dll, "fmi2SetReal", _REAL_IO)

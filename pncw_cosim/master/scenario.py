@@ -21,6 +21,7 @@ from fmpy import read_model_description
 
 from ..files import FileRefused, cut, read_regular_file
 from ..fmu import archive as untrusted
+from ..fmu import platforms
 from ..metrics import SIGNAL_UNITS
 from ..shipped import EXPERIMENTS_FILE, shipped_scenarios
 from .schema import check, did_you_mean, is_number, scenario_schema, shown
@@ -90,6 +91,7 @@ class Instance:
     variables: dict[str, Variable]
     guid: str
     model_identifier: str
+    fmi_version: str = "2.0"  # the model description's fmiVersion
 
 
 @dataclass(frozen=True)
@@ -187,8 +189,6 @@ def check_fmu_file(fmu_path: Path):
 
 @functools.lru_cache(maxsize=64)
 def _checked_fmu_file(fmu_path: Path, identity):
-    import platform as _platform
-
     def bad(problem: str) -> FmuFileError:
         return FmuFileError(f"{fmu_path}: {problem}; {REBUILD}")
 
@@ -218,9 +218,9 @@ def _checked_fmu_file(fmu_path: Path, identity):
         raise bad("its model description has no GUID")
     if md.coSimulation is None:
         raise bad("it is not a co-simulation FMU")
-    folder = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(_platform.system())
-    suffix = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}.get(folder, "")
-    binary = f"binaries/{folder}/{md.coSimulation.modelIdentifier}{suffix}"
+    folder, fmi = platforms.host_folder(), platforms.fmi_major(md.fmiVersion)
+    identifier = md.coSimulation.modelIdentifier
+    binary = platforms.binary_path(folder, identifier, fmi) if folder else f"binaries/{identifier}"
     if binary not in names:
         raise bad(f"it has no binary for this platform ({binary})")
     if not any(n.startswith("resources/") for n in names):
@@ -244,6 +244,10 @@ def option_names(variable) -> tuple[str, ...]:
     return tuple(name for _, name in found) if whole and values == list(range(len(found))) else ()
 
 
+#: FMI 3.0 type names -> the FMI 2.0 ones the master uses for either version
+_FMI2_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
 def _load_variables(fmu_path: Path):
     md = check_fmu_file(fmu_path)
     deps = {u.variable.name: tuple(d.name for d in (u.dependencies or ())) for u in md.outputs}
@@ -251,7 +255,7 @@ def _load_variables(fmu_path: Path):
         v.name: Variable(
             v.name,
             v.valueReference,
-            v.type,
+            _FMI2_TYPES.get(v.type, v.type),
             v.causality,
             v.variability,
             v.unit,
@@ -262,18 +266,20 @@ def _load_variables(fmu_path: Path):
             option_names(v),
         )
         for v in md.modelVariables
+        if v.causality != "independent"  # FMI 3.0's time: the master's own
     }
     return md, variables
 
 
-def _fmu_path(path: Path, fmu: str, fmu_dir: Path) -> Path:
-    """An instance's FMU file: a name in the FMU folder, or a path (relative to the file)."""
+def _fmu_path(path: Path, fmu: str, fmu_dir: Path, fmi: int = 2) -> Path:
+    """An instance's FMU file: a name in the FMU folder (the build of FMI version fmi), or a
+    path (relative to the file)."""
     if not fmu.endswith(".fmu"):
-        return fmu_dir / f"{fmu}.fmu"
+        return fmu_dir / platforms.fmu_file_name(fmu, fmi)
     return Path(fmu) if Path(fmu).is_absolute() else path.parent / fmu
 
 
-def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
+def _instance(path, name, table, base_step, fmu_dir: Path, motion, fmi: int = 2) -> Instance:
     if not isinstance(table, dict):
         raise ScenarioError(path, f"instances.{name}", table, 'a table with fmu = "..."')
     for key in table:
@@ -287,14 +293,15 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
     fmu = table.get("fmu")
     if not isinstance(fmu, str) or not fmu:
         raise ScenarioError(path, f"instances.{name}.fmu", fmu, "an FMU name or .fmu path")
-    fmu_path = _fmu_path(path, fmu, fmu_dir)
+    fmu_path = _fmu_path(path, fmu, fmu_dir, fmi)
     if not fmu_path.exists():
+        flag = "" if fmi == 2 else f" --fmi {fmi}"
         raise ScenarioError(
             path,
             f"instances.{name}.fmu",
             fmu,
             f"an existing FMU file; {fmu_path} is missing: build it with "
-            "'pncw-cosim build' (or python build_fmus.py)",
+            f"'pncw-cosim build{flag}' (or python build_fmus.py{flag})",
         )
     step = table.get("step", base_step)
     ratio = step / base_step if is_number(step) and step > 0 else -1.0
@@ -345,6 +352,7 @@ def _instance(path, name, table, base_step, fmu_dir: Path, motion) -> Instance:
         variables,
         md.guid,
         md.coSimulation.modelIdentifier,
+        md.fmiVersion,
     )
 
 
@@ -585,9 +593,10 @@ def scenario_from_data(path: Path, data: dict, *, fmu_dir=None, overrides=None) 
     base = data.get("base_step", DEFAULT_BASE_STEP)
     coupling = data.get("coupling", "gauss-seidel")
     motion = data.get("motion", {})
-    tables = data["instances"]
+    tables, fmi = data["instances"], int(data.get("fmi", 2))
     instances = {
-        name: _instance(path, name, table, base, fmu_dir, motion) for name, table in tables.items()
+        name: _instance(path, name, table, base, fmu_dir, motion, fmi)
+        for name, table in tables.items()
     }
     order = data.get("order", list(instances))
     if sorted(order) != sorted(instances):
@@ -717,7 +726,7 @@ def _qualified(path, data, overrides: dict, fmu_dir: Path) -> dict:
             continue
         owners, parameters = [], set()
         for name, table in data["instances"].items():
-            fmu_file = _fmu_path(path, table["fmu"], fmu_dir)
+            fmu_file = _fmu_path(path, table["fmu"], fmu_dir, int(data.get("fmi", 2)))
             if not fmu_file.exists():
                 continue  # reported when the instance is loaded
             try:

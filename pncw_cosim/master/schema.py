@@ -141,6 +141,11 @@ def scenario_schema(couplings, motion_keys, metric_roles) -> Field:
             "description": Field("string", "a text"),
             "base_step": number(f"a step in s in [{MIN_BASE_STEP:g}, 1]", MIN_BASE_STEP, 1.0),
             "coupling": text(f"one of {couplings}", tuple(couplings)),
+            "fmi": Field(
+                "number",
+                "2 or 3: the FMI version of the FMUs the instances name by model name",
+                lambda v: v in (2, 3),
+            ),
             "order": Field("list", "a list of instance names", item=text("an instance name")),
             "connections": Field(
                 "list",

@@ -35,7 +35,7 @@ def run_sweep(
     case runs. The FMUs are built when missing or stale, as for a run.
     """
     from ..fmu.build import ensure_built
-    from ..master import _fmu_names
+    from ..master import _fmi_of, _fmu_names
     from ..master.scenario import default_fmu_dir
     from ..report.plots import figures_wanted
     from .charts import study_rows, write_chart
@@ -44,7 +44,8 @@ def run_sweep(
     path = resolve_study(path)
     study_probe = load_study_scenario(path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir(study_probe)
-    ensure_built(fmu_dir, _fmu_names(study_probe), log=lambda m: progress and progress(m))
+    log = lambda m: progress and progress(m)  # noqa: E731
+    ensure_built(fmu_dir, _fmu_names(study_probe), log=log, fmi=_fmi_of(study_probe))
     study = load_study(path, fmu_dir=fmu_dir)
     fmus, fmu_hash = fmu_bundle(study)
     out = Path(out)
