@@ -65,7 +65,9 @@ def test_a_runtime_binary_exports_only_the_fmi_functions_and_its_shared_state(fm
     ).stdout
     exported = {line.split()[-1] for line in listing.splitlines() if line.strip()}
     assert "pncw_runtime_shared" in exported and "fmi2DoStep" in exported
-    others = {s for s in exported if not s.startswith("fmi2") and s != "pncw_runtime_shared"}
+    others = {
+        s for s in exported if not s.startswith(("fmi2", "fmi3")) and s != "pncw_runtime_shared"
+    }
     assert not others, sorted(others)
     headers = subprocess.run(
         ["objdump", "-p", str(binary)], capture_output=True, text=True, check=True

@@ -35,6 +35,7 @@ RUNTIME = Path(__file__).resolve().parent / "runtime"
 #: the runtime's C, in rooms (runtime/contract.h: the contract with fmu/native.py)
 C_SOURCES = (
     "fmi2_api.c",
+    "fmi3_api.c",
     "slave_bridge.c",
     "interpreter.c",
     "platform_posix.c",
@@ -71,7 +72,7 @@ def compiler() -> str | None:
 def fmi_headers() -> Path:
     import fmpy
 
-    return Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 headers fmpy ships
+    return Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 and 3.0 headers fmpy ships
 
 
 FACTS = r"""
@@ -281,7 +282,7 @@ def runtime_binary() -> bytes:
         str(fmi_headers()),
         "-I",
         str(RUNTIME),
-        "-fvisibility=hidden",  # exported: fmi2* and pncw_runtime_shared only
+        "-fvisibility=hidden",  # exported: fmi2*, fmi3* and pncw_runtime_shared only
         f"-Wl,-soname,{SONAME}",
         *(
             str(RUNTIME / name)
