@@ -12,6 +12,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from pncw_cosim.components import NAMES
+from pncw_cosim.fmu.platforms import fmu_file_name
 from pncw_cosim.master.runner import Logs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,14 +26,18 @@ def assert_equals_reference(name: str, key: str, got, want) -> None:
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=floor, err_msg=f"{name}.{key}")
 
 
-def build(dest: Path, names=NAMES, passthrough: bool = False, runtime=None) -> dict[str, Path]:
-    """Build FMUs (default all the registry's, default runtime) into dest with build_fmus.py
-    in a fresh process (one that loaded pythonfmu FMUs would import their embedded pythonfmu)."""
+def build(
+    dest: Path, names=NAMES, passthrough: bool = False, runtime=None, fmi: int = 2
+) -> dict[str, Path]:
+    """Build FMUs (default all the registry's, default runtime, FMI 2.0) into dest with
+    build_fmus.py in a fresh process (one that loaded pythonfmu FMUs would import their
+    embedded pythonfmu)."""
     flags = ["--passthrough"] if passthrough else []
     flags += ["--runtime", runtime] if runtime else []
+    flags += ["--fmi", str(fmi)] if fmi != 2 else []
     command = [sys.executable, str(ROOT / "build_fmus.py"), "--dest", str(dest), *flags, *names]
     subprocess.run(command, check=True, capture_output=True, text=True)
-    return {name: dest / f"{name}.fmu" for name in names}
+    return {name: dest / fmu_file_name(name, fmi) for name in names}
 
 
 @dataclass
