@@ -205,9 +205,11 @@ def _fmi3_scenario(tmp_path: Path, text: str, name: str = "active3.toml") -> Pat
 @pytest.fixture(scope="module")
 def active_runs(fmu_dir, fmus3, tmp_path_factory):
     """The active rig from our master, on the FMI 2.0 and on the FMI 3.0 FMUs."""
-    folder = tmp_path_factory.mktemp("active3")
-    scenario = _fmi3_scenario(folder, ACTIVE.read_text())
-    fmi3 = run_scenario(scenario, fmu_dir=fmus3["CylinderTank"].parent, build=False, plots=False)
+    scenario = _fmi3_scenario(tmp_path_factory.mktemp("active3"), ACTIVE.read_text())
+    said: list[str] = []  # the build's lines: the FMI 3.0 files are up to date, none is built
+    folder = fmus3["CylinderTank"].parent
+    fmi3 = run_scenario(scenario, fmu_dir=folder, progress=said.append, plots=False)
+    assert not [line for line in said if "build" in line] and not list(folder.glob("*[!3].fmu"))
     fmi2 = run_scenario(ACTIVE, fmu_dir=fmu_dir, build=False, plots=False)
     return fmi2, fmi3, scenario
 
