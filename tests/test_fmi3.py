@@ -23,7 +23,13 @@ from lxml import etree
 from pncw_cosim.components import component
 from pncw_cosim.components.terminals import PORTS
 from pncw_cosim.fmu import build as fmu_build
-from pncw_cosim.master import ScenarioError, export_ssp, load_scenario, run_scenario
+from pncw_cosim.master import (
+    RunError,
+    ScenarioError,
+    export_ssp,
+    load_scenario,
+    run_scenario,
+)
 from pncw_cosim.studies.reference_results import CASES, read_csv
 
 SCHEMA = Path(fmpy.__file__).parent / "schema" / "fmi3"
@@ -301,3 +307,18 @@ def test_libcosim_does_not_import_fmi3_fmus(active_runs, fmus3, tmp_path):
     with pytest.raises(AssertionError):
         execution.CosimExecution.from_ssp_file(str(ssp))
     assert "Unsupported FMI version" in execution.get_last_error_message()
+
+
+@pytest.mark.filterwarnings("ignore:plant.M = 1e\\+308 kg:UserWarning")
+def test_an_fmi3_step_refused_names_the_call_and_the_fmu_s_message(fmus3, tmp_path):
+    scenario = _fmi3_scenario(tmp_path, ACTIVE.read_text())
+    folder = fmus3["CylinderTank"].parent
+    with pytest.raises(RunError) as refused:
+        run_scenario(
+            scenario, fmu_dir=folder, build=False, plots=False, overrides={"plant.M": 1e308}
+        )
+    assert refused.value.instance == "plant" and refused.value.time == 0.0
+    assert refused.value.what == "fmi3DoStep returned fmi3Discard"
+    assert any(
+        "[Discard] CylinderTank 'plant': doStep from t = 0.0 s" in m for m in refused.value.messages
+    )

@@ -14,6 +14,7 @@ runner's one check, so an FMI 3.0 rig runs the FMI 2.0 rig's loop, value for val
 from __future__ import annotations
 
 import ctypes
+from typing import ClassVar
 
 from fmpy.fmi3 import (
     FMU3Slave,
@@ -52,6 +53,14 @@ def _prototype(dll, name: str, argtypes: list):
 class Fmu3:
     """One FMI 3.0 co-simulation instance, instantiated; its log messages go to ``logs``
     (the runner's :class:`~.runner.Logs`) under its instance name."""
+
+    API = "fmi3"  # the status names of the runner's messages: fmi3Discard
+    #: the runner's names of the per-step calls -> the FMI 3.0 calls they are here
+    CALLS: ClassVar[dict[str, str]] = {
+        "fmi2GetReal": "fmi3GetFloat64",
+        "fmi2SetReal": "fmi3SetFloat64",
+        "fmi2DoStep": "fmi3DoStep",
+    }
 
     def __init__(self, guid: str, folder: str, model_identifier: str, name: str, logs):
         self.fmu = FMU3Slave(

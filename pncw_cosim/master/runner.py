@@ -150,7 +150,9 @@ def _check(status: int, slave: _Slave, what: str, t: float) -> None:
     path tests ``status > 1`` itself and calls this only then.)"""
     if status > 1:
         name = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-        raise RunError(slave.name, t, f"{what} returned fmi2{name}", [])
+        api = getattr(slave.fmu, "API", "fmi2")  # an FMI 3.0 instance names its own calls
+        what = getattr(slave.fmu, "CALLS", {}).get(what, what)
+        raise RunError(slave.name, t, f"{what} returned {api}{name}", [])
 
 
 class _Slave:
