@@ -9,8 +9,9 @@
  * Mode (hasEventMode = false), no clocks and no structural parameters: after
  * fmi3ExitInitializationMode it is in Step Mode, and every function of Event, Configuration,
  * Model Exchange and Scheduled Execution modes is refused with fmi3Error and a message. Its
- * variables are Float64, Int32, Boolean and String scalars: the other types are refused, and
- * nValues must equal nValueReferences.
+ * variables are Float64, Int32, Boolean and String scalars (Int64 serves Enumerations, which
+ * FMI 3.0 sets as Int64): the other types are refused, and nValues must equal
+ * nValueReferences.
  */
 #include <pthread.h>
 #include <stdarg.h>
@@ -23,10 +24,11 @@
 #include "slave_bridge.h" /* fmi2Functions.h; registered() for the variable count */
 
 _Static_assert(sizeof(fmi3Int32) == sizeof(fmi2Integer), "Int32 values travel as they are");
+_Static_assert(sizeof(fmi2Boolean) == sizeof(int), "Booleans are converted through ints");
 _Static_assert(sizeof(fmi3Float64) == sizeof(fmi2Real), "Float64 values travel as they are");
 _Static_assert((int)fmi3Fatal == (int)fmi2Fatal, "fmi2 statuses are fmi3 statuses");
 
-#define BOOLEANS_ON_STACK 64 /* more than any of the FMUs has variables */
+#define INTS_ON_STACK 64 /* more than any of the FMUs has variables */
 
 typedef struct {
     fmi2Component inner;
@@ -361,11 +363,11 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     return (fmi3Status)fmi2SetInteger(w->inner, vr, nvr, (const fmi2Integer *)values);
 }
 
-/* fmi3Boolean is a C bool, fmi2Boolean an int: converted through a buffer of nvr ints. */
-static fmi2Boolean *boolean_buffer(Instance3 *w, fmi2Boolean *on_stack, size_t nvr,
-                                   const char *call) {
-    if (nvr <= BOOLEANS_ON_STACK) return on_stack;
-    fmi2Boolean *buffer = malloc(nvr * sizeof *buffer); /* nvr <= the variable count */
+/* fmi3Boolean is a C bool, fmi2Boolean an int (and fmi3Int64 wider than fmi2Integer):
+ * converted through a buffer of nvr ints. */
+static int *int_buffer(Instance3 *w, int *on_stack, size_t nvr, const char *call) {
+    if (nvr <= INTS_ON_STACK) return on_stack;
+    int *buffer = malloc(nvr * sizeof *buffer); /* nvr <= the variable count */
     if (!buffer) refuse(w, "%s: out of memory", call);
     return buffer;
 }
@@ -374,8 +376,8 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
                           fmi3Boolean values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3GetBoolean")) return fmi3Error;
-    fmi2Boolean on_stack[BOOLEANS_ON_STACK];
-    fmi2Boolean *buffer = boolean_buffer(w, on_stack, nvr, "fmi3GetBoolean");
+    fmi2Boolean on_stack[INTS_ON_STACK];
+    fmi2Boolean *buffer = int_buffer(w, on_stack, nvr, "fmi3GetBoolean");
     if (!buffer) return fmi3Error;
     fmi2Status status = fmi2GetBoolean(w->inner, vr, nvr, values ? buffer : NULL);
     if (status <= fmi2Warning)
@@ -388,8 +390,8 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Boolean values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3SetBoolean")) return fmi3Error;
-    fmi2Boolean on_stack[BOOLEANS_ON_STACK];
-    fmi2Boolean *buffer = boolean_buffer(w, on_stack, nvr, "fmi3SetBoolean");
+    fmi2Boolean on_stack[INTS_ON_STACK];
+    fmi2Boolean *buffer = int_buffer(w, on_stack, nvr, "fmi3SetBoolean");
     if (!buffer) return fmi3Error;
     if (values)
         for (size_t i = 0; i < nvr; i++) buffer[i] = values[i] ? fmi2True : fmi2False;
@@ -412,6 +414,42 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], s
     return (fmi3Status)fmi2SetString(w->inner, vr, nvr, values);
 }
 
+/* Int64: how FMI 3.0 gets and sets Enumeration variables; the slave's integers are 32-bit,
+ * so a value beyond them is refused before anything is set. */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        fmi3Int64 values[], size_t nValues) {
+    INSTANCE(instance)
+    if (!counts_fit(w, nvr, nValues, "fmi3GetInt64")) return fmi3Error;
+    fmi2Integer on_stack[INTS_ON_STACK];
+    fmi2Integer *buffer = int_buffer(w, on_stack, nvr, "fmi3GetInt64");
+    if (!buffer) return fmi3Error;
+    fmi2Status status = fmi2GetInteger(w->inner, vr, nvr, values ? buffer : NULL);
+    if (status <= fmi2Warning)
+        for (size_t i = 0; i < nvr; i++) values[i] = buffer[i];
+    if (buffer != on_stack) free(buffer);
+    return (fmi3Status)status;
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        const fmi3Int64 values[], size_t nValues) {
+    INSTANCE(instance)
+    if (!counts_fit(w, nvr, nValues, "fmi3SetInt64")) return fmi3Error;
+    for (size_t i = 0; values && vr && i < nvr; i++)
+        if (values[i] < INT32_MIN || values[i] > INT32_MAX)
+            return refuse(w,
+                          "fmi3SetInt64: value %lld for vr %u is beyond the FMU's 32-bit "
+                          "integers",
+                          (long long)values[i], (unsigned)vr[i]);
+    fmi2Integer on_stack[INTS_ON_STACK];
+    fmi2Integer *buffer = int_buffer(w, on_stack, nvr, "fmi3SetInt64");
+    if (!buffer) return fmi3Error;
+    if (values)
+        for (size_t i = 0; i < nvr; i++) buffer[i] = (fmi2Integer)values[i];
+    fmi2Status status = fmi2SetInteger(w->inner, vr, nvr, values ? buffer : NULL);
+    if (buffer != on_stack) free(buffer);
+    return (fmi3Status)status;
+}
+
 /* A type this FMU has no variable of: no reference can be one (none asked: nothing to do). */
 static fmi3Status no_such_type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                const char *call, const char *type) {
@@ -420,7 +458,7 @@ static fmi3Status no_such_type(fmi3Instance instance, const fmi3ValueReference v
     if (!vr) return refuse(w, "%s: valueReferences is NULL", call);
     return refuse(w,
                   "%s: value reference %u is no %s variable: this FMU has none (its variables "
-                  "are Float64, Int32, Boolean and String)",
+                  "are Float64, Int32 or Int64, Boolean and String)",
                   call, (unsigned)vr[0], type);
 }
 
@@ -442,7 +480,6 @@ NO_SUCH_TYPE(UInt8, fmi3UInt8)
 NO_SUCH_TYPE(Int16, fmi3Int16)
 NO_SUCH_TYPE(UInt16, fmi3UInt16)
 NO_SUCH_TYPE(UInt32, fmi3UInt32)
-NO_SUCH_TYPE(Int64, fmi3Int64)
 NO_SUCH_TYPE(UInt64, fmi3UInt64)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
