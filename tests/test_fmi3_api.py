@@ -1,11 +1,8 @@
-"""The FMI 3.0 co-simulation API of the native runtime (runtime/fmi3_api.c), from C hosts with
-no Python on the machine (test_standalone's namespace), in subprocesses (a crash is seen as a
-signal): each FMU on its reference input bit for bit with the FMI 2.0 path of the same binary,
-the calling sequence, refused calls and arguments, FMU states, and fmpy's FMI 3 classes.
-
-Until the build makes FMI 3.0 archives, an FMI 2.0 archive's extracted folder serves: its binary
-exports both APIs, its GUID is the instantiationToken and its resources folder the resourcePath.
-"""
+"""The FMI 3.0 co-simulation API of the native runtime (runtime/fmi3_api.c) on the FMI 3.0
+archives (``build --fmi 3``), from C hosts with no Python on the machine (test_standalone's
+namespace), in subprocesses (a crash is seen as a signal): each FMU on its reference input bit
+for bit with the FMI 2.0 archive's run, the calling sequence, refused calls and arguments,
+value types and counts, FMU states, and fmpy's FMI 2 and FMI 3 classes alike."""
 
 from __future__ import annotations
 
@@ -27,6 +24,8 @@ from test_standalone import (
     csv_host_command,
 )
 
+from pncw_cosim.fmu.platforms import fmu_file_name
+
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler for the test hosts")
 
 #: the FMI 3.0 platform folder, and the FMI 2.0 one whose binary exports both APIs
@@ -37,6 +36,15 @@ def _headers() -> Path:
     import fmpy
 
     return Path(fmpy.__file__).parent / "c-code"
+
+
+@pytest.fixture(scope="session")
+def fmus3(tmp_path_factory) -> dict[str, Path]:
+    """The FMI 3.0 builds of the registry's FMUs (once per session)."""
+    dest = tmp_path_factory.mktemp("fmus3")
+    command = [sys.executable, str(ROOT / "build_fmus.py"), "--fmi", "3", "--dest", str(dest)]
+    subprocess.run(command, check=True, capture_output=True, text=True)
+    return {name: dest / fmu_file_name(name, 3) for name in NAMES}
 
 
 @pytest.fixture(scope="session")
@@ -65,10 +73,14 @@ def _fmi3_args(folder: Path) -> list[str]:
     return [f"{binary}.so", f"{folder}/resources/", md.guid]
 
 
-def _refs(folder: Path, *names: str) -> list[str]:
+def _references(folder: Path) -> dict[str, int]:
     md = read_model_description(str(folder / "modelDescription.xml"))
-    variables = {v.name: v for v in md.modelVariables}
-    return [str(variables[name].valueReference) for name in names]
+    return {v.name: v.valueReference for v in md.modelVariables}
+
+
+def _refs(folder: Path, *names: str) -> list[str]:
+    references = _references(folder)
+    return [str(references[name]) for name in names]
 
 
 def _probe(hosts, probe: str, args: list[str], tmp_path) -> subprocess.CompletedProcess:
@@ -86,10 +98,12 @@ def _passed(proc) -> str:
     return proc.stderr
 
 
-def test_every_function_of_the_fmi3_headers_is_exported(fmus, tmp_path):
+def test_every_function_of_the_fmi3_headers_is_exported_by_the_fmi2_binary(fmus, fmus3, tmp_path):
     if shutil.which("nm") is None:
         pytest.skip("needs nm")
-    binary = Path(_fmi3_args(_extract(fmus["ServoValve"], tmp_path / "fmu"))[0])
+    binary = Path(_fmi3_args(_extract(fmus3["ServoValve"], tmp_path / "fmu"))[0])
+    fmi2_binary = Path(_fmi3_args(_extract(fmus["ServoValve"], tmp_path / "fmu2"))[0])
+    assert binary.read_bytes() == fmi2_binary.read_bytes()  # one runtime binary, both APIs
     listing = subprocess.run(
         ["nm", "-D", "--defined-only", str(binary)], capture_output=True, text=True, check=True
     ).stdout
@@ -102,12 +116,14 @@ def test_every_function_of_the_fmi3_headers_is_exported(fmus, tmp_path):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_an_fmi3_c_host_without_python_runs_each_fmu_as_the_fmi2_path_bit_for_bit(
-    fmus, fmi3_hosts, tmp_path, name
+def test_an_fmi3_c_host_without_python_runs_each_fmu_as_the_fmi2_one_bit_for_bit(
+    fmus, fmus3, fmi3_hosts, tmp_path, name
 ):
-    folder = _extract(fmus[name], tmp_path / "extracted with space & 100%")
+    folder2 = _extract(fmus[name], tmp_path / "fmi2")
+    folder = _extract(fmus3[name], tmp_path / "extracted with space & 100%")
+    assert _references(folder) == _references(folder2) | {"time": len(_references(folder2))}
     fmi2_csv, fmi3_csv = tmp_path / "fmi2.csv", tmp_path / "fmi3.csv"
-    command, out_names = csv_host_command(fmi3_hosts["csv_host"], folder, name, fmi2_csv)
+    command, out_names = csv_host_command(fmi3_hosts["csv_host"], folder2, name, fmi2_csv)
     fmi3_command = [str(fmi3_hosts["fmi3_host"]), *_fmi3_args(folder), *command[4:]]
     fmi3_command[5] = str(fmi3_csv)
     for run in (command, fmi3_command):
@@ -120,14 +136,14 @@ def test_an_fmi3_c_host_without_python_runs_each_fmu_as_the_fmi2_path_bit_for_bi
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_unknown_references_twice_then_a_step_and_bad_instances(fmus, fmi3_hosts, tmp_path, name):
-    args = _fmi3_args(_extract(fmus[name], tmp_path / "fmu"))
+def test_unknown_references_twice_then_a_step_and_bad_instances(fmus3, fmi3_hosts, tmp_path, name):
+    args = _fmi3_args(_extract(fmus3[name], tmp_path / "fmu"))
     log = _passed(_probe(fmi3_hosts, "unknown-refs", args, tmp_path))
     assert "fmi3GetFloat64" in log and "value reference 999999 does not exist" in log
 
 
-def test_calls_in_the_wrong_state_are_refused_and_a_reset_starts_over(fmus, fmi3_hosts, tmp_path):
-    folder = _extract(fmus["ServoValve"], tmp_path / "fmu")
+def test_calls_in_the_wrong_state_are_refused_and_a_reset_starts_over(fmus3, fmi3_hosts, tmp_path):
+    folder = _extract(fmus3["ServoValve"], tmp_path / "fmu")
     args = _fmi3_args(folder) + _refs(folder, "mdot_v", "u", "P_s")
     log = _passed(_probe(fmi3_hosts, "wrong-state", args, tmp_path))
     assert "fmi3EnterEventMode: this FMU has no Event Mode (hasEventMode = false)" in log
@@ -136,27 +152,28 @@ def test_calls_in_the_wrong_state_are_refused_and_a_reset_starts_over(fmus, fmi3
 
 
 def test_a_step_beyond_the_bounded_work_is_discarded_at_the_time_reached(
-    fmus, fmi3_hosts, tmp_path
+    fmus3, fmi3_hosts, tmp_path
 ):
-    folder = _extract(fmus["CylinderTank"], tmp_path / "fmu")
+    folder = _extract(fmus3["CylinderTank"], tmp_path / "fmu")
     args = _fmi3_args(folder) + _refs(folder, "P_b")
     log = _passed(_probe(fmi3_hosts, "discard", args, tmp_path))
     assert "[2 logStatusDiscard]" in log and "at most 10000 (10 s) per communication step" in log
 
 
-def test_value_types_and_counts(fmus, fmi3_hosts, tmp_path):
-    folder = _extract(fmus["ServoValve"], tmp_path / "fmu")
+def test_value_types_and_counts(fmus3, fmi3_hosts, tmp_path):
+    folder = _extract(fmus3["ServoValve"], tmp_path / "fmu")
     args = _fmi3_args(folder) + _refs(folder, "mdot_v", "u", "spool_dynamics", "saturated")
-    log = _passed(_probe(fmi3_hosts, "values", [*args, "50"], tmp_path))
+    log = _passed(_probe(fmi3_hosts, "values", [*args, "50", *_refs(folder, "time")], tmp_path))
     assert "nValues = 2, expected nValueReferences = 1" in log
     assert "nValueReferences = 4611686018427387904 is more than the FMU's" in log
     assert "fmi3GetBinary: value reference" in log and "fmi3SetClock: value reference" in log
+    assert f"time (value reference {_refs(folder, 'time')[0]}) is the independent" in log
 
 
 def test_model_exchange_scheduled_execution_and_bad_arguments_are_refused(
-    fmus, fmi3_hosts, tmp_path
+    fmus3, fmi3_hosts, tmp_path
 ):
-    args = _fmi3_args(_extract(fmus["ServoValve"], tmp_path / "fmu"))
+    args = _fmi3_args(_extract(fmus3["ServoValve"], tmp_path / "fmu"))
     log = _passed(_probe(fmi3_hosts, "refused", args, tmp_path))
     for what in (
         "fmi3InstantiateModelExchange: this FMU supports co-simulation only",
@@ -171,17 +188,17 @@ def test_model_exchange_scheduled_execution_and_bad_arguments_are_refused(
     assert "communication point 5.0 s" not in log  # the instance without logMessage: quiet
 
 
-def test_foreign_truncated_and_garbage_states_are_refused(fmus, fmi3_hosts, tmp_path):
-    plant = _extract(fmus["CylinderTank"], tmp_path / "plant")
+def test_foreign_truncated_and_garbage_states_are_refused(fmus3, fmi3_hosts, tmp_path):
+    plant = _extract(fmus3["CylinderTank"], tmp_path / "plant")
     args = _fmi3_args(plant) + _refs(plant, "P_b")
-    args += _fmi3_args(_extract(fmus["ServoValve"], tmp_path / "valve"))
+    args += _fmi3_args(_extract(fmus3["ServoValve"], tmp_path / "valve"))
     log = _passed(_probe(fmi3_hosts, "states", args, tmp_path))
     assert "fmi3SetFMUState: the state belongs to another FMU" in log
     assert "fmi3DeserializeFMUState: the 10 bytes are not a serialized" in log
 
 
-def test_exit_with_two_instances_alive(fmus, fmi3_hosts, tmp_path):
-    args = _fmi3_args(_extract(fmus["CylinderTank"], tmp_path / "fmu"))
+def test_exit_with_two_instances_alive(fmus3, fmi3_hosts, tmp_path):
+    args = _fmi3_args(_extract(fmus3["CylinderTank"], tmp_path / "fmu"))
     _passed(_probe(fmi3_hosts, "alive-at-exit", args, tmp_path))
 
 
@@ -191,13 +208,12 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-folder = sys.argv[1]
-md = read_model_description(folder + "/modelDescription.xml")
-vr = {v.name: v.valueReference for v in md.modelVariables}
-outputs = [vr[n] for n in ("mdot_v", "mdot_v_mean", "x_v", "m_supply", "m_vented")]
-common = dict(guid=md.guid, unzipDirectory=folder, modelIdentifier="ServoValve")
 runs = []
-for api in (2, 3):
+for api, folder in ((2, sys.argv[1]), (3, sys.argv[2])):
+    md = read_model_description(folder + "/modelDescription.xml")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outputs = [vr[n] for n in ("mdot_v", "mdot_v_mean", "x_v", "m_supply", "m_vented")]
+    common = dict(guid=md.guid, unzipDirectory=folder, modelIdentifier="ServoValve")
     fmu = (FMU2Slave if api == 2 else FMU3Slave)(instanceName=f"fmi{api}", **common)
     fmu.instantiate()
     if api == 2:
@@ -225,12 +241,9 @@ print("same")
 """
 
 
-def test_fmpy_runs_an_fmu_through_both_apis_alike(fmus, tmp_path):
-    folder = _extract(fmus["ServoValve"], tmp_path / "fmu")
-    binaries = folder / "binaries"
-    for platform, other in (("3.0", "2.0"), ("2.0", "3.0")):  # one binary: both classes find it
-        if not (binaries / PLATFORMS[platform]).exists():
-            (binaries / PLATFORMS[platform]).symlink_to(PLATFORMS[other])
-    command = [sys.executable, "-c", FMPY_BOTH_APIS, str(folder)]
+def test_fmpy_runs_an_fmu_through_both_apis_alike(fmus, fmus3, tmp_path):
+    folders = [_extract(fmus["ServoValve"], tmp_path / "fmi2")]
+    folders.append(_extract(fmus3["ServoValve"], tmp_path / "fmi3"))
+    command = [sys.executable, "-c", FMPY_BOTH_APIS, *map(str, folders)]
     proc = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0 and "same" in proc.stdout, proc.stdout + proc.stderr[-3000:]

@@ -1,15 +1,15 @@
-/* A bare FMI 3.0 co-simulation host: dlopen the binary, instantiate, step on a
- * CSV of inputs, write the outputs, free (csv_host.c's run through the FMI 3.0
- * functions). It knows nothing of Python; the tests run it with `env -i`, and
- * as root inside a mount namespace in which no Python installation can be
- * found.
+/* A bare FMI 3.0 co-simulation host: dlopen the binary, instantiate, step on a CSV of inputs,
+ * write the outputs, free (csv_host.c's run through the FMI 3.0 functions). It knows nothing
+ * of Python; the tests run it with `env -i`, and as root inside a mount namespace in which no
+ * Python installation can be found.
  *
- * usage: fmi3_host BINARY RESOURCE_PATH TOKEN IN.csv OUT.csv STEP STOP IN_VRS
- * OUT_VRS [VR=INT ...] IN_VRS, OUT_VRS: comma-separated value references
- * (Float64), the inputs in IN.csv's column order after time. At t_k the inputs
- * of row k are set, the FMU steps to t_k+1 and the outputs are recorded at
- * t_k+1 (as fmpy's simulate_fmu does); time is k*STEP. Every doStep must answer
- * lastSuccessfulTime = t_k + STEP and no event, termination or early return.
+ * usage: fmi3_host BINARY RESOURCE_PATH TOKEN IN.csv OUT.csv STEP STOP IN_VRS OUT_VRS
+ *        [VR=INT ...]
+ *   IN_VRS, OUT_VRS: comma-separated value references (Float64), the inputs in IN.csv's
+ *   column order after time. At t_k the inputs of row k are set, the FMU steps to t_k+1 and
+ *   the outputs are recorded at t_k+1 (as fmpy's simulate_fmu does); time is k*STEP. Every
+ *   doStep must answer lastSuccessfulTime = t_k + STEP and no event, termination or early
+ *   return.
  * Exit status: 0 success, 2 usage, 3 load, 4 instantiate, 5 an FMI call failed.
  */
 #include <dlfcn.h>
@@ -66,8 +66,9 @@ int main(int argc, char **argv) {
     }
     LOAD(fmi3InstantiateCoSimulation)
     LOAD(fmi3EnterInitializationMode)
-    LOAD(fmi3ExitInitializationMode) LOAD(fmi3SetFloat64) LOAD(fmi3GetFloat64) LOAD(fmi3SetInt32)
-        LOAD(fmi3DoStep) LOAD(fmi3Terminate) LOAD(fmi3FreeInstance)
+    LOAD(fmi3ExitInitializationMode)
+    LOAD(fmi3SetFloat64) LOAD(fmi3GetFloat64) LOAD(fmi3SetInt32) LOAD(fmi3DoStep)
+        LOAD(fmi3Terminate) LOAD(fmi3FreeInstance)
 
             double step = atof(argv[6]),
                    stop = atof(argv[7]);

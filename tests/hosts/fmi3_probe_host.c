@@ -1,13 +1,12 @@
-/* A C host that probes an FMU's FMI 3.0 error paths and calling sequence, run
- * by tests/test_fmi3_api.py in a subprocess so that a crash is seen. Each probe
- * prints "what: ok|FAILED" lines and exits 0 when the FMU answered every call
- * as expected.
+/* A C host that probes an FMU's FMI 3.0 error paths and calling sequence, run by
+ * tests/test_fmi3_api.py in a subprocess so that a crash is seen. Each probe prints
+ * "what: ok|FAILED" lines and exits 0 when the FMU answered every call as expected.
  *
  * usage: fmi3_probe_host PROBE BINARY RESOURCE_PATH TOKEN [ARGS ...]
  *   unknown-refs | alive-at-exit | refused
  *   wrong-state  VR_OUT VR_IN VR_PARAMETER
- *   discard      VR_OUT                         (a step beyond the FMU's
- * bounded work) values       VR_OUT VR_IN VR_INT32 VR_BOOLEAN IN_SATURATING
+ *   discard      VR_OUT              (a step beyond the FMU's bounded work)
+ *   values       VR_OUT VR_IN VR_INT32 VR_BOOLEAN IN_SATURATING VR_TIME
  *   states       VR_OUT BINARY2 RESOURCE_PATH2 TOKEN2
  */
 #include <dlfcn.h>
@@ -19,25 +18,28 @@
 #include "fmi3Functions.h"
 
 typedef struct {
-#define FUNCTIONS(X)                                                                              \
-    X(fmi3GetVersion)                                                                             \
-    X(fmi3SetDebugLogging)                                                                        \
-    X(fmi3InstantiateCoSimulation)                                                                \
-    X(fmi3InstantiateModelExchange)                                                               \
-    X(fmi3InstantiateScheduledExecution) X(fmi3FreeInstance) X(fmi3EnterInitializationMode)       \
-        X(fmi3ExitInitializationMode) X(fmi3EnterEventMode) X(fmi3EnterStepMode) X(               \
-            fmi3UpdateDiscreteStates) X(fmi3EvaluateDiscreteStates) X(fmi3EnterConfigurationMode) \
-            X(fmi3Terminate) X(fmi3Reset) X(fmi3GetFloat64) X(fmi3SetFloat64) X(fmi3GetInt32)     \
-                X(fmi3SetInt32) X(fmi3GetBoolean) X(fmi3SetBoolean) X(fmi3GetString)              \
-                    X(fmi3GetInt64) X(fmi3SetInt64) X(fmi3GetFloat32) X(fmi3SetInt8)              \
-                        X(fmi3GetUInt64) X(fmi3GetBinary) X(fmi3SetClock) X(fmi3DoStep)           \
-                            X(fmi3GetFMUState) X(fmi3SetFMUState) X(fmi3FreeFMUState)             \
-                                X(fmi3SerializedFMUStateSize) X(fmi3SerializeFMUState)            \
-                                    X(fmi3DeserializeFMUState) X(fmi3GetDirectionalDerivative)    \
-                                        X(fmi3GetOutputDerivatives)                               \
-                                            X(fmi3GetNumberOfVariableDependencies)                \
-                                                X(fmi3GetNumberOfContinuousStates) X(fmi3SetTime) \
-                                                    X(fmi3ActivateModelPartition)
+#define FUNCTIONS(X)                                                                            \
+    X(fmi3GetVersion)                                                                           \
+    X(fmi3SetDebugLogging)                                                                      \
+    X(fmi3InstantiateCoSimulation)                                                              \
+    X(fmi3InstantiateModelExchange)                                                             \
+    X(fmi3InstantiateScheduledExecution)                                                        \
+    X(fmi3FreeInstance)                                                                         \
+    X(fmi3EnterInitializationMode) X(fmi3ExitInitializationMode) X(fmi3EnterEventMode)          \
+        X(fmi3EnterStepMode) X(fmi3UpdateDiscreteStates) X(fmi3EvaluateDiscreteStates)          \
+            X(fmi3EnterConfigurationMode) X(fmi3Terminate) X(fmi3Reset) X(fmi3GetFloat64)       \
+                X(fmi3SetFloat64) X(fmi3GetInt32) X(fmi3SetInt32) X(fmi3GetBoolean)             \
+                    X(fmi3SetBoolean) X(fmi3GetString) X(fmi3GetInt64) X(fmi3SetInt64)          \
+                        X(fmi3GetFloat32) X(fmi3SetInt8) X(fmi3GetUInt64) X(fmi3GetBinary)      \
+                            X(fmi3SetClock) X(fmi3DoStep) X(fmi3GetFMUState) X(fmi3SetFMUState) \
+                                X(fmi3FreeFMUState) X(fmi3SerializedFMUStateSize)               \
+                                    X(fmi3SerializeFMUState) X(fmi3DeserializeFMUState)         \
+                                        X(fmi3GetDirectionalDerivative)                         \
+                                            X(fmi3GetOutputDerivatives)                         \
+                                                X(fmi3GetNumberOfVariableDependencies)          \
+                                                    X(fmi3GetNumberOfContinuousStates)          \
+                                                        X(fmi3SetTime)                          \
+                                                            X(fmi3ActivateModelPartition)
 #define FIELD(name) name##TYPE *name;
     FUNCTIONS(FIELD)
     const char *path, *token;
@@ -203,7 +205,8 @@ static void probe_discard(Fmu *f, fmi3ValueReference out) {
 }
 
 static void probe_values(Fmu *f, fmi3ValueReference out, fmi3ValueReference in,
-                         fmi3ValueReference int32, fmi3ValueReference boolean, double saturating) {
+                         fmi3ValueReference int32, fmi3ValueReference boolean, double saturating,
+                         fmi3ValueReference time) {
     fmi3Instance c = instantiate(f, "values");
     expect("instantiated", c != NULL);
     fmi3ValueReference two[2] = {out, out};
@@ -271,7 +274,14 @@ static void probe_values(Fmu *f, fmi3ValueReference out, fmi3ValueReference in,
            f->fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0) == fmi3OK &&
                f->fmi3ExitInitializationMode(c) == fmi3OK);
     expect("a saturating input", f->fmi3SetFloat64(c, &in, 1, &saturating, 1) == fmi3OK);
+    double at[2] = {-1.0, -1.0};
+    fmi3ValueReference with_time[2] = {out, time};
+    expect("time is the start time", f->fmi3GetFloat64(c, &time, 1, at, 1) == fmi3OK && at[0] == 0);
     expect("a step", step(f, c, 0.0, 1e-3, NULL) == fmi3OK);
+    expect("time and an output",
+           f->fmi3GetFloat64(c, with_time, 2, at, 2) == fmi3OK && at[1] == 1e-3 &&
+               f->fmi3GetFloat64(c, &out, 1, reals, 1) == fmi3OK && reals[0] == at[0]);
+    expect("time set -> fmi3Error", f->fmi3SetFloat64(c, &time, 1, at, 1) == fmi3Error);
     unsigned char bytes[2] = {0x55, 0x55};
     expect("Boolean value", f->fmi3GetBoolean(c, &boolean, 1, (fmi3Boolean *)bytes, 1) == fmi3OK);
     expect("a true Boolean is the byte 1, the next byte untouched",
@@ -381,9 +391,9 @@ int main(int argc, char **argv) {
         probe_wrong_state(&f, ref(argv, argc, 5), ref(argv, argc, 6), ref(argv, argc, 7));
     } else if (!strcmp(probe, "discard") && argc > 5) {
         probe_discard(&f, ref(argv, argc, 5));
-    } else if (!strcmp(probe, "values") && argc > 9) {
+    } else if (!strcmp(probe, "values") && argc > 10) {
         probe_values(&f, ref(argv, argc, 5), ref(argv, argc, 6), ref(argv, argc, 7),
-                     ref(argv, argc, 8), atof(argv[9]));
+                     ref(argv, argc, 8), atof(argv[9]), ref(argv, argc, 10));
     } else if (!strcmp(probe, "states") && argc > 8) {
         Fmu g;
         if (load(&g, argv[6], argv[7], argv[8]) != 0) return 3;

@@ -34,7 +34,7 @@ typedef struct {
     fmi2Component inner;
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback log_message;
-    size_t n_variables; /* nValueReferences beyond it is refused before an array is read */
+    size_t n_variables; /* the slave's; its count is the value reference of time */
 } Instance3;
 
 /* --- the live instances ----------------------------------------------------------------- */
@@ -327,18 +327,50 @@ static int counts_fit(Instance3 *w, size_t nvr, size_t nValues, const char *call
                call, nValues, nvr);
         return 0;
     }
-    if (nvr > w->n_variables) {
+    if (nvr > w->n_variables + 1) { /* with time */
         refuse(w, "%s: nValueReferences = %zu is more than the FMU's %zu variables", call, nvr,
-               w->n_variables);
+               w->n_variables + 1);
         return 0;
     }
     return 1;
+}
+
+/* Where time, FMI 3.0's independent variable, is in vr (model_description3.py gives it the
+ * value reference after the slave's variables, which FMI 2.0 does not declare), or nvr. */
+static size_t time_index(Instance3 *w, const fmi3ValueReference vr[], size_t nvr) {
+    for (size_t i = 0; vr && i < nvr; i++)
+        if (vr[i] == w->n_variables) return i;
+    return nvr;
+}
+
+/* fmi3GetFloat64 of references that include time: the FMU's time (the slave's clock as
+ * fmi2LastSuccessfulTime reports it) there, the others from fmi2GetReal. */
+static fmi3Status get_with_time(Instance3 *w, const fmi3ValueReference vr[], size_t nvr,
+                                fmi3Float64 values[]) {
+    fmi2Real time = 0.0;
+    fmi2Status status = fmi2GetRealStatus(w->inner, fmi2LastSuccessfulTime, &time);
+    fmi2ValueReference others[INTS_ON_STACK];
+    fmi2Real got[INTS_ON_STACK];
+    size_t n = 0;
+    for (size_t i = 0; i < nvr; i++) /* nvr <= the variable count + 1 */
+        if (vr[i] != w->n_variables) {
+            if (n == INTS_ON_STACK) return refuse(w, "fmi3GetFloat64: too many references");
+            others[n++] = vr[i];
+        }
+    if (status <= fmi2Warning && n > 0) {
+        fmi2Status more = fmi2GetReal(w->inner, others, n, got);
+        status = more > status ? more : status;
+    }
+    if (status > fmi2Warning) return (fmi3Status)status;
+    for (size_t i = 0, k = 0; i < nvr; i++) values[i] = vr[i] == w->n_variables ? time : got[k++];
+    return (fmi3Status)status;
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Float64 values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3GetFloat64")) return fmi3Error;
+    if (values && time_index(w, vr, nvr) < nvr) return get_with_time(w, vr, nvr, values);
     return (fmi3Status)fmi2GetReal(w->inner, vr, nvr, values);
 }
 
@@ -346,6 +378,11 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Float64 values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3SetFloat64")) return fmi3Error;
+    if (time_index(w, vr, nvr) < nvr)
+        return refuse(w,
+                      "fmi3SetFloat64: time (value reference %zu) is the independent "
+                      "variable: only fmi3DoStep advances it",
+                      w->n_variables);
     return (fmi3Status)fmi2SetReal(w->inner, vr, nvr, values);
 }
 
