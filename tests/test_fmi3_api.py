@@ -237,6 +237,16 @@ for api, folder in ((2, sys.argv[1]), (3, sys.argv[2])):
     runs.append((values, saturated, len(data)))
 assert runs[0] == runs[1], "the FMI 3.0 run differs from the FMI 2.0 run"
 assert runs[1][1] == [False], runs[1][1]
+
+folder = sys.argv[3]  # Strings, through FMI 3.0
+md = read_model_description(folder + "/modelDescription.xml")
+vr = {v.name: v.valueReference for v in md.modelVariables}["trajectory_file"]
+fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="LinearMotor")
+fmu.instantiate()
+assert fmu.getString([vr]) == ["cnc_cycle.csv"], fmu.getString([vr])
+fmu.setString([vr], ["other.csv"])
+assert fmu.getString([vr]) == ["other.csv"], fmu.getString([vr])
+fmu.freeInstance()
 print("same")
 """
 
@@ -244,6 +254,7 @@ print("same")
 def test_fmpy_runs_an_fmu_through_both_apis_alike(fmus, fmus3, tmp_path):
     folders = [_extract(fmus["ServoValve"], tmp_path / "fmi2")]
     folders.append(_extract(fmus3["ServoValve"], tmp_path / "fmi3"))
+    folders.append(_extract(fmus3["LinearMotor"], tmp_path / "strings"))
     command = [sys.executable, "-c", FMPY_BOTH_APIS, *map(str, folders)]
     proc = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0 and "same" in proc.stdout, proc.stdout + proc.stderr[-3000:]
