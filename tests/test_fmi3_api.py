@@ -131,6 +131,7 @@ def test_an_fmi3_c_host_without_python_runs_each_fmu_as_the_fmi2_one_bit_for_bit
             _no_python_command(run, tmp_path), capture_output=True, text=True, timeout=300
         )
         assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "logStatusOK" not in proc.stderr  # loggingOn = fmi3False: not even the start line
     assert fmi3_csv.read_bytes() == fmi2_csv.read_bytes()  # every value, to the last bit
     assert_host_output_is_the_reference(fmi3_csv, name, out_names)
 
@@ -140,6 +141,7 @@ def test_unknown_references_twice_then_a_step_and_bad_instances(fmus3, fmi3_host
     args = _fmi3_args(_extract(fmus3[name], tmp_path / "fmu"))
     log = _passed(_probe(fmi3_hosts, "unknown-refs", args, tmp_path))
     assert "fmi3GetFloat64" in log and "value reference 999999 does not exist" in log
+    assert "[0 logStatusOK] fmi3InstantiateCoSimulation: the bundled CPython" in log  # loggingOn
 
 
 def test_calls_in_the_wrong_state_are_refused_and_a_reset_starts_over(fmus3, fmi3_hosts, tmp_path):

@@ -35,6 +35,7 @@ typedef struct {
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback log_message;
     size_t n_variables; /* the slave's; its count is the value reference of time */
+    int logging_on;     /* fmi3OK messages only then (the fmi2 layer's start line included) */
 } Instance3;
 
 /* --- the live instances ----------------------------------------------------------------- */
@@ -118,7 +119,7 @@ static void forward_log(fmi2ComponentEnvironment environment, fmi2String name, f
                         fmi2String category, fmi2String message, ...) {
     (void)name; /* the slave's messages name their instance */
     Instance3 *w = environment;
-    if (!w || !w->log_message || !message) return;
+    if (!w || !w->log_message || !message || (status == fmi2OK && !w->logging_on)) return;
     char text[4096], renamed[8192];
     va_list args;
     va_start(args, message);
@@ -128,8 +129,9 @@ static void forward_log(fmi2ComponentEnvironment environment, fmi2String name, f
     w->log_message(w->environment, (fmi3Status)status, category, renamed);
 }
 
-/* Log an error of this file through the host's callback (the fmi2 layer's policy: a failed
- * call's reason reaches the logger whatever loggingOn is, as the Reference FMUs do). */
+/* Log an error of this file through the host's callback. A failed call's reason reaches the
+ * logger whatever loggingOn is (the fmi2 layer's policy, and the Reference FMUs'); fmi3OK
+ * messages only with loggingOn, as FMI 3.0 asks. */
 static fmi3Status refuse(Instance3 *w, const char *format, ...) {
     if (!w || !w->log_message) return fmi3Error;
     char text[2048];
@@ -152,7 +154,9 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
     INSTANCE(instance)
-    return (fmi3Status)fmi2SetDebugLogging(w->inner, loggingOn, nCategories, categories);
+    fmi2Status status = fmi2SetDebugLogging(w->inner, loggingOn, nCategories, categories);
+    if (status <= fmi2Warning) w->logging_on = loggingOn; /* the categories: the slave's */
+    return (fmi3Status)status;
 }
 
 /* resourcePath (an absolute path, '/' or '\' separated) as the file URI fmi2Instantiate
@@ -203,6 +207,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     if (!w) return NULL;
     w->environment = instanceEnvironment;
     w->log_message = logMessage;
+    w->logging_on = loggingOn;
     const char *why = not_instantiable(resourcePath, eventModeUsed, nRequiredIntermediateVariables);
     char *uri = why ? NULL : resource_uri(resourcePath);
     if (why) {
