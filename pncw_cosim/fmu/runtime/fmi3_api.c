@@ -10,8 +10,9 @@
  * fmi3ExitInitializationMode it is in Step Mode, and every function of Event, Configuration,
  * Model Exchange and Scheduled Execution modes is refused with fmi3Error and a message. Its
  * variables are Float64, Int32, Boolean and String scalars (Int64 serves Enumerations, which
- * FMI 3.0 sets as Int64): the other types are refused, and nValues must equal
- * nValueReferences.
+ * FMI 3.0 sets as Int64) and time, FMI 3.0's independent variable, whose value reference is
+ * the slave's variable count (model_description3.py): the other types are refused, and
+ * nValues must equal nValueReferences.
  */
 #include <pthread.h>
 #include <stdarg.h>
