@@ -167,6 +167,12 @@ def fmus(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def fmus3(tmp_path_factory):
+    """The registry's FMUs built as FMI 3.0 into a folder of the session: name -> path."""
+    return build(tmp_path_factory.mktemp("fmus3"), fmi=3)
+
+
+@pytest.fixture(scope="session")
 def fmu_dir(fmus):
     """The folder holding the session's FMUs."""
     return fmus["CylinderTank"].parent

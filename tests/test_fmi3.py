@@ -30,12 +30,6 @@ SCHEMA = Path(fmpy.__file__).parent / "schema" / "fmi3"
 ACTIVE = ROOT / "scenarios" / "active.toml"
 
 
-@pytest.fixture(scope="session")
-def fmus3(tmp_path_factory):
-    """The registry's FMUs built as FMI 3.0 into a folder of the session: name -> path."""
-    return build(tmp_path_factory.mktemp("fmus3"), fmi=3)
-
-
 def _schema(name: str) -> etree.XMLSchema:
     return etree.XMLSchema(etree.parse(str(SCHEMA / name)))
 

@@ -24,8 +24,6 @@ from test_standalone import (
     csv_host_command,
 )
 
-from pncw_cosim.fmu.platforms import fmu_file_name
-
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler for the test hosts")
 
 #: the FMI 3.0 platform folder, and the FMI 2.0 one whose binary exports both APIs
@@ -36,15 +34,6 @@ def _headers() -> Path:
     import fmpy
 
     return Path(fmpy.__file__).parent / "c-code"
-
-
-@pytest.fixture(scope="session")
-def fmus3(tmp_path_factory) -> dict[str, Path]:
-    """The FMI 3.0 builds of the registry's FMUs (once per session)."""
-    dest = tmp_path_factory.mktemp("fmus3")
-    command = [sys.executable, str(ROOT / "build_fmus.py"), "--fmi", "3", "--dest", str(dest)]
-    subprocess.run(command, check=True, capture_output=True, text=True)
-    return {name: dest / fmu_file_name(name, 3) for name in NAMES}
 
 
 @pytest.fixture(scope="session")
