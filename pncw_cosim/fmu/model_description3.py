@@ -12,7 +12,7 @@ derived once and both versions state the same:
 - Real, Integer, Boolean, String -> Float64, Int32, Boolean, String (a String's start value
   becomes its ``<Start value=...>`` element); the options (tank model, spool dynamics, law,
   reference) stay Int32 with their names in the description, as in FMI 2.0: FMI 3.0 reads and
-  writes Enumeration variables through fmi3Get/SetInt64, which the runtime does not offer;
+  writes Enumeration variables through fmi3Get/SetInt64 (which the runtime serves too);
 - ModelStructure: ``<Output>`` and ``<InitialUnknown>`` by value reference, the same
   dependencies;
 - CoSimulation: the FMI 2.0 capabilities under their FMI 3.0 names, and what FMI 3.0 adds,
