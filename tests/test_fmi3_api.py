@@ -24,10 +24,9 @@ from test_standalone import (
     csv_host_command,
 )
 
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler for the test hosts")
+from pncw_cosim.fmu.platforms import binary_path, fmi_major
 
-#: the FMI 3.0 platform folder, and the FMI 2.0 one whose binary exports both APIs
-PLATFORMS = {"3.0": "x86_64-linux", "2.0": "linux64"}
+pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler for the test hosts")
 
 
 def _headers() -> Path:
@@ -58,8 +57,8 @@ def _extract(fmu: Path, folder: Path) -> Path:
 def _fmi3_args(folder: Path) -> list[str]:
     """BINARY RESOURCE_PATH TOKEN of an FMU extracted to folder (FMI 3.0 or 2.0)."""
     md = read_model_description(str(folder / "modelDescription.xml"))
-    binary = folder / "binaries" / PLATFORMS[md.fmiVersion] / md.coSimulation.modelIdentifier
-    return [f"{binary}.so", f"{folder}/resources/", md.guid]
+    binary = binary_path("linux64", md.coSimulation.modelIdentifier, fmi_major(md.fmiVersion))
+    return [str(folder / binary), f"{folder}/resources/", md.guid]
 
 
 def _references(folder: Path) -> dict[str, int]:
