@@ -9,7 +9,9 @@
  * Mode (hasEventMode = false), no clocks and no structural parameters: after
  * fmi3ExitInitializationMode it is in Step Mode, and every function of Event, Configuration,
  * Model Exchange and Scheduled Execution modes is refused with fmi3Error and a message. Its
- * variables are Float64, Int32, Boolean and String scalars: the other types are refused, and
+ * variables are Float64, Int32, Boolean and String scalars (Int64 serves Enumerations, which
+ * FMI 3.0 sets as Int64) and time, FMI 3.0's independent variable, whose value reference is
+ * the slave's variable count (model_description3.py): the other types are refused, and
  * nValues must equal nValueReferences.
  */
 #include <pthread.h>
@@ -23,16 +25,18 @@
 #include "slave_bridge.h" /* fmi2Functions.h; registered() for the variable count */
 
 _Static_assert(sizeof(fmi3Int32) == sizeof(fmi2Integer), "Int32 values travel as they are");
+_Static_assert(sizeof(fmi2Boolean) == sizeof(int), "Booleans are converted through ints");
 _Static_assert(sizeof(fmi3Float64) == sizeof(fmi2Real), "Float64 values travel as they are");
 _Static_assert((int)fmi3Fatal == (int)fmi2Fatal, "fmi2 statuses are fmi3 statuses");
 
-#define BOOLEANS_ON_STACK 64 /* more than any of the FMUs has variables */
+#define INTS_ON_STACK 64 /* more than any of the FMUs has variables */
 
 typedef struct {
     fmi2Component inner;
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback log_message;
-    size_t n_variables; /* nValueReferences beyond it is refused before an array is read */
+    size_t n_variables; /* the slave's; its count is the value reference of time */
+    int logging_on;     /* fmi3OK messages only then (the fmi2 layer's start line included) */
 } Instance3;
 
 /* --- the live instances ----------------------------------------------------------------- */
@@ -116,7 +120,7 @@ static void forward_log(fmi2ComponentEnvironment environment, fmi2String name, f
                         fmi2String category, fmi2String message, ...) {
     (void)name; /* the slave's messages name their instance */
     Instance3 *w = environment;
-    if (!w || !w->log_message || !message) return;
+    if (!w || !w->log_message || !message || (status == fmi2OK && !w->logging_on)) return;
     char text[4096], renamed[8192];
     va_list args;
     va_start(args, message);
@@ -126,8 +130,9 @@ static void forward_log(fmi2ComponentEnvironment environment, fmi2String name, f
     w->log_message(w->environment, (fmi3Status)status, category, renamed);
 }
 
-/* Log an error of this file through the host's callback (the fmi2 layer's policy: a failed
- * call's reason reaches the logger whatever loggingOn is, as the Reference FMUs do). */
+/* Log an error of this file through the host's callback. A failed call's reason reaches the
+ * logger whatever loggingOn is (the fmi2 layer's policy, and the Reference FMUs'); fmi3OK
+ * messages only with loggingOn, as FMI 3.0 asks. */
 static fmi3Status refuse(Instance3 *w, const char *format, ...) {
     if (!w || !w->log_message) return fmi3Error;
     char text[2048];
@@ -150,7 +155,9 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
     INSTANCE(instance)
-    return (fmi3Status)fmi2SetDebugLogging(w->inner, loggingOn, nCategories, categories);
+    fmi2Status status = fmi2SetDebugLogging(w->inner, loggingOn, nCategories, categories);
+    if (status <= fmi2Warning) w->logging_on = loggingOn; /* the categories: the slave's */
+    return (fmi3Status)status;
 }
 
 /* resourcePath (an absolute path, '/' or '\' separated) as the file URI fmi2Instantiate
@@ -201,6 +208,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     if (!w) return NULL;
     w->environment = instanceEnvironment;
     w->log_message = logMessage;
+    w->logging_on = loggingOn;
     const char *why = not_instantiable(resourcePath, eventModeUsed, nRequiredIntermediateVariables);
     char *uri = why ? NULL : resource_uri(resourcePath);
     if (why) {
@@ -325,18 +333,50 @@ static int counts_fit(Instance3 *w, size_t nvr, size_t nValues, const char *call
                call, nValues, nvr);
         return 0;
     }
-    if (nvr > w->n_variables) {
+    if (nvr > w->n_variables + 1) { /* with time */
         refuse(w, "%s: nValueReferences = %zu is more than the FMU's %zu variables", call, nvr,
-               w->n_variables);
+               w->n_variables + 1);
         return 0;
     }
     return 1;
+}
+
+/* Where time, FMI 3.0's independent variable, is in vr (model_description3.py gives it the
+ * value reference after the slave's variables, which FMI 2.0 does not declare), or nvr. */
+static size_t time_index(Instance3 *w, const fmi3ValueReference vr[], size_t nvr) {
+    for (size_t i = 0; vr && i < nvr; i++)
+        if (vr[i] == w->n_variables) return i;
+    return nvr;
+}
+
+/* fmi3GetFloat64 of references that include time: the FMU's time (the slave's clock as
+ * fmi2LastSuccessfulTime reports it) there, the others from fmi2GetReal. */
+static fmi3Status get_with_time(Instance3 *w, const fmi3ValueReference vr[], size_t nvr,
+                                fmi3Float64 values[]) {
+    fmi2Real time = 0.0;
+    fmi2Status status = fmi2GetRealStatus(w->inner, fmi2LastSuccessfulTime, &time);
+    fmi2ValueReference others[INTS_ON_STACK];
+    fmi2Real got[INTS_ON_STACK];
+    size_t n = 0;
+    for (size_t i = 0; i < nvr; i++) /* nvr <= the variable count + 1 */
+        if (vr[i] != w->n_variables) {
+            if (n == INTS_ON_STACK) return refuse(w, "fmi3GetFloat64: too many references");
+            others[n++] = vr[i];
+        }
+    if (status <= fmi2Warning && n > 0) {
+        fmi2Status more = fmi2GetReal(w->inner, others, n, got);
+        status = more > status ? more : status;
+    }
+    if (status > fmi2Warning) return (fmi3Status)status;
+    for (size_t i = 0, k = 0; i < nvr; i++) values[i] = vr[i] == w->n_variables ? time : got[k++];
+    return (fmi3Status)status;
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Float64 values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3GetFloat64")) return fmi3Error;
+    if (values && time_index(w, vr, nvr) < nvr) return get_with_time(w, vr, nvr, values);
     return (fmi3Status)fmi2GetReal(w->inner, vr, nvr, values);
 }
 
@@ -344,6 +384,11 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Float64 values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3SetFloat64")) return fmi3Error;
+    if (time_index(w, vr, nvr) < nvr)
+        return refuse(w,
+                      "fmi3SetFloat64: time (value reference %zu) is the independent "
+                      "variable: only fmi3DoStep advances it",
+                      w->n_variables);
     return (fmi3Status)fmi2SetReal(w->inner, vr, nvr, values);
 }
 
@@ -361,11 +406,11 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     return (fmi3Status)fmi2SetInteger(w->inner, vr, nvr, (const fmi2Integer *)values);
 }
 
-/* fmi3Boolean is a C bool, fmi2Boolean an int: converted through a buffer of nvr ints. */
-static fmi2Boolean *boolean_buffer(Instance3 *w, fmi2Boolean *on_stack, size_t nvr,
-                                   const char *call) {
-    if (nvr <= BOOLEANS_ON_STACK) return on_stack;
-    fmi2Boolean *buffer = malloc(nvr * sizeof *buffer); /* nvr <= the variable count */
+/* fmi3Boolean is a C bool, fmi2Boolean an int (and fmi3Int64 wider than fmi2Integer):
+ * converted through a buffer of nvr ints. */
+static int *int_buffer(Instance3 *w, int *on_stack, size_t nvr, const char *call) {
+    if (nvr <= INTS_ON_STACK) return on_stack;
+    int *buffer = malloc(nvr * sizeof *buffer); /* nvr <= the variable count */
     if (!buffer) refuse(w, "%s: out of memory", call);
     return buffer;
 }
@@ -374,8 +419,8 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
                           fmi3Boolean values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3GetBoolean")) return fmi3Error;
-    fmi2Boolean on_stack[BOOLEANS_ON_STACK];
-    fmi2Boolean *buffer = boolean_buffer(w, on_stack, nvr, "fmi3GetBoolean");
+    fmi2Boolean on_stack[INTS_ON_STACK];
+    fmi2Boolean *buffer = int_buffer(w, on_stack, nvr, "fmi3GetBoolean");
     if (!buffer) return fmi3Error;
     fmi2Status status = fmi2GetBoolean(w->inner, vr, nvr, values ? buffer : NULL);
     if (status <= fmi2Warning)
@@ -388,8 +433,8 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Boolean values[], size_t nValues) {
     INSTANCE(instance)
     if (!counts_fit(w, nvr, nValues, "fmi3SetBoolean")) return fmi3Error;
-    fmi2Boolean on_stack[BOOLEANS_ON_STACK];
-    fmi2Boolean *buffer = boolean_buffer(w, on_stack, nvr, "fmi3SetBoolean");
+    fmi2Boolean on_stack[INTS_ON_STACK];
+    fmi2Boolean *buffer = int_buffer(w, on_stack, nvr, "fmi3SetBoolean");
     if (!buffer) return fmi3Error;
     if (values)
         for (size_t i = 0; i < nvr; i++) buffer[i] = values[i] ? fmi2True : fmi2False;
@@ -412,6 +457,42 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], s
     return (fmi3Status)fmi2SetString(w->inner, vr, nvr, values);
 }
 
+/* Int64: how FMI 3.0 gets and sets Enumeration variables; the slave's integers are 32-bit,
+ * so a value beyond them is refused before anything is set. */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        fmi3Int64 values[], size_t nValues) {
+    INSTANCE(instance)
+    if (!counts_fit(w, nvr, nValues, "fmi3GetInt64")) return fmi3Error;
+    fmi2Integer on_stack[INTS_ON_STACK];
+    fmi2Integer *buffer = int_buffer(w, on_stack, nvr, "fmi3GetInt64");
+    if (!buffer) return fmi3Error;
+    fmi2Status status = fmi2GetInteger(w->inner, vr, nvr, values ? buffer : NULL);
+    if (status <= fmi2Warning)
+        for (size_t i = 0; i < nvr; i++) values[i] = buffer[i];
+    if (buffer != on_stack) free(buffer);
+    return (fmi3Status)status;
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        const fmi3Int64 values[], size_t nValues) {
+    INSTANCE(instance)
+    if (!counts_fit(w, nvr, nValues, "fmi3SetInt64")) return fmi3Error;
+    for (size_t i = 0; values && vr && i < nvr; i++)
+        if (values[i] < INT32_MIN || values[i] > INT32_MAX)
+            return refuse(w,
+                          "fmi3SetInt64: value %lld for vr %u is beyond the FMU's 32-bit "
+                          "integers",
+                          (long long)values[i], (unsigned)vr[i]);
+    fmi2Integer on_stack[INTS_ON_STACK];
+    fmi2Integer *buffer = int_buffer(w, on_stack, nvr, "fmi3SetInt64");
+    if (!buffer) return fmi3Error;
+    if (values)
+        for (size_t i = 0; i < nvr; i++) buffer[i] = (fmi2Integer)values[i];
+    fmi2Status status = fmi2SetInteger(w->inner, vr, nvr, values ? buffer : NULL);
+    if (buffer != on_stack) free(buffer);
+    return (fmi3Status)status;
+}
+
 /* A type this FMU has no variable of: no reference can be one (none asked: nothing to do). */
 static fmi3Status no_such_type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                const char *call, const char *type) {
@@ -420,7 +501,7 @@ static fmi3Status no_such_type(fmi3Instance instance, const fmi3ValueReference v
     if (!vr) return refuse(w, "%s: valueReferences is NULL", call);
     return refuse(w,
                   "%s: value reference %u is no %s variable: this FMU has none (its variables "
-                  "are Float64, Int32, Boolean and String)",
+                  "are Float64, Int32 or Int64, Boolean and String)",
                   call, (unsigned)vr[0], type);
 }
 
@@ -442,7 +523,6 @@ NO_SUCH_TYPE(UInt8, fmi3UInt8)
 NO_SUCH_TYPE(Int16, fmi3Int16)
 NO_SUCH_TYPE(UInt16, fmi3UInt16)
 NO_SUCH_TYPE(UInt32, fmi3UInt32)
-NO_SUCH_TYPE(Int64, fmi3Int64)
 NO_SUCH_TYPE(UInt64, fmi3UInt64)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
