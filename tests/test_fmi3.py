@@ -77,11 +77,15 @@ def test_fmi3_fmu_states_what_the_fmi2_fmu_states(fmus, fmus3, name):
     md2 = read_model_description(str(fmus[name]))
     md3 = read_model_description(str(fmus3[name]))
     types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+    options = {v.name: v.choices for v in component(name).VARIABLES if v.choices}
     variables3 = {v.name: v for v in md3.modelVariables}
     assert len(variables3) == len(md2.modelVariables) + 1  # and time
     for v2 in md2.modelVariables:
         v3 = variables3[v2.name]
-        assert v3.type == types[v2.type], v2.name
+        assert v3.type == ("Enumeration" if v2.name in options else types[v2.type]), v2.name
+        if v2.name in options:  # the option's names, values 0, 1, ...
+            items = [(item.name, int(item.value)) for item in v3.declaredType.items]
+            assert items == [(key, i) for i, key in enumerate(options[v2.name])]
         for key in ("valueReference", "description", "causality", "variability", "initial"):
             assert getattr(v3, key) == getattr(v2, key), (v2.name, key)
         for key in ("start", "unit", "displayUnit", "min", "max"):
@@ -202,15 +206,19 @@ def _fmi3_scenario(tmp_path: Path, text: str, name: str = "active3.toml") -> Pat
     return path
 
 
+#: the controller's law set by name: an Enumeration under FMI 3.0 (fmi3SetInt64)
+LAW = {"ctrl.law": "fsmc"}
+
+
 @pytest.fixture(scope="module")
 def active_runs(fmu_dir, fmus3, tmp_path_factory):
     """The active rig from our master, on the FMI 2.0 and on the FMI 3.0 FMUs."""
     scenario = _fmi3_scenario(tmp_path_factory.mktemp("active3"), ACTIVE.read_text())
     said: list[str] = []  # the build's lines: the FMI 3.0 files are up to date, none is built
     folder = fmus3["CylinderTank"].parent
-    fmi3 = run_scenario(scenario, fmu_dir=folder, progress=said.append, plots=False)
+    fmi3 = run_scenario(scenario, fmu_dir=folder, progress=said.append, plots=False, overrides=LAW)
     assert not [line for line in said if "build" in line] and not list(folder.glob("*[!3].fmu"))
-    fmi2 = run_scenario(ACTIVE, fmu_dir=fmu_dir, build=False, plots=False)
+    fmi2 = run_scenario(ACTIVE, fmu_dir=fmu_dir, build=False, plots=False, overrides=LAW)
     return fmi2, fmi3, scenario
 
 
@@ -218,6 +226,9 @@ def test_the_fmi3_active_rig_equals_the_fmi2_rig_bit_for_bit(active_runs):
     fmi2, fmi3, _ = active_runs
     assert {i.fmi_version for i in fmi3.scenario.instances.values()} == {"3.0"}
     assert {i.fmi_version for i in fmi2.scenario.instances.values()} == {"2.0"}
+    law = fmi3.scenario.instances["ctrl"].variables["law"]  # named by its Enumeration's items
+    assert law.choices == fmi2.scenario.instances["ctrl"].variables["law"].choices
+    assert law.choices == ("fsmc", "smc", "pi") and law.type == "Integer"
     assert list(fmi3.columns) == list(fmi2.columns) and len(fmi3.t) == len(fmi2.t) > 2000
     for key, values in fmi2.columns.items():
         np.testing.assert_array_equal(fmi3.columns[key], values, err_msg=key)
@@ -227,7 +238,7 @@ def test_the_fmi3_active_rig_equals_the_fmi2_rig_bit_for_bit(active_runs):
 def test_an_ssp_export_of_fmi3_fmus_runs_bit_for_bit(active_runs, fmus3, tmp_path):
     _, fmi3, scenario = active_runs
     folder = fmus3["CylinderTank"].parent
-    ssp = export_ssp(scenario, tmp_path / "rig3.ssp", fmu_dir=folder, build=False)
+    ssp = export_ssp(scenario, tmp_path / "rig3.ssp", fmu_dir=folder, build=False, overrides=LAW)
     with zipfile.ZipFile(ssp) as archive:
         assert "resources/CylinderTank-fmi3.fmu" in archive.namelist()
     again = run_scenario(ssp, fmu_dir=folder, build=False, plots=False)

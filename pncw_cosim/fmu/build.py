@@ -256,7 +256,7 @@ def _model_description(
         spec.loader.exec_module(loaded)
         slave = getattr(loaded, name)(instance_name="build", resources=str(path.parent))
         xml = slave.to_xml({"needsExecutionTool": not native})
-    return _pretty(model_description3(xml) if fmi == 3 else xml)
+    return _pretty(model_description3(xml, slave.VARIABLES) if fmi == 3 else xml)
 
 
 def _pretty(xml) -> bytes:

@@ -10,9 +10,11 @@ derived once and both versions state the same:
 - the independent variable FMI 3.0 requires, ``time``, with the value reference after the
   FMI 2.0 ones (the FMI 2.0 variables keep theirs: the runtime serves both versions);
 - Real, Integer, Boolean, String -> Float64, Int32, Boolean, String (a String's start value
-  becomes its ``<Start value=...>`` element); the options (tank model, spool dynamics, law,
-  reference) stay Int32 with their names in the description, as in FMI 2.0: FMI 3.0 reads and
-  writes Enumeration variables through fmi3Get/SetInt64 (which the runtime serves too);
+  becomes its ``<Start value=...>`` element); an option (an Integer the declarations give
+  names: tank model, spool dynamics, law, reference) becomes an ``Enumeration`` of an
+  ``EnumerationType`` in TypeDefinitions (``TankModel``: items ``ideal`` = 0, ``finite`` = 1;
+  hosts read and write it with fmi3Get/SetInt64, which the runtime serves on the same
+  integers);
 - ModelStructure: ``<Output>`` and ``<InitialUnknown>`` by value reference, the same
   dependencies;
 - CoSimulation: the FMI 2.0 capabilities under their FMI 3.0 names, and what FMI 3.0 adds,
@@ -62,8 +64,10 @@ _NOT_OFFERED = (
 )
 
 
-def model_description3(root2: Element) -> Element:
-    """The FMI 3.0 ``fmiModelDescription`` of the FMI 2.0 one ``root2``."""
+def model_description3(root2: Element, variables=()) -> Element:
+    """The FMI 3.0 ``fmiModelDescription`` of the FMI 2.0 one ``root2``; ``variables``: the
+    component's declarations (:class:`~pncw_cosim.components.base.Variable`), whose options'
+    names become Enumeration types."""
     root = Element(
         "fmiModelDescription",
         fmiVersion=FMI_VERSION,
@@ -76,11 +80,14 @@ def model_description3(root2: Element) -> Element:
     SubElement(root, "CoSimulation", _co_simulation(root2.find("CoSimulation")))
     if (units := root2.find("UnitDefinitions")) is not None:
         root.append(copy.deepcopy(units))  # the same elements in FMI 3.0
+    options = {v.name: v.choices for v in variables if v.choices}
+    if options:
+        _enumeration_types(SubElement(root, "TypeDefinitions"), options)
     if (categories := root2.find("LogCategories")) is not None:
         _log_categories(root, categories)
     if (experiment := root2.find("DefaultExperiment")) is not None:
         SubElement(root, "DefaultExperiment", dict(experiment.attrib))
-    references = _variables(root, root2.find("ModelVariables"))
+    references = _variables(root, root2.find("ModelVariables"), options)
     _model_structure(root, root2.find("ModelStructure"), references)
     return root
 
@@ -99,7 +106,19 @@ def _log_categories(root: Element, categories: Element) -> None:
         SubElement(target, "Category", attributes)
 
 
-def _variables(root: Element, variables2: Element) -> dict[str, str]:
+def type_name(option: str) -> str:
+    """The Enumeration type of an option: tank_model -> TankModel."""
+    return "".join(part.capitalize() for part in option.split("_"))
+
+
+def _enumeration_types(types: Element, options: dict[str, tuple[str, ...]]) -> None:
+    for option, names in options.items():
+        declared = SubElement(types, "EnumerationType", name=type_name(option))
+        for value, name in enumerate(names):
+            SubElement(declared, "Item", name=name, value=str(value))
+
+
+def _variables(root: Element, variables2: Element, options: dict) -> dict[str, str]:
     """The ModelVariables; returns FMI 2.0 index (1-based, as text) -> value reference."""
     target = SubElement(root, "ModelVariables")
     SubElement(
@@ -114,7 +133,11 @@ def _variables(root: Element, variables2: Element) -> dict[str, str]:
     references = {}
     for index, scalar in enumerate(variables2, start=1):
         typed = scalar[0]
-        variable = SubElement(target, _TYPES[typed.tag], dict(scalar.attrib))
+        option = scalar.get("name") in options
+        tag = "Enumeration" if option else _TYPES[typed.tag]
+        variable = SubElement(target, tag, dict(scalar.attrib))
+        if option:
+            variable.set("declaredType", type_name(scalar.get("name")))
         references[str(index)] = scalar.get("valueReference")
         attributes = dict(typed.attrib)
         start = attributes.pop("start", None)

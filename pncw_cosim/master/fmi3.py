@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 from typing import ClassVar
 
+from fmpy import read_model_description
 from fmpy.fmi3 import (
     FMU3Slave,
     fmi3Boolean,
@@ -71,6 +72,9 @@ class Fmu3:
             logs.add(name, status, message)
 
         self.fmu.instantiate(loggingOn=True, logMessage=log)
+        md = read_model_description(f"{folder}/modelDescription.xml", validate=False)
+        # the master's Integers: FMI 3.0 reads and writes an Enumeration as Int64
+        self._int64 = {v.valueReference for v in md.modelVariables if v.type == "Enumeration"}
         self.dll, self.component = self.fmu.dll, self.fmu.component
         self._times: tuple[float, float | None] = (0.0, None)
         # the flags fmi3DoStep reports: none of them is set by an FMU without event mode,
@@ -93,7 +97,11 @@ class Fmu3:
         self.fmu.setFloat64(vr, values)
 
     def setInteger(self, vr, values) -> None:
-        self.fmu.setInt32(vr, values)
+        for reference, value in zip(vr, values, strict=True):
+            if reference in self._int64:
+                self.fmu.setInt64([reference], [value])
+            else:
+                self.fmu.setInt32([reference], [value])
 
     def setBoolean(self, vr, values) -> None:
         self.fmu.setBoolean(vr, values)
@@ -105,7 +113,10 @@ class Fmu3:
         return self.fmu.getFloat64(vr)
 
     def getInteger(self, vr) -> list[int]:
-        return self.fmu.getInt32(vr)
+        return [
+            (self.fmu.getInt64 if reference in self._int64 else self.fmu.getInt32)([reference])[0]
+            for reference in vr
+        ]
 
     def getBoolean(self, vr) -> list[bool]:
         return self.fmu.getBoolean(vr)

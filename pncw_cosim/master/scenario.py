@@ -235,7 +235,13 @@ _CHOICE = re.compile(r"(?:: |, )(\d+) = ([A-Za-z_][A-Za-z0-9_]*) \(")
 def option_names(variable) -> tuple[str, ...]:
     """The names of an Integer option's values 0, 1, ... from its model description, where
     the FMUs write them (physics.choices): "what: 0 = name (...), 1 = ..."; () for an
-    Integer that is not an option (a seed), or when the names do not cover its range."""
+    Integer that is not an option (a seed), or when the names do not cover its range. An
+    FMI 3.0 Enumeration's names are its type's items (values 0, 1, ...)."""
+    if variable.type == "Enumeration":
+        items = variable.declaredType.items if variable.declaredType is not None else []
+        ordered = sorted(items, key=lambda item: int(item.value))
+        whole = [int(item.value) for item in ordered] == list(range(len(ordered)))
+        return tuple(item.name for item in ordered) if whole else ()
     if variable.type != "Integer" or variable.min is None or variable.max is None:
         return ()
     found = _CHOICE.findall(variable.description or "")
@@ -245,7 +251,7 @@ def option_names(variable) -> tuple[str, ...]:
 
 
 #: FMI 3.0 type names -> the FMI 2.0 ones the master uses for either version
-_FMI2_TYPES = {"Float64": "Real", "Int32": "Integer"}
+_FMI2_TYPES = {"Float64": "Real", "Int32": "Integer", "Enumeration": "Integer"}
 
 
 def _load_variables(fmu_path: Path):
