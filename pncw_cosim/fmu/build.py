@@ -47,10 +47,11 @@ from ..components import COMPONENTS, component
 from ..files import PlaceError, check_writable_folder, cut, place_argument, refuse_protected
 from ..shipped import shipped_file
 from ..version import __version__
-from . import native_build, platforms
+from . import native_build
 from .documentation import documentation_files, documentation_sources
 from .model_description3 import model_description3, terminals_and_icons
-from .platforms import fmu_file_name
+from .platforms import FMI_VERSIONS as FMI_VERSION_NAMES
+from .platforms import binary_path, fmu_file_name
 from .trust import MANIFEST, Manifest, cache_root, in_cache, private_folder
 
 LIBRARY = Path(__file__).resolve().parents[1]
@@ -118,7 +119,7 @@ PINS = """
 _NAMESPACE_PINS = [globals()] * 100_000
 """
 RUNTIMES = ("native", "pythonfmu")
-FMI_VERSIONS = tuple(platforms.FMI_VERSIONS)  # --fmi: 2 (the default) or 3
+FMI_VERSIONS = tuple(FMI_VERSION_NAMES)  # --fmi: 2 (the default) or 3
 MODEL_DESCRIPTION3 = Path(__file__).with_name("model_description3.py")
 
 
@@ -229,7 +230,7 @@ def _pythonfmu_binaries(name: str) -> dict[str, bytes]:
 def _native_files(name: str, fmi: int = 2) -> dict[str, bytes]:
     """What a native FMU carries besides its Python: the binary, the loader, an interpreter."""
     files = {
-        platforms.binary_path("linux64", name, fmi): native_build.runtime_binary(),
+        binary_path("linux64", name, fmi): native_build.runtime_binary(),
         "resources/bootstrap.py": native_build.BOOTSTRAP.read_bytes(),
     }
     if native_build.can_bundle():
@@ -284,7 +285,7 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str, fmi: int =
         "pythonfmu": _pythonfmu_version(),
         "platform": sys.platform,
         "runtime": runtime,
-        "fmi_version": platforms.FMI_VERSIONS[fmi],
+        "fmi_version": FMI_VERSION_NAMES[fmi],
     }
     if native and native_build.can_bundle():
         info |= native_build.bundle_info()
