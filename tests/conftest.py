@@ -43,9 +43,10 @@ for variable, folder in (
     os.environ[variable] = str(SESSION / folder)
 tempfile.tempdir = str(SESSION / "tmp")
 
-from fmi_host import build  # noqa: E402  (after the environment is set)
+from fmi_host import NAMES, build  # noqa: E402  (after the environment is set)
 
 from pncw_cosim.fmu.build import library_hash  # noqa: E402
+from pncw_cosim.fmu.platforms import fmu_file_name  # noqa: E402
 
 #: the per-user FMU folder this checkout's runs would use (master.scenario.default_fmu_dir):
 #: other checkouts' folders beside it are other processes' business
@@ -159,17 +160,36 @@ def own_temporary_folder(tmp_path_factory, monkeypatch):
     return folder
 
 
+def _built_once(tmp_path_factory, folder: str, **options) -> dict[str, Path]:
+    """The registry's FMUs built into a folder of the test run, by the first of the run's
+    worker processes (pytest-xdist) that asks, the others waiting for it: a build of the five
+    two-platform FMUs costs most of a minute, once per run rather than once per worker."""
+    import fcntl
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the run's folder, shared by its workers
+    done = root / f"{folder}.built"
+    with open(root / f"{folder}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        paths = build(root / folder, **options) if not done.exists() else None
+        done.touch()
+    return paths or {
+        name: root / folder / fmu_file_name(name, options.get("fmi", 2)) for name in NAMES
+    }
+
+
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    """The FMUs of the registry, built from this checkout into a folder of the session:
+    """The FMUs of the registry, built from this checkout into a folder of the test run:
     name -> path."""
-    return build(tmp_path_factory.mktemp("fmus"))
+    return _built_once(tmp_path_factory, "fmus")
 
 
 @pytest.fixture(scope="session")
 def fmus3(tmp_path_factory):
-    """The registry's FMUs built as FMI 3.0 into a folder of the session: name -> path."""
-    return build(tmp_path_factory.mktemp("fmus3"), fmi=3)
+    """The registry's FMUs built as FMI 3.0 into a folder of the test run: name -> path."""
+    return _built_once(tmp_path_factory, "fmus3", fmi=3)
 
 
 @pytest.fixture(scope="session")
