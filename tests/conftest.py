@@ -44,6 +44,7 @@ for variable, folder in (
 tempfile.tempdir = str(SESSION / "tmp")
 
 from fmi_host import build  # noqa: E402  (after the environment is set)
+from win64 import win64_hosts, windows_python, wine  # noqa: E402, F401  (fixtures)
 
 from pncw_cosim.fmu.build import library_hash  # noqa: E402
 

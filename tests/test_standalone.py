@@ -212,8 +212,15 @@ def test_the_glibc_the_binaries_need_is_the_documented_one(fmus, tmp_path):
     assert f"glibc {'.'.join(map(str, python))}" in doc  # the bundled libpython's, as built
 
 
-def _plan(scenario, folders: dict[str, Path], n: int) -> str:
-    """The rig_master plan of a loaded scenario: its wiring, as the master makes it."""
+def _linux64(folder: Path, model_identifier: str) -> tuple[str, str]:
+    """An extracted FMU's Linux binary and resource URI, as a rig_master plan names them."""
+    uri = "file://" + urllib.parse.quote(str(folder / "resources"))
+    return str(folder / "binaries" / "linux64" / f"{model_identifier}.so"), uri
+
+
+def _plan(scenario, folders: dict[str, Path], n: int, locate=_linux64) -> str:
+    """The rig_master plan of a loaded scenario: its wiring, as the master makes it; locate:
+    (extracted folder, model identifier) -> the binary and resource location in the plan."""
     names = list(scenario.instances)
     outputs = {name: [] for name in names}
 
@@ -232,9 +239,7 @@ def _plan(scenario, folders: dict[str, Path], n: int) -> str:
     for name in names:
         inst = scenario.instances[name]
         var = inst.variables
-        folder = folders[name]
-        uri = "file://" + urllib.parse.quote(str(folder / "resources"))
-        binary = folder / "binaries" / "linux64" / f"{inst.model_identifier}.so"
+        binary, uri = locate(folders[name], inst.model_identifier)
         params = [
             f"{var[p].value_reference} {'I' if var[p].type == 'Integer' else 'R'} {v!r}"
             for p, v in inst.parameters.items()

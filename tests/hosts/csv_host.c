@@ -1,18 +1,18 @@
-/* A bare FMI 2.0 co-simulation host: dlopen the binary, instantiate, step on a CSV of inputs,
+/* A bare FMI 2.0 co-simulation host: load the binary, instantiate, step on a CSV of inputs,
  * write the outputs, free. It knows nothing of Python; the tests run it with `env -i`, and as
- * root inside a mount namespace in which no Python installation can be found.
+ * root inside a mount namespace in which no Python installation can be found; cross-compiled
+ * for win64, under wine (host_platform.h).
  *
- * usage: csv_host BINARY RESOURCE_URI GUID IN.csv OUT.csv STEP STOP IN_VRS OUT_VRS [INT_VR=V ...]
+ * usage: csv_host BINARY RESOURCES GUID IN.csv OUT.csv STEP STOP IN_VRS OUT_VRS [INT_VR=V ...]
+ *   RESOURCES: the resource URI, or the resources folder's path (made into a URI here)
  *   IN_VRS, OUT_VRS: comma-separated value references (Real), the inputs in IN.csv's column
  *   order after time. At t_k the inputs of row k are set, the FMU steps to t_k+1 and the
  *   outputs are recorded at t_k+1 (as fmpy's simulate_fmu does); time is k*STEP.
  * Exit status: 0 success, 2 usage, 3 load, 4 instantiate, 5 an FMI call failed.
  */
-#include <dlfcn.h>
+#include "host_platform.h"
+
 #include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
 #include "fmi2Functions.h"
 
@@ -40,7 +40,7 @@ static size_t parse_refs(const char *text, fmi2ValueReference refs[]) {
 }
 
 #define LOAD(name)                                                                         \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                                    \
+    name##TYPE *name = (name##TYPE *)host_symbol(lib, #name);                              \
     if (!name) {                                                                           \
         fprintf(stderr, "missing %s\n", #name);                                           \
         return 3;                                                                          \
@@ -53,13 +53,14 @@ static size_t parse_refs(const char *text, fmi2ValueReference refs[]) {
     }
 
 int main(int argc, char **argv) {
+    host_arguments(&argc, &argv);
     if (argc < 10) {
-        fprintf(stderr, "usage: %s BINARY URI GUID IN OUT STEP STOP IN_VRS OUT_VRS [VR=INT ...]\n", argv[0]);
+        fprintf(stderr, "usage: %s BINARY RESOURCES GUID IN OUT STEP STOP IN_VRS OUT_VRS [VR=INT ...]\n", argv[0]);
         return 2;
     }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    void *lib = host_open(argv[1]);
     if (!lib) {
-        fprintf(stderr, "dlopen: %s\n", dlerror());
+        fprintf(stderr, "cannot load %s: %s\n", argv[1], host_error());
         return 3;
     }
     LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
@@ -70,7 +71,7 @@ int main(int argc, char **argv) {
     fmi2ValueReference in_refs[MAX_VARS], out_refs[MAX_VARS];
     size_t n_in = parse_refs(argv[8], in_refs), n_out = parse_refs(argv[9], out_refs);
 
-    FILE *in = fopen(argv[4], "r");
+    FILE *in = host_fopen(argv[4], "r");
     if (!in) return 2;
     static double rows[MAX_ROWS][MAX_VARS + 1];
     char line[8192];
@@ -86,8 +87,8 @@ int main(int argc, char **argv) {
     fclose(in);
 
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = fmi2Instantiate("csv_host", fmi2CoSimulation, argv[3], argv[2], &callbacks,
-                                      fmi2False, fmi2False);
+    fmi2Component c = fmi2Instantiate("csv_host", fmi2CoSimulation, argv[3],
+                                      host_resource_uri(argv[2]), &callbacks, fmi2False, fmi2False);
     if (!c) return 4;
     CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, stop))
     CHECK(fmi2EnterInitializationMode(c))
@@ -99,7 +100,7 @@ int main(int argc, char **argv) {
     CHECK(fmi2SetReal(c, in_refs, n_in, &rows[0][1]))
     CHECK(fmi2ExitInitializationMode(c))
 
-    FILE *out = fopen(argv[5], "w");
+    FILE *out = host_fopen(argv[5], "wb"); /* the same bytes on every platform */
     double values[MAX_VARS];
     long n_steps = (long)(stop / step + 0.5);
     CHECK(fmi2GetReal(c, out_refs, n_out, values))

@@ -4,20 +4,20 @@
  *
  * usage: probe_host PROBE BINARY URI GUID [VR_OUT VR_IN [BINARY2 URI2 GUID2]]
  *   PROBE: unknown-refs | alive-at-exit | states | threads | first-threads | cycles |
- *          deleted-folder | after-namespaces
+ *          deleted-folder | after-namespaces (these two on POSIX only)
+ *   URI: the resource URI, or the resources folder's path (made into a URI here).
+ * Cross-compiled for win64 too, run under wine (host_platform.h).
  */
 #define _XOPEN_SOURCE 700
 #define _DEFAULT_SOURCE
 #define _GNU_SOURCE /* dlmopen */
-#include <dlfcn.h>
-#include <ftw.h>
+#include "host_platform.h"
+
 #include <pthread.h>
 #include <stdarg.h>
-#include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include <unistd.h>
+#ifndef _WIN32
+#include <ftw.h>
+#endif
 
 #include "fmi2Functions.h"
 
@@ -58,12 +58,12 @@ static void expect(const char *what, int ok) {
 }
 
 static int load(Fmu *f, const char *binary, const char *uri, const char *guid) {
-    void *lib = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
+    void *lib = host_open(binary);
     if (!lib) {
-        fprintf(stderr, "dlopen: %s\n", dlerror());
+        fprintf(stderr, "cannot load %s: %s\n", binary, host_error());
         return -1;
     }
-#define GET(field, name) f->field = (name##TYPE *)dlsym(lib, #name)
+#define GET(field, name) f->field = (name##TYPE *)host_symbol(lib, #name)
     GET(instantiate, fmi2Instantiate);
     GET(free_instance, fmi2FreeInstance);
     GET(setup, fmi2SetupExperiment);
@@ -80,7 +80,7 @@ static int load(Fmu *f, const char *binary, const char *uri, const char *guid) {
     GET(serialize, fmi2SerializeFMUstate);
     GET(deserialize, fmi2DeSerializeFMUstate);
     GET(real_status, fmi2GetRealStatus);
-    f->uri = uri;
+    f->uri = host_resource_uri(uri);
     f->guid = guid;
     return 0;
 }
@@ -102,16 +102,6 @@ static double run_steps(Fmu *f, fmi2Component c, fmi2ValueReference out, int n) 
         f->get_real(c, &out, 1, &value);
     }
     return value;
-}
-
-static long resident_kb(void) {
-    FILE *statm = fopen("/proc/self/statm", "r");
-    long pages = 0, resident = 0;
-    if (statm) {
-        if (fscanf(statm, "%ld %ld", &pages, &resident) != 2) resident = 0;
-        fclose(statm);
-    }
-    return resident * (sysconf(_SC_PAGESIZE) / 1024);
 }
 
 typedef struct {
@@ -144,12 +134,15 @@ static void *start_at_once(void *arg) {
     return NULL;
 }
 
+#ifndef _WIN32
 static int remove_entry(const char *path, const struct stat *info, int flag, struct FTW *ftw) {
     (void)info, (void)flag, (void)ftw;
     return remove(path);
 }
+#endif
 
 int main(int argc, char **argv) {
+    host_arguments(&argc, &argv);
     if (argc < 5) return 2;
     const char *probe = argv[1];
     Fmu f;
@@ -239,6 +232,7 @@ int main(int argc, char **argv) {
         expect("every thread's first instance", made == n);
         for (int i = 0; i < n; i++)
             if (starters[i].c) f.free_instance(starters[i].c);
+#ifndef _WIN32
     } else if (!strcmp(probe, "after-namespaces")) {
         /* a host that made many link-map namespaces (each with a C library) before */
         int n = argc > 7 ? atoi(argv[7]) : 12, made = 0;
@@ -247,21 +241,23 @@ int main(int argc, char **argv) {
         fmi2Component c = start(&f, "after-namespaces");
         expect("instance after the namespaces", c != NULL);
         if (c) f.free_instance(c);
+#endif
     } else if (!strcmp(probe, "cycles")) {
         quiet = 1;
         int n = argc > 7 ? atoi(argv[7]) : 1000;
         for (int k = 0; k < 50; k++) f.free_instance(start(&f, "warm-up")); /* caches, arenas */
-        long before = resident_kb();
+        long before = host_resident_kb();
         int ok = 1;
         for (int k = 0; k < n && ok; k++) {
             fmi2Component c = start(&f, "cycle");
             ok = c != NULL && f.do_step(c, 0.0, 1e-3, 1) == fmi2OK;
             f.free_instance(c);
         }
-        long after = resident_kb();
+        long after = host_resident_kb();
         expect("every cycle", ok);
         printf("resident_kb_before: %ld\nresident_kb_after: %ld\ncycles: %d\n", before, after, n);
         (void)in;
+#ifndef _WIN32
     } else if (!strcmp(probe, "deleted-folder")) {
         fmi2Component a = start(&f, "first");
         expect("first instance", a != NULL);
@@ -277,6 +273,7 @@ int main(int argc, char **argv) {
             if (b) g.free_instance(b);
         }
         f.free_instance(a);
+#endif
     } else {
         return 2;
     }

@@ -8,11 +8,10 @@
  * then the order (instance indices) and the recorded (instance, output index).
  * usage: rig_master PLAN [product|sum|nanoseconds]
  *   the host's time arithmetic: t = k*h (the default), t += h, or t = ns/1e9 (libcosim's)
+ * uri: the resource URI, or the resources folder's path (made into a URI here). Cross-compiled
+ * for win64 too, run under wine (host_platform.h).
  */
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
+#include "host_platform.h"
 
 #include "fmi2Functions.h"
 
@@ -59,9 +58,10 @@ static void read_outputs(Slave *s, double *into) {
 }
 
 int main(int argc, char **argv) {
+    host_arguments(&argc, &argv);
     if (argc < 2) return 2;
     const char *arithmetic = argc > 2 ? argv[2] : "product";
-    FILE *plan = fopen(argv[1], "r");
+    FILE *plan = host_fopen(argv[1], "r");
     if (!plan) return 2;
     long n;
     double h;
@@ -74,22 +74,22 @@ int main(int argc, char **argv) {
         if (fscanf(plan, "%4095s %4095s %255s %d %d %d", binary, uri, guid, &s->decimation,
                    &s->feedthrough, &n_params) != 6)
             return 2;
-        void *lib = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
+        void *lib = host_open(binary);
         if (!lib) {
-            fprintf(stderr, "%s\n", dlerror());
+            fprintf(stderr, "cannot load %s: %s\n", binary, host_error());
             return 3;
         }
-        fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
-        fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)dlsym(lib, "fmi2SetupExperiment");
-        fmi2SetIntegerTYPE *set_integer = (fmi2SetIntegerTYPE *)dlsym(lib, "fmi2SetInteger");
+        fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)host_symbol(lib, "fmi2Instantiate");
+        fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)host_symbol(lib, "fmi2SetupExperiment");
+        fmi2SetIntegerTYPE *set_integer = (fmi2SetIntegerTYPE *)host_symbol(lib, "fmi2SetInteger");
         fmi2EnterInitializationModeTYPE *enter =
-            (fmi2EnterInitializationModeTYPE *)dlsym(lib, "fmi2EnterInitializationMode");
-        s->set_real = (fmi2SetRealTYPE *)dlsym(lib, "fmi2SetReal");
-        s->get_real = (fmi2GetRealTYPE *)dlsym(lib, "fmi2GetReal");
-        s->do_step = (fmi2DoStepTYPE *)dlsym(lib, "fmi2DoStep");
+            (fmi2EnterInitializationModeTYPE *)host_symbol(lib, "fmi2EnterInitializationMode");
+        s->set_real = (fmi2SetRealTYPE *)host_symbol(lib, "fmi2SetReal");
+        s->get_real = (fmi2GetRealTYPE *)host_symbol(lib, "fmi2GetReal");
+        s->do_step = (fmi2DoStepTYPE *)host_symbol(lib, "fmi2DoStep");
         char name[32];
         snprintf(name, sizeof name, "slave%d", i);
-        s->c = instantiate(name, fmi2CoSimulation, guid, uri, &callbacks, 0, 0);
+        s->c = instantiate(name, fmi2CoSimulation, guid, host_resource_uri(uri), &callbacks, 0, 0);
         if (!s->c) return 4;
         OK(setup(s->c, 0, 0.0, 0.0, 1, n * h))
         for (int p = 0; p < n_params; p++) {
@@ -113,7 +113,7 @@ int main(int argc, char **argv) {
             if (fscanf(plan, "%u %d %d", &s->in_vr[j], &s->in_source[j], &s->in_index[j]) != 3)
                 return 2;
         s->due = -1;
-        s->exit_init = (fmi2ExitInitializationModeTYPE *)dlsym(lib, "fmi2ExitInitializationMode");
+        s->exit_init = (fmi2ExitInitializationModeTYPE *)host_symbol(lib, "fmi2ExitInitializationMode");
     }
     int order[MAX], rec_instance, rec_index;
     for (int i = 0; i < count; i++)
