@@ -29,13 +29,34 @@ def run_csv_host(wine, exe: Path, folder: Path, name: str, out_csv: Path, resour
     return wine.run(command), out_names
 
 
-def assert_is_out_csv(out_csv: Path, name: str, out_names) -> None:
-    """The host's recording equals out.csv bit for bit (its time is the host's k*h)."""
-    expected = read_csv(ROOT / "fmus" / name / "out.csv")
-    got = np.loadtxt(out_csv, delimiter=",", ndmin=2)
-    np.testing.assert_allclose(got[:, 0], expected["time"], rtol=0, atol=1e-12)
-    for j, key in enumerate(out_names, start=1):
-        np.testing.assert_array_equal(got[:, j], expected[key], err_msg=f"{name}.{key}")
+#: the outputs of the win64 binaries that differ from out.csv (and from the Linux binaries') in
+#: their last bits, with the relative bound they hold. CPython's math and ** call the C library:
+#: glibc's on Linux, ucrtbase's on Windows (wine 8.0's here), whose pow, exp, tanh and sin
+#: differ from glibc's by an ulp at some arguments (pow at about 1 in 1000). Measured: one
+#: sample of 601 of CylinderTank's mdot_t, 1.2e-14 relative; every other output bit for bit.
+LAST_BITS = {("CylinderTank", "mdot_t"): 1e-12}
+
+
+def assert_equals_out_csv(name: str, got: dict, expected: dict | None = None) -> None:
+    """Outputs recorded on the reference input (name -> values, time among them: the host's
+    k*h) against out.csv (or expected): bit for bit, but for the places LAST_BITS lists."""
+    expected = expected or read_csv(ROOT / "fmus" / name / "out.csv")
+    np.testing.assert_allclose(got["time"], expected["time"], rtol=0, atol=1e-12)
+    for key, values in got.items():
+        if key == "time":
+            continue
+        bound = LAST_BITS.get((name, key))
+        if bound is None:
+            np.testing.assert_array_equal(values, expected[key], err_msg=f"{name}.{key}")
+        else:
+            scale = bound * np.abs(expected[key]).max()
+            np.testing.assert_allclose(values, expected[key], rtol=0, atol=scale)
+
+
+def recorded(out_csv: Path, out_names) -> dict:
+    """csv_host's recording: name -> values."""
+    table = np.loadtxt(out_csv, delimiter=",", ndmin=2)
+    return dict(zip(["time", *out_names], table.T, strict=True))
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -46,12 +67,14 @@ def test_a_win64_c_host_gives_out_csv_and_the_linux_binary_s_bytes(
     windows_out = tmp_path / "win64.csv"
     proc, out_names = run_csv_host(wine, win64_hosts["csv_host"], folder, name, windows_out)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert_is_out_csv(windows_out, name, out_names)
+    assert_equals_out_csv(name, recorded(windows_out, out_names))
     linux_out = tmp_path / "linux64.csv"
     command, _ = csv_host_command(csv_host, folder, name, linux_out)
     linux = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert linux.returncode == 0, linux.stderr[-3000:]
-    assert windows_out.read_bytes() == linux_out.read_bytes()  # every value, to 17 digits
+    assert_equals_out_csv(name, recorded(windows_out, out_names), recorded(linux_out, out_names))
+    if not any(n == name for n, _ in LAST_BITS):
+        assert windows_out.read_bytes() == linux_out.read_bytes()  # every value, 17 digits
 
 
 def test_an_fmu_in_a_folder_with_spaces_and_non_ascii_characters(fmus, wine, win64_hosts, tmp_path):
@@ -59,7 +82,7 @@ def test_an_fmu_in_a_folder_with_spaces_and_non_ascii_characters(fmus, wine, win
     out_csv = folder.parent / "Ergebnis ø.csv"
     proc, out_names = run_csv_host(wine, win64_hosts["csv_host"], folder, "ServoValve", out_csv)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert_is_out_csv(out_csv, "ServoValve", out_names)
+    assert_equals_out_csv("ServoValve", recorded(out_csv, out_names))
 
 
 def test_the_resource_uri_of_a_windows_host_is_decoded(fmus, wine, win64_hosts, tmp_path):
@@ -71,7 +94,7 @@ def test_the_resource_uri_of_a_windows_host_is_decoded(fmus, wine, win64_hosts, 
         wine, win64_hosts["csv_host"], folder, "LinearMotor", out_csv, resources=uri
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert_is_out_csv(out_csv, "LinearMotor", out_names)
+    assert_equals_out_csv("LinearMotor", recorded(out_csv, out_names))
 
 
 def _win64(folder: Path, model_identifier: str) -> tuple[str, str]:

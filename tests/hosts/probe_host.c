@@ -246,16 +246,18 @@ int main(int argc, char **argv) {
         quiet = 1;
         int n = argc > 7 ? atoi(argv[7]) : 1000;
         for (int k = 0; k < 50; k++) f.free_instance(start(&f, "warm-up")); /* caches, arenas */
-        long before = host_resident_kb();
+        long before = host_resident_kb(), middle = before;
         int ok = 1;
         for (int k = 0; k < n && ok; k++) {
+            if (k == n / 2) middle = host_resident_kb(); /* the growth of the second half */
             fmi2Component c = start(&f, "cycle");
             ok = c != NULL && f.do_step(c, 0.0, 1e-3, 1) == fmi2OK;
             f.free_instance(c);
         }
         long after = host_resident_kb();
         expect("every cycle", ok);
-        printf("resident_kb_before: %ld\nresident_kb_after: %ld\ncycles: %d\n", before, after, n);
+        printf("resident_kb_before: %ld\nresident_kb_middle: %ld\nresident_kb_after: %ld\n"
+               "cycles: %d\n", before, middle, after, n);
         (void)in;
 #ifndef _WIN32
     } else if (!strcmp(probe, "deleted-folder")) {
