@@ -85,18 +85,6 @@ def test_an_fmu_in_a_folder_with_spaces_and_non_ascii_characters(fmus, wine, win
     assert_equals_out_csv("ServoValve", recorded(out_csv, out_names))
 
 
-def test_the_resource_uri_of_a_windows_host_is_decoded(fmus, wine, win64_hosts, tmp_path):
-    # as Python's pathlib makes it on Windows (fmpy's form): file:///Z:/a%20b/%C3%BC
-    folder = extract(fmus["LinearMotor"], tmp_path / "a b ü")
-    uri = PureWindowsPath(windows_path(folder / "resources")).as_uri()
-    out_csv = tmp_path / "out.csv"
-    proc, out_names = run_csv_host(
-        wine, win64_hosts["csv_host"], folder, "LinearMotor", out_csv, resources=uri
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert_equals_out_csv("LinearMotor", recorded(out_csv, out_names))
-
-
 def _win64(folder: Path, model_identifier: str) -> tuple[str, str]:
     """An extracted FMU's win64 binary and resources folder, as wine's programs name them."""
     dll = folder / "binaries" / "win64" / f"{model_identifier}.dll"

@@ -4,8 +4,6 @@ exit status; wine prints the backtrace). The host has no Python: the carried CPy
 
 from __future__ import annotations
 
-import pytest
-from fmi_host import NAMES
 from fmpy import read_model_description
 from win64 import extract, win64_binary, windows_path
 
@@ -35,11 +33,12 @@ def _passed(proc) -> None:
     assert "FAILED" not in proc.stdout, report
 
 
-@pytest.mark.parametrize("name", NAMES)
 def test_unknown_references_twice_then_a_step_and_a_freed_component(
-    fmus, wine, win64_hosts, tmp_path, name
+    fmus, wine, win64_hosts, tmp_path
 ):
-    proc = _probe(wine, win64_hosts, "unknown-refs", _unpacked(fmus[name], tmp_path / "fmu"))
+    # one FMU: these paths are the runtime's C, the same in every FMU (test_win64.py runs each)
+    args = _unpacked(fmus["CylinderTank"], tmp_path / "fmu")
+    proc = _probe(wine, win64_hosts, "unknown-refs", args)
     _passed(proc)
     assert "value reference 999999 does not exist" in proc.stderr
     assert "a freed component -> fmi2Error: ok" in proc.stdout

@@ -110,12 +110,19 @@ def _shut_down(found: Wine) -> None:
 
 
 @contextmanager
-def _users(root: Path):
-    """The count of this run's processes using the prefix, under an exclusive lock."""
+def _locked(path: Path):
+    """An exclusive lock on path among this machine's processes."""
     import fcntl  # POSIX: wine runs on Linux
 
-    with open(root / "wine-prefix.lock", "a") as lock:
+    with open(path, "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+@contextmanager
+def _users(root: Path):
+    """The count of this run's processes using the prefix, under an exclusive lock."""
+    with _locked(root / "wine-prefix.lock"):
         count = root / "wine-prefix.users"
         users = [int(count.read_text()) if count.exists() else 0]
         yield users
@@ -231,14 +238,16 @@ def windows_python(tmp_path_factory) -> Path:
     downloads = Path(os.environ.get(CACHE_VARIABLE) or tmp_path_factory.mktemp("downloads"))
     downloads.mkdir(parents=True, exist_ok=True)
     folder = tmp_path_factory.mktemp("windows-python")
-    for name, data in _embeddable_files(downloads).items():
+    wheels = [w.format(fmpy=fmpy.__version__) for w in WHEELS]
+    platform = ["--platform", "win_amd64", "--only-binary=:all:", "--python-version", "3.13"]
+    with _locked(downloads / ".lock"):  # the workers of a run, and runs, share the folder
+        embeddable = _embeddable_files(downloads)
+        _pip_download(downloads, wheels, *platform, "--implementation", "cp")
+    for name, data in embeddable.items():
         # _wmi: platform's WMI query calls propsys's VariantToString, a stub in wine 8.0 that
         # aborts the process; without it the platform module asks the registry instead
         if name != "_wmi.pyd":
             (folder / name).write_bytes(data)
-    wheels = [w.format(fmpy=fmpy.__version__) for w in WHEELS]
-    platform = ["--platform", "win_amd64", "--only-binary=:all:", "--python-version", "3.13"]
-    _pip_download(downloads, wheels, *platform, "--implementation", "cp")
     for requirement in wheels:
         name, _, version = requirement.partition("==")
         with zipfile.ZipFile(_wheel(downloads, name, version)) as archive:
