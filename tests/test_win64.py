@@ -18,13 +18,13 @@ from win64 import MINGW, carries_win64, extract, win64_binary, windows_path
 from pncw_cosim.studies.reference_results import read_csv
 
 
-def run_csv_host(wine, exe: Path, folder: Path, name: str, out_csv: Path, resources=None):
-    """The win64 csv_host on the FMU extracted to folder, on its reference input, under wine;
-    resources: what the host is given (default the resources folder's Windows path: the host
-    makes the file:///Z:/... URI of it). Returns the process and the recorded outputs' names."""
-    command, out_names = csv_host_command(exe, folder, name, out_csv)
+def run_csv_host(wine, exe: Path, folder: Path, name: str, out_csv: Path):
+    """The win64 csv_host on the FMU extracted to folder, on its reference input, under wine,
+    given the resources folder's Windows path (it makes the file:///Z:/... URI of it, as
+    pathlib's as_uri does). Returns the process and the names of the outputs recorded."""
+    command, out_names = csv_host_command(exe, folder, name, out_csv)  # the Linux host's
     command[1] = windows_path(win64_binary(folder))
-    command[2] = resources or windows_path(folder / "resources")
+    command[2] = windows_path(folder / "resources")
     command[4], command[5] = windows_path(Path(command[4])), windows_path(out_csv)
     return wine.run(command), out_names
 
@@ -113,15 +113,13 @@ def test_the_rig_stepped_by_a_win64_c_master_equals_our_master_bit_for_bit(
 
 @pytest.mark.parametrize("name", NAMES)
 def test_the_two_platform_archives_validate(fmus, name):
+    from fmpy import supported_platforms
     from fmpy.validation import validate_fmu
 
     if not carries_win64(fmus[name]):
         pytest.skip("the FMUs carry no binaries/win64 (the build says why)")
     assert validate_fmu(str(fmus[name])) == []
-    md_platforms = {"linux64", "win64"}
-    from fmpy import supported_platforms
-
-    assert md_platforms <= set(supported_platforms(str(fmus[name])))
+    assert {"linux64", "win64"} <= set(supported_platforms(str(fmus[name])))
 
 
 # --- the win64 host itself, on a stand-in library (not an FMU: the host's own check) ----------
