@@ -4,6 +4,9 @@ exit status; wine prints the backtrace). The host has no Python: the carried CPy
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 from fmpy import read_model_description
 from win64 import extract, win64_binary, windows_path
 
@@ -44,12 +47,29 @@ def test_unknown_references_twice_then_a_step_and_a_freed_component(
     assert "a freed component -> fmi2Error: ok" in proc.stdout
 
 
-def test_exit_with_two_instances_alive(fmus, wine, win64_hosts, tmp_path):
+def _private_folder(log: str) -> Path:
+    """The Linux path of the folder the carried CPython ran from, as the runtime logged it."""
+    found = re.search(r"runs from the private folder (Z:\\\S+)", log)
+    assert found, log[-2000:]
+    return Path("/", *found.group(1)[3:].split("\\"))
+
+
+def test_exit_with_two_instances_alive_and_the_next_process_reclaims_its_copy(
+    fmus, wine, win64_hosts, tmp_path
+):
     fmu = fmus["CylinderTank"]
     args = _unpacked(fmu, tmp_path / "fmu") + _refs(fmu, "P_b", "F_m")
-    proc = _probe(wine, win64_hosts, "alive-at-exit", args)
-    _passed(proc)
-    assert "both step: ok" in proc.stdout
+    temp = tmp_path / "temp"  # the processes' %TEMP%: this test's own
+    temp.mkdir()
+    first = wine.run_with_temp(temp, [win64_hosts["probe_host"], "alive-at-exit", *args])
+    _passed(first)
+    assert "both step: ok" in first.stdout
+    copy = _private_folder(first.stderr)  # its CPython copied there, left at its exit
+    assert copy.parent == temp and (copy / "python313.dll").is_file()
+    second = wine.run_with_temp(temp, [win64_hosts["probe_host"], "alive-at-exit", *args])
+    _passed(second)
+    assert not copy.exists()  # reclaimed by a later start, the first process having ended
+    assert [p.name for p in temp.iterdir()] == [_private_folder(second.stderr).name]
 
 
 def test_foreign_truncated_and_garbage_states_are_refused(fmus, wine, win64_hosts, tmp_path):

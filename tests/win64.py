@@ -78,6 +78,13 @@ class Wine:
             **kwargs,
         )
 
+    def run_with_temp(self, temp: Path, command: list, **kwargs) -> subprocess.CompletedProcess:
+        """run, with %TEMP% and %TMP% the folder temp (wine sets them from the registry, so
+        cmd sets them); the arguments must not need quoting."""
+        folder = windows_path(temp)
+        program = f"set TEMP={folder}&& set TMP={folder}&& {windows_path(command[0])}"
+        return self.run(["cmd", "/c", program, *command[1:]], **kwargs)
+
 
 def _utf8_locale(env: dict[str, str]) -> dict[str, str]:
     """Wine converts file names by the locale's character set: UTF-8, as Windows' own names."""
