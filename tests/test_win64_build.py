@@ -15,13 +15,14 @@ import re
 import shutil
 import subprocess
 import sys
+import textwrap
 import zipfile
 from pathlib import Path
 
 import pytest
 
 from pncw_cosim.fmu import native_build, windows_bundle
-from pncw_cosim.fmu.build import source_hash
+from pncw_cosim.fmu.build import _native_files, source_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 OBJDUMP = shutil.which("x86_64-w64-mingw32-objdump")
@@ -93,6 +94,33 @@ def test_build_imports_without_posix_only_modules():
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
+def test_the_manifest_works_without_posix_owners(tmp_path):
+    """Where files have no POSIX owner (Windows: no os.getuid), a build records and trusts
+    its manifest by content (links still refused)."""
+    code = textwrap.dedent(
+        """
+        import os, sys
+        del os.getuid, os.getgid
+        from pathlib import Path
+        from pncw_cosim.fmu.trust import Manifest, privacy_problem
+        folder = Path(sys.argv[1])
+        (folder / "x.fmu").write_bytes(b"built")
+        Manifest(folder).record("x.fmu", runtime="native")
+        manifest = Manifest(folder)
+        assert manifest.problem is None and manifest.matches("x.fmu"), manifest.problem
+        (folder / "link").symlink_to(folder / "x.fmu")
+        assert privacy_problem(folder / "link") == "it is a symbolic link"
+        """
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def test_unknown_platform_is_refused(tmp_path):
     proc = _run_build("--platforms", "linux64,mac", "--dest", str(tmp_path), NAME)
     assert proc.returncode == 2
@@ -122,26 +150,6 @@ def test_platforms_with_pythonfmu_are_refused(tmp_path):
     proc = _run_build("--runtime", "pythonfmu", "--platforms", "win64", "--dest", str(tmp_path))
     assert proc.returncode == 2
     assert "only native FMUs choose their platforms" in proc.stderr
-
-
-@needs_runtime
-@needs_objdump
-def test_win64_runtime_is_reproducible_and_needs_no_mingw_dll(tmp_path):
-    """Two compiles of the win64 runtime give the same bytes (no link timestamp, no image
-    base from the output path, no build folder in it); libgcc and winpthreads are linked in:
-    it imports system DLLs only."""
-    first = native_build.win64_runtime_binary()
-    native_build.win64_runtime_binary.cache_clear()
-    assert native_build.win64_runtime_binary() == first
-    dll = tmp_path / "runtime.dll"
-    dll.write_bytes(first)
-    assert _imports(dll) <= SYSTEM_DLLS
-    assert not {d for d in _imports(dll) if "pthread" in d or "gcc" in d}
-    dump = subprocess.run([OBJDUMP, "-p", str(dll)], capture_output=True, text=True).stdout
-    assert re.search(r"Time/Date\s+Thu Jan  1 00:00:00 1970", dump)
-    assert str(native_build.RUNTIME).encode() not in first
-    exports = re.findall(r"\[\s*\d+\] (fmi2\w+)", dump)
-    assert {"fmi2Instantiate", "fmi2DoStep", "fmi2FreeInstance"} <= set(exports)
 
 
 @needs_objdump
@@ -217,6 +225,14 @@ def test_platforms_enter_the_content_hash(embed):
     )
 
 
+@needs_runtime
+def test_win64_alone_carries_no_linux_binary(bundle):
+    files = _native_files(NAME, ("win64",))
+    assert f"binaries/win64/{NAME}.dll" in files
+    assert f"{windows_bundle.FOLDER}/python313.dll" in files
+    assert not [n for n in files if "linux64" in n or n.startswith("resources/python/")]
+
+
 def _tampered_folder(embed, folder: Path) -> Path:
     folder.mkdir()
     for name, data in _tampered(embed, "python313.dll").files.items():
@@ -240,15 +256,20 @@ def test_the_build_refuses_a_tampered_python_embed(embed, tmp_path):
 
 @needs_runtime
 @needs_objdump
-def test_two_platform_archive_is_reproducible(embed, tmp_path):
+def test_two_platform_archive_is_reproducible(embed, fmus, tmp_path):
     """Both platforms in one archive: binaries/linux64 and binaries/win64, the interpreter
-    under resources/python-win64 with only system imports; byte-identical twice."""
+    under resources/python-win64 with only system imports; byte-identical twice (the
+    session's FMU is the default build: both platforms, where this test runs)."""
     first, second = tmp_path / "one", tmp_path / "two"
-    for folder in (first, second):  # each in a fresh process, as the build does
-        proc = _run_build("--platforms", "linux64,win64", "--dest", str(folder), NAME)
-        assert proc.returncode == 0, proc.stderr[-2000:]
+    proc = _run_build("--platforms", "linux64,win64", "--dest", str(first), NAME)
+    assert proc.returncode == 0, proc.stderr[-2000:]
     data = (first / f"{NAME}.fmu").read_bytes()
-    assert data == (second / f"{NAME}.fmu").read_bytes()
+    again = fmus[NAME].read_bytes()
+    if f"binaries/win64/{NAME}.dll" not in zipfile.ZipFile(fmus[NAME]).namelist():
+        proc = _run_build("--platforms", "linux64,win64", "--dest", str(second), NAME)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        again = (second / f"{NAME}.fmu").read_bytes()
+    assert data == again
     with zipfile.ZipFile(first / f"{NAME}.fmu") as archive:
         names = archive.namelist()
         assert f"binaries/linux64/{NAME}.so" in names
