@@ -22,7 +22,7 @@ ATTRIBUTES = re.findall(r'X\("(\w+)", "', CONTRACT)
 
 def test_the_contract_lists_every_method_once():
     assert len(METHODS) > 20 and len({m[1] for m in METHODS}) == len(METHODS)
-    assert ATTRIBUTES == ["n_variables", "strings"]
+    assert ATTRIBUTES == ["n_variables", "real_table", "strings"]
     assert "runtime/contract.h" in (native.__doc__ or "")  # the Python half points to it
 
 

@@ -15,10 +15,19 @@ live) and is freed with it. A serialized state carries a keyed BLAKE2b digest of
 a damaged state (any single bit flipped) is refused before it is parsed. The key is the
 FMU's GUID, which its model description publishes: the digest detects damage, it does not
 authenticate the state's origin.
+
+The per-step path: the C side owns each instance's buffers (the Real values by value
+reference, the control words, the last successful time) and hands them over once
+(:meth:`Adapter.attach`); it serves fmi2GetReal and fmi2SetReal there without Python, checked
+against :attr:`Adapter.real_table`, and makes a doStep's clock and sequence checks itself.
+Before each call the Adapter takes the inputs and the clock C changed (:meth:`Adapter._pull`),
+after it writes back everything the call may have changed (:meth:`Adapter._push`): the
+buffers always hold what the slave holds.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import hmac
 import itertools
@@ -27,7 +36,8 @@ import struct
 import sys
 from types import ModuleType
 
-from .slave import Fmi2Status, FmuUsageError
+from ..components.base import StatelessModel
+from .slave import MODES, SEQUENCE, Fmi2Status, FmuUsageError
 
 OK, WARNING, DISCARD, ERROR, FATAL = (int(s) for s in list(Fmi2Status)[:5])
 LOG_PENDING = 0x100
@@ -53,6 +63,48 @@ def _registry() -> ModuleType:
 _STATES: dict[int, tuple[str, set, dict]] = _registry().states  # key -> GUID, owner's keys, state
 _KEYS = _registry().keys
 
+# runtime/contract.h: the kinds of real_table's entries, its record, the control words
+NOT_REAL, REAL_PARAMETER, REAL_INPUT, REAL_OUTPUT = range(4)
+REAL_ENTRY = struct.Struct("=iidd")
+W_MODE, W_TICKS, W_OUTPUTS_VALID, W_CHANGED, W_STEP = range(5)
+STEP_IN_PYTHON, STEP_CHECKED_IN_C, STEP_IN_C = range(3)
+_INPUT_MODES = sum(1 << MODES.index(mode) for mode in SEQUENCE["set an input"])
+
+
+def real_table(slave) -> bytes:
+    """The slave's variables as the C side checks them (contract.h's PncwRealEntry per value
+    reference): Real parameters, inputs and outputs; C accepts a set of an input in the
+    modes the calling sequence allows, within its declared range (parameters: Python)."""
+    biggest = sys.float_info.max
+    entries = []
+    for vr in range(len(slave.vars)):
+        name = slave.vars[vr].name
+        var = slave._spec[name]
+        if var.type != "Real":
+            entries.append(REAL_ENTRY.pack(NOT_REAL, 0, 0.0, 0.0))
+            continue
+        kind = {"parameter": REAL_PARAMETER, "input": REAL_INPUT, "output": REAL_OUTPUT}
+        lo = -biggest if var.minimum is None else float(var.minimum)
+        hi = biggest if var.maximum is None else float(var.maximum)
+        modes = _INPUT_MODES if var.causality == "input" else 0
+        entries.append(REAL_ENTRY.pack(kind[var.causality], modes, lo, hi))
+    return b"".join(entries)
+
+
+def _synced(method):
+    """An Adapter method that sees what C changed before it and leaves the buffers holding
+    what the slave holds after it."""
+
+    @functools.wraps(method)
+    def call(self, *args):
+        self._pull()
+        try:
+            return method(self, *args)
+        finally:
+            self._push()
+
+    return call
+
 
 class Adapter:
     """One FMU instance as the C runtime sees it."""
@@ -62,13 +114,98 @@ class Adapter:
         self.guid = guid
         self.logging_on = bool(logging_on)
         self.categories: set[str] | None = None  # None: every category
-        self.last_successful_time = 0.0
         self.strings: list[bytes] = []  # fmi2GetString's results, kept for the C side
         # per list of references a host asks for (its raw bytes): the references and the
         # packer of the values, so that a step's calls decode nothing twice
         self._plans: dict[tuple[bytes, str], tuple] = {}
         self.n_variables = len(slave.vars)  # the C side refuses a larger nvr at once
+        self.real_table = real_table(slave)
         self._state_keys: set[int] = set()  # this instance's live FMU states
+        # the C side's buffers (attach); until then, and outside the C runtime, none
+        self._reals = self._words = None
+        self._last: list[float] | memoryview = [0.0]  # last_successful_time
+        slots = {kind: [] for kind in (REAL_PARAMETER, REAL_INPUT, REAL_OUTPUT)}
+        for vr, (kind, _, _, _) in enumerate(REAL_ENTRY.iter_unpack(self.real_table)):
+            if kind != NOT_REAL:
+                slots[kind].append((slave.vars[vr].name, vr))
+        self._parameter_slots = slots[REAL_PARAMETER]
+        self._input_slots = slots[REAL_INPUT]
+        self._output_slots = slots[REAL_OUTPUT]
+
+    # --- the buffers the C side owns (contract.h) -----------------------------------------------
+    @property
+    def last_successful_time(self) -> float:
+        return self._last[0]
+
+    @last_successful_time.setter
+    def last_successful_time(self, value: float) -> None:
+        self._last[0] = value
+
+    def attach(self, reals, words, last_time) -> int:
+        """Take the C side's buffers (once, at instantiation) and fill them."""
+        try:
+            self._reals, self._words = reals.cast("d"), words.cast("q")
+            last, self._last = self._last[0], last_time.cast("d")
+            self._last[0] = last
+            self._push()
+        except Exception as exc:
+            return self._refuse("fmi2Instantiate", exc)
+        return self._done()
+
+    def _pull(self) -> None:
+        """Take the inputs C set and the clock C moved (the slave's outputs are then stale)."""
+        words = self._words
+        if words is None or not words[W_CHANGED]:
+            return
+        words[W_CHANGED] = 0
+        slave, reals = self.slave, self._reals
+        inputs = slave._input_values
+        for name, vr in self._input_slots:
+            inputs[name] = reals[vr]
+        slave._ticks = words[W_TICKS]
+        slave._cache = None
+
+    def _push(self) -> None:
+        """Write everything C serves as the slave now has it."""
+        if self._words is None:
+            return
+        slave, reals = self.slave, self._reals
+        for name, vr in self._parameter_slots:
+            reals[vr] = slave._values[name]
+        for name, vr in self._input_slots:
+            reals[vr] = slave._input_values[name]
+        self._push_clock()
+        self._push_outputs()
+
+    def _push_clock(self) -> None:
+        slave, words = self.slave, self._words
+        words[W_MODE] = MODES.index(slave._mode)
+        words[W_TICKS] = slave._ticks
+        model = slave._model
+        if slave._mode != "stepping" or model is None or slave._refused is not None:
+            words[W_STEP] = STEP_IN_PYTHON
+        elif not slave._output_check.stateful and type(model).step is StatelessModel.step:
+            words[W_STEP] = STEP_IN_C  # nothing but the clock moves
+        else:
+            words[W_STEP] = STEP_CHECKED_IN_C
+
+    def _push_outputs(self) -> None:
+        outputs = self.slave._cache
+        if outputs is None:
+            self._words[W_OUTPUTS_VALID] = 0
+            return
+        reals = self._reals
+        for name, vr in self._output_slots:
+            reals[vr] = outputs[name]
+        self._words[W_OUTPUTS_VALID] = 1
+
+    def _release(self) -> None:
+        """Let go of the C side's buffers (the instance is freed after this)."""
+        for buffer in (self._reals, self._words, self._last):
+            if isinstance(buffer, memoryview):
+                buffer.release()
+        self._reals = self._words = None
+        self._last = [0.0]
 
     # --- statuses and log ---------------------------------------------------------------------
     def _done(self, status: int = OK) -> int:
@@ -97,6 +234,7 @@ class Adapter:
             return True
         return self.logging_on and (self.categories is None or message.category in self.categories)
 
+    @_synced
     def set_debug_logging(self, logging_on: int, categories: list[str]) -> int:
         known = set(self.slave.log_categories)
         unknown = [c for c in categories if c not in known]
@@ -112,6 +250,7 @@ class Adapter:
         return self._done()
 
     # --- calling sequence ---------------------------------------------------------------------
+    @_synced
     def setup_experiment(self, tolerance_defined, tolerance, start, stop_defined, stop) -> int:
         try:
             self.slave.setup_experiment(
@@ -122,15 +261,19 @@ class Adapter:
             return self._refuse("fmi2SetupExperiment", exc)
         return self._done()
 
+    @_synced
     def enter_initialization_mode(self) -> int:
         return self._call("fmi2EnterInitializationMode", self.slave.enter_initialization_mode)
 
+    @_synced
     def exit_initialization_mode(self) -> int:
         return self._call("fmi2ExitInitializationMode", self.slave.exit_initialization_mode)
 
+    @_synced
     def terminate(self) -> int:
         return self._call("fmi2Terminate", self.slave.terminate)
 
+    @_synced
     def reset(self) -> int:
         try:
             fresh = type(self.slave)(
@@ -140,7 +283,7 @@ class Adapter:
             return self._refuse("fmi2Reset", exc)
         fresh.log_queue.extend(self.slave.log_queue)
         self.slave, self.last_successful_time = fresh, 0.0
-        self._plans.clear()  # they read the old slave (the C side drops its copies too)
+        self._plans.clear()  # they read the old slave
         return self._done()
 
     def _call(self, name: str, method, *args) -> int:
@@ -150,18 +293,50 @@ class Adapter:
             return self._refuse(name, exc)
         return self._done()
 
+    @_synced
     def do_step(self, time: float, step: float, no_set_prior: int) -> int:
         try:
             status = self.slave.step(time, step)
         except Exception as exc:
             return self._refuse("fmi2DoStep", exc)
+        return self._stepped(status, time + step)
+
+    def advance(self, steps: int, end: float) -> int:
+        """fmi2DoStep once the C side made its checks (contract.h's W_STEP): the model's step
+        over ``steps`` ticks, ending at the host's time ``end``; the outputs into the buffer."""
+        self._pull()
+        try:
+            status = self.slave.advance(steps)
+        except Exception as exc:
+            status = self._refuse("fmi2DoStep", exc)
+        else:
+            status = self._stepped(status, end)
+        self._push_clock()
+        self._push_outputs()
+        return status
+
+    def _stepped(self, status: int, end: float) -> int:
         if status == OK:
-            self.last_successful_time = time + step
+            self.last_successful_time = end
             if not self.slave.log_queue:
                 return OK
         if status == WARNING:  # the step completed; a discard or an error left the FMU at
-            self.last_successful_time = time + step  # the last successful time it had
+            self.last_successful_time = end  # the last successful time it had
         return self._done(status)
+
+    def outputs(self) -> int:
+        """The outputs for the slave's time and inputs into the buffer, computed when the
+        slave has none (fmi2GetReal of outputs after an input changed, say)."""
+        self._pull()
+        try:
+            if self.slave._cache is None:
+                self.slave._compute_outputs()
+        except Exception as exc:
+            return self._refuse("fmi2GetReal", exc)
+        finally:
+            self._push_clock()  # a first computation builds the model
+            self._push_outputs()
+        return self._done() if self.slave.log_queue else OK
 
     # --- values -------------------------------------------------------------------------------
     def _plan(self, vrs, call: str) -> tuple:
@@ -176,6 +351,7 @@ class Adapter:
             plan = self._plans[key] = (struct.Struct(f"={len(refs)}d"), fast, refs)
         return plan
 
+    @_synced
     def get_real(self, vrs, out) -> int:
         try:
             packer, read, refs = self._plan(vrs, "get")
@@ -184,9 +360,11 @@ class Adapter:
             return self._refuse("fmi2GetReal", exc)
         return self._done() if self.slave.log_queue else OK
 
+    @_synced
     def get_integer(self, vrs, out) -> int:
         return self._get_ints("fmi2GetInteger", self.slave.get_integer, vrs, out)
 
+    @_synced
     def get_boolean(self, vrs, out) -> int:
         return self._get_ints("fmi2GetBoolean", self.slave.get_boolean, vrs, out)
 
@@ -200,6 +378,7 @@ class Adapter:
             return self._refuse(name, exc)
         return self._done()
 
+    @_synced
     def get_string(self, vrs) -> int:
         try:
             self.strings = [s.encode() for s in self.slave.get_string(vrs.cast("I").tolist())]
@@ -207,34 +386,7 @@ class Adapter:
             return self._refuse("fmi2GetString", exc)
         return self._done()
 
-    def real_plan(self, vrs, call: str):
-        """The C side's per-step fast path: a callable doing fmi2GetReal (call "get", on the
-        host's value buffer) or fmi2SetReal ("set") for these references, kept by the C side
-        per list of references until fmi2Reset."""
-        packer, fast, refs = self._plan(vrs, call)
-        slave = self.slave
-        if call == "get":
-            read = fast or (lambda: slave.get_real(refs))
-
-            def get(out) -> int:
-                try:
-                    packer.pack_into(out, 0, *read())
-                except Exception as exc:
-                    return self._refuse("fmi2GetReal", exc)
-                return self._done() if slave.log_queue else OK
-
-            return get
-        write = fast or (lambda values: slave.set_real(refs, values))
-
-        def put(values) -> int:
-            try:
-                write(packer.unpack(values))
-            except Exception as exc:
-                return self._refuse("fmi2SetReal", exc)
-            return self._done() if slave.log_queue else OK
-
-        return put
-
+    @_synced
     def set_real(self, vrs, values) -> int:
         try:
             packer, write, refs = self._plan(vrs, "set")
@@ -246,6 +398,7 @@ class Adapter:
             return self._refuse("fmi2SetReal", exc)
         return self._done() if self.slave.log_queue else OK
 
+    @_synced
     def set_integer(self, vrs, values) -> int:
         try:
             self.slave.set_integer(vrs.cast("I").tolist(), values.cast("i").tolist())
@@ -253,6 +406,7 @@ class Adapter:
             return self._refuse("fmi2SetInteger", exc)
         return self._done()
 
+    @_synced
     def set_boolean(self, vrs, values) -> int:
         try:
             flags = [value != 0 for value in values.cast("i").tolist()]
@@ -261,6 +415,7 @@ class Adapter:
             return self._refuse("fmi2SetBoolean", exc)
         return self._done()
 
+    @_synced
     def set_string(self, vrs, values: list[str]) -> int:
         try:
             self.slave.set_string(vrs.cast("I").tolist(), values)
@@ -269,6 +424,7 @@ class Adapter:
         return self._done()
 
     # --- FMU states ---------------------------------------------------------------------------
+    @_synced
     def get_state(self) -> tuple[int, int]:
         """(status, key) of a new saved state."""
         try:
@@ -292,12 +448,15 @@ class Adapter:
         return key
 
     def free_instance(self) -> int:
-        """fmi2FreeInstance: every live state of this instance goes with it."""
+        """fmi2FreeInstance: every live state of this instance goes with it, and so do the
+        views of the C side's buffers."""
         for key in self._state_keys:
             _STATES.pop(key, None)
         self._state_keys.clear()
+        self._release()
         return OK
 
+    @_synced
     def update_state(self, key: int) -> int:
         """fmi2GetFMUstate into an existing state of this FMU."""
         try:
@@ -308,6 +467,7 @@ class Adapter:
             return self._refuse("fmi2GetFMUstate", exc)
         return self._done()
 
+    @_synced
     def set_state(self, key: int) -> int:
         try:
             state = self._owned(key, "fmi2SetFMUstate")
@@ -317,6 +477,7 @@ class Adapter:
             return self._refuse("fmi2SetFMUstate", exc)
         return self._done()
 
+    @_synced
     def free_state(self, key: int) -> int:
         try:
             self._owned(key, "fmi2FreeFMUstate")
@@ -325,6 +486,7 @@ class Adapter:
             return self._refuse("fmi2FreeFMUstate", exc)
         return self._done()
 
+    @_synced
     def serialize_state(self, key: int) -> tuple[int, bytes]:
         try:
             state = self._owned(key, "fmi2SerializeFMUstate")
@@ -335,6 +497,7 @@ class Adapter:
             return self._refuse("fmi2SerializeFMUstate", exc), b""
         return self._done(), data
 
+    @_synced
     def deserialize_state(self, data: bytes) -> tuple[int, int]:
         try:
             document = _parse_state(data, self.guid)

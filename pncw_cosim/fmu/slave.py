@@ -252,6 +252,7 @@ class PncwSlave(Fmi2Slave):
         if not names or None in names:
             return None
         inputs, biggest = self._input_values, sys.float_info.max
+        allowed = SEQUENCE["set an input"]
         bounds = [
             (
                 -biggest if self._spec[n].minimum is None else self._spec[n].minimum,
@@ -261,6 +262,8 @@ class PncwSlave(Fmi2Slave):
         ]
 
         def write(values) -> None:
+            if self._mode not in allowed:
+                self._set_checked(vrs, values)  # refuses, naming the calling sequence
             for value, (lo, hi) in zip(values, bounds, strict=True):
                 if not lo <= value <= hi:  # out of range, infinite or NaN
                     self._set_checked(vrs, values)  # refuses, naming the input and its value
@@ -490,6 +493,12 @@ class PncwSlave(Fmi2Slave):
         if self._refused is not None:
             message, self._refused = self._refused, None
             return self._fail(f"doStep at t = {current_time!r} s refused: {message}")
+        return self.advance(steps)
+
+    def advance(self, steps: int) -> int:
+        """The communication step of ``steps`` ticks (> 0) from the FMU's time, once the
+        calling sequence and the clock allowed it (:meth:`step`, or the native runtime's C):
+        the fmi2Status, Discard for a step the model cannot complete (state rolled back)."""
         start, h = self._time, timing.seconds(steps)
         saved, outputs = self._model.get_state(), None
         try:

@@ -218,7 +218,6 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 
 fmi2Status fmi2Reset(fmi2Component component) {
     ENTER(component, "fmi2Reset")
-    drop_plans(c);
     fmi2Status status = invoke(c, M_RESET, NULL, NULL);
     LEAVE(status)
 }
@@ -236,9 +235,11 @@ static int missing_arrays(Instance *c, size_t nvr, const void *vr, const void *v
     return 1;
 }
 
-/* fmi2Get/SetInteger and Boolean: the references and the host's buffer, writable for a get. */
-static fmi2Status int_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                             const void *values, int method, int writable, const char *call) {
+/* fmi2Get/Set of Real, Integer and Boolean in Python: the references and the host's buffer
+ * of values of size bytes each, writable for a get. */
+static fmi2Status python_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                const void *values, size_t size, int method, int writable,
+                                const char *call) {
     ENTER(component, call)
     fmi2Status status = fmi2OK;
     if (missing_arrays(c, nvr, vr, values) || !count_fits(c, nvr, call)) {
@@ -246,35 +247,48 @@ static fmi2Status int_values(fmi2Component component, const fmi2ValueReference v
     } else if (nvr > 0) {
         int flags = writable ? PNCW_PYBUF_WRITE : PNCW_PYBUF_READ;
         PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ),
-                             view(values, nvr * sizeof(fmi2Integer), flags)};
+                             view(values, nvr * size, flags)};
         status = invoke_with(c, method, 2, items, NULL);
     }
     LEAVE(status)
 }
 
-static fmi2Status real_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                              const fmi2Real *values, int kind, const char *call) {
-    ENTER(component, call)
-    fmi2Status status = fmi2OK;
-    if (missing_arrays(c, nvr, vr, values) || !count_fits(c, nvr, call)) {
-        status = fmi2Error;
-    } else if (nvr > 0) {
-        PyObject *plan = real_plan(c, kind, vr, nvr);
-        PyObject *buffer =
-            plan ? view(values, nvr * sizeof *values, kind ? PNCW_PYBUF_READ : PNCW_PYBUF_WRITE)
-                 : NULL;
-        PyObject *items[] = {buffer};
-        PyObject *args = buffer ? tuple_of(1, items) : NULL;
-        PyObject *result = args ? P.PyObject_CallObject(plan, args) : NULL;
-        if (args) P.Py_DecRef(args);
-        status = python_status(c, result, call, NULL);
+static fmi2Status int_values(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                             const void *values, int method, int writable, const char *call) {
+    return python_values(component, vr, nvr, values, sizeof(fmi2Integer), method, writable, call);
+}
+
+/* fmi2GetReal of outputs the slave has not computed for its time and inputs yet: Python
+ * computes them into the buffer (or refuses, saying why), then C serves the call. */
+static fmi2Status computed_get(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                               fmi2Real values[]) {
+    ENTER(component, "fmi2GetReal")
+    fmi2Status status = invoke(c, M_OUTPUTS, NULL, NULL);
+    int stale = 0;
+    if (status <= fmi2Warning && !buffered_get(c, vr, nvr, values, &stale)) {
+        PyObject *items[] = {view(vr, nvr * sizeof *vr, PNCW_PYBUF_READ),
+                             view(values, nvr * sizeof *values, PNCW_PYBUF_WRITE)};
+        status = invoke_with(c, M_GET_REAL, 2, items, NULL); /* not expected: Python serves */
     }
     LEAVE(status)
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+/* The per-step calls: served from the instance's buffers without the GIL when they can be
+ * (contract.h); else Python answers, as every other call. */
+fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
-    return real_values(c, vr, nvr, value, 0, "fmi2GetReal");
+    Instance *c = registered(component);
+    int stale = 0;
+    if (c && !pncw_python_gone() && buffered_get(c, vr, nvr, value, &stale)) return fmi2OK;
+    if (stale) return computed_get(component, vr, nvr, value);
+    return python_values(component, vr, nvr, value, sizeof *value, M_GET_REAL, 1, "fmi2GetReal");
+}
+
+fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    Instance *c = registered(component);
+    if (c && !pncw_python_gone() && buffered_set(c, vr, nvr, value)) return fmi2OK;
+    return python_values(component, vr, nvr, value, sizeof *value, M_SET_REAL, 0, "fmi2SetReal");
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -285,11 +299,6 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
     return int_values(c, vr, nvr, value, M_GET_BOOLEAN, 1, "fmi2GetBoolean");
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
-    return real_values(c, vr, nvr, value, 1, "fmi2SetReal");
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -347,15 +356,35 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
 
 /* --- stepping ------------------------------------------------------------------------------- */
 
+/* A step C checked (steps > 0): the model's step in Python (advance); else do_step, which
+ * makes every check and says why it refuses. */
+static fmi2Status python_step(fmi2Component component, fmi2Real time, fmi2Real step,
+                              fmi2Boolean no_set_prior, long long steps) {
+    ENTER(component, "fmi2DoStep")
+    fmi2Status status;
+    if (steps > 0) {
+        PyObject *items[] = {P.PyLong_FromUnsignedLongLong((unsigned long long)steps),
+                             P.PyFloat_FromDouble(time + step)};
+        status = invoke_with(c, M_ADVANCE, 2, items, NULL);
+    } else {
+        PyObject *items[] = {P.PyFloat_FromDouble(time), P.PyFloat_FromDouble(step),
+                             P.PyLong_FromLong(no_set_prior)};
+        status = invoke_with(c, M_DO_STEP, 3, items, NULL);
+    }
+    LEAVE(status)
+}
+
 fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    ENTER(component, "fmi2DoStep")
-    PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
-                         P.PyFloat_FromDouble(communicationStepSize),
-                         P.PyLong_FromLong(noSetFMUStatePriorToCurrentPoint)};
-    fmi2Status status = invoke_with(c, M_DO_STEP, 3, items, NULL);
-    LEAVE(status)
+    Instance *c = registered(component);
+    long long steps = c && !pncw_python_gone()
+                          ? checked_steps(c, currentCommunicationPoint, communicationStepSize)
+                          : 0;
+    if (steps > 0 && stepped_alone(c, steps, currentCommunicationPoint + communicationStepSize))
+        return fmi2OK;
+    return python_step(component, currentCommunicationPoint, communicationStepSize,
+                       noSetFMUStatePriorToCurrentPoint, steps);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component component) {

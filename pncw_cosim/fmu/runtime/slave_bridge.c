@@ -248,46 +248,6 @@ int count_fits(Instance *c, size_t nvr, const char *call) {
     return 0;
 }
 
-/* With the GIL held: drop every kept plan (their slave is gone at fmi2Reset). */
-void drop_plans(Instance *c) {
-    for (int kind = 0; kind < 2; kind++) {
-        for (int i = 0; i < PLANS; i++) {
-            Plan *p = &c->plans[kind][i];
-            if (p->plan) P.Py_DecRef(p->plan);
-            free(p->refs);
-            memset(p, 0, sizeof *p);
-        }
-    }
-}
-
-/* With the GIL held: the kept plan for these references, made when new; NULL on failure. */
-PyObject *real_plan(Instance *c, int kind, const fmi2ValueReference vr[], size_t nvr) {
-    for (int i = 0; i < PLANS; i++) {
-        Plan *p = &c->plans[kind][i];
-        if (p->plan && p->n == nvr && !memcmp(p->refs, vr, nvr * sizeof *vr)) return p->plan;
-    }
-    PyObject *items[] = {
-        P.PyMemoryView_FromMemory((char *)vr, (Py_ssize_t)(nvr * sizeof *vr), PNCW_PYBUF_READ),
-        P.PyUnicode_FromString(kind ? "set" : "get")};
-    PyObject *args = tuple_of(2, items);
-    PyObject *plan = args ? P.PyObject_CallObject(c->methods[M_REAL_PLAN], args) : NULL;
-    if (args) P.Py_DecRef(args);
-    fmi2ValueReference *refs = malloc(nvr * sizeof *vr);
-    if (!plan || !refs) {
-        if (plan) P.Py_DecRef(plan);
-        free(refs);
-        return NULL;
-    }
-    memcpy(refs, vr, nvr * sizeof *vr);
-    Plan *slot = &c->plans[kind][c->next_plan[kind]];
-    c->next_plan[kind] = (c->next_plan[kind] + 1) % PLANS;
-    if (slot->plan) P.Py_DecRef(slot->plan);
-    free(slot->refs);
-    *slot = (Plan){nvr, refs, plan};
-    return plan;
-}
-
-/* fmi2GetReal / fmi2SetReal through their plan (kind 0 / 1). */
 /* Queue an error message (printf-like) for the host, handed over when the call ends. */
 void log_later(Instance *c, const char *format, ...) {
     char text[1024];
@@ -402,15 +362,59 @@ PyObject *run_bootstrap(Instance *c, const char *resources) {
     return globals;
 }
 
+static void free_buffers(Buffers *b) {
+    if (!b) return;
+    free(b->reals);
+    free(b->table);
+    free(b);
+}
+
 void free_instance_memory(Instance *c) {
-    for (int kind = 0; kind < 2; kind++)
-        for (int i = 0; i < PLANS; i++) free(c->plans[kind][i].refs); /* NULL once dropped */
+    free_buffers(c->buffers);
     for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
     free(c->strings);
     free(c->serialized);
     free(c->name);
     free(c);
 }
+/* With the GIL held: the Adapter's real_table as n entries, or NULL (an error queued). */
+static PncwRealEntry *real_table(Instance *c, size_t n) {
+    PyObject *bytes = P.PyObject_GetAttrString(c->adapter, "real_table");
+    char *data = NULL;
+    Py_ssize_t size = -1;
+    if (bytes && P.PyBytes_AsStringAndSize(bytes, &data, &size) != 0) size = -1;
+    PncwRealEntry *table = size == (Py_ssize_t)(n * sizeof *table) ? malloc(size + !size) : NULL;
+    if (table) memcpy(table, data, (size_t)size);
+    P.PyErr_Clear();
+    if (bytes) P.Py_DecRef(bytes);
+    if (!table)
+        queue_message(c, fmi2Error, "logStatusError",
+                      "fmi2Instantiate: the slave's real_table does not describe its variables");
+    return table;
+}
+
+/* With the GIL held: the instance's buffers, handed to the Adapter's attach; 0 on success,
+ * else -1 (messages queued). */
+static int attach(Instance *c) {
+    Buffers *b = calloc(1, sizeof *b);
+    if (b) b->reals = calloc(c->n_variables + 1, sizeof *b->reals);
+    if (b && b->reals) b->table = real_table(c, c->n_variables);
+    if (!b || !b->reals || !b->table) {
+        if (!b || !b->reals)
+            queue_message(c, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+        free_buffers(b);
+        return -1;
+    }
+    PyObject *items[] = {
+        P.PyMemoryView_FromMemory((char *)b->reals, (Py_ssize_t)(c->n_variables * sizeof *b->reals),
+                                  PNCW_PYBUF_WRITE),
+        P.PyMemoryView_FromMemory((char *)b->words, (Py_ssize_t)sizeof b->words, PNCW_PYBUF_WRITE),
+        P.PyMemoryView_FromMemory((char *)&b->last_time, (Py_ssize_t)sizeof b->last_time,
+                                  PNCW_PYBUF_WRITE)};
+    c->buffers = b; /* the views point into it: freed with the instance, after the Adapter */
+    return invoke_with(c, M_ATTACH, 3, items, NULL) <= fmi2Warning ? 0 : -1;
+}
+
 int bridge_adapter(Instance *c, const char *resources, const char *instance_name, const char *guid,
                    const char *identifier, int logging_on, int visible) {
     PyObject *globals = run_bootstrap(c, resources);
@@ -458,6 +462,10 @@ int bridge_adapter(Instance *c, const char *resources, const char *instance_name
             P.PyErr_Clear();
     }
     if (globals) P.Py_DecRef(globals);
+    if (c->adapter && attach(c) != 0) {
+        bridge_release(c);
+        c->adapter = NULL;
+    }
     return c->adapter ? 0 : -1;
 }
 
@@ -465,7 +473,74 @@ void bridge_release(Instance *c) {
     PyObject *done = P.PyObject_CallObject(c->methods[M_FREE_INSTANCE], NULL); /* its states */
     if (done) P.Py_DecRef(done);
     P.PyErr_Clear();
-    drop_plans(c);
     for (int m = 0; m < M_COUNT; m++) P.Py_DecRef(c->methods[m]);
     P.Py_DecRef(c->adapter);
+}
+
+/* --- the per-step path, without the GIL ------------------------------------------------------ */
+
+int buffered_get(Instance *c, const fmi2ValueReference vr[], size_t nvr, fmi2Real values[],
+                 int *stale) {
+    Buffers *b = c->buffers;
+    *stale = 0;
+    if (!b || nvr > c->n_variables || (nvr && (!vr || !values))) return 0;
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] >= c->n_variables) return 0;
+        int kind = b->table[vr[i]].kind;
+        if (kind == PNCW_NOT_REAL) return 0; /* Python names the reference */
+        if (kind == PNCW_REAL_OUTPUT && !b->words[W_OUTPUTS_VALID]) *stale = 1;
+    }
+    if (*stale) return 0;
+    for (size_t i = 0; i < nvr; i++) values[i] = b->reals[vr[i]];
+    return 1;
+}
+
+int buffered_set(Instance *c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real values[]) {
+    Buffers *b = c->buffers;
+    if (!b || nvr > c->n_variables || (nvr && (!vr || !values))) return 0;
+    int64_t mode = b->words[W_MODE];
+    if (mode < 0 || mode > 30) return 0;
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] >= c->n_variables) return 0;
+        const PncwRealEntry *e = &b->table[vr[i]];
+        double value = values[i];
+        /* NaN fails both comparisons: Python refuses it, naming the input */
+        if (!(e->set_modes & (1 << mode)) || !(value >= e->minimum && value <= e->maximum))
+            return 0;
+    }
+    for (size_t i = 0; i < nvr; i++) b->reals[vr[i]] = values[i];
+    if (nvr) {
+        b->words[W_CHANGED] = 1;
+        b->words[W_OUTPUTS_VALID] = 0;
+    }
+    return 1;
+}
+
+#define TICKS_PER_SECOND 1e6
+#define TICK_TOLERANCE   1e-3 /* components/timing.py's TOLERANCE */
+#define MAX_TICKS        9e15 /* below 2^53: every tick count and sum exact as a double */
+
+static double magnitude(double x) { return x < 0 ? -x : x; } /* no libm: NaN stays NaN */
+
+/* components/timing.py's check_point and whole_ticks, for the accepted case only. */
+long long checked_steps(Instance *c, fmi2Real time, fmi2Real step) {
+    Buffers *b = c->buffers;
+    if (!b || b->words[W_STEP] == 0) return 0;
+    int64_t ticks = b->words[W_TICKS];
+    double at = time * TICKS_PER_SECOND, scaled = step * TICKS_PER_SECOND;
+    if (!(magnitude(at - (double)ticks) <= TICK_TOLERANCE)) return 0; /* NaN too */
+    if (!(scaled > 0.5 && scaled < MAX_TICKS) || (double)ticks >= MAX_TICKS - scaled) return 0;
+    long long whole = (long long)(scaled + 0.5); /* positive: truncation rounds */
+    if (!(magnitude(scaled - (double)whole) <= TICK_TOLERANCE)) return 0;
+    return whole;
+}
+
+int stepped_alone(Instance *c, long long steps, fmi2Real end) {
+    Buffers *b = c->buffers;
+    if (b->words[W_STEP] != 2) return 0;
+    b->words[W_TICKS] += steps;
+    b->words[W_OUTPUTS_VALID] = 0;
+    b->words[W_CHANGED] = 1;
+    b->last_time = end;
+    return 1;
 }

@@ -16,15 +16,13 @@
 
 extern const char *const METHOD_NAMES[M_COUNT];
 
-/* The per-step fast path: per list of references a host passes to fmi2GetReal or
- * fmi2SetReal, the Python callable that serves it (a host asks for the same lists every
- * step); dropped at fmi2Reset. */
-#define PLANS 8
+/* The buffers an instance shares with its Adapter (contract.h): the per-step path. */
 typedef struct {
-    size_t n;
-    fmi2ValueReference *refs;
-    PyObject *plan;
-} Plan;
+    double *reals;        /* by value reference: the Real values as the slave has them */
+    PncwRealEntry *table; /* by value reference: what C may serve and accept */
+    int64_t words[W_COUNT];
+    double last_time; /* fmi2LastSuccessfulTime */
+} Buffers;
 
 typedef struct {
     int status;
@@ -46,8 +44,7 @@ typedef struct {
     char *serialized; /* the bytes of the state last measured by SerializedFMUstateSize */
     size_t serialized_size;
     uintptr_t serialized_key;
-    Plan plans[2][PLANS]; /* [0]: fmi2GetReal, [1]: fmi2SetReal */
-    int next_plan[2];
+    Buffers *buffers; /* NULL until attached: then the per-step calls are served in C */
 } Instance;
 
 int registry_add(Instance *instance);
@@ -63,8 +60,6 @@ fmi2Status invoke(Instance *c, int method, PyObject *args, PyObject **extra);
 PyObject *tuple_of(int n, PyObject *items[]);
 fmi2Status invoke_with(Instance *c, int method, int n, PyObject *items[], PyObject **extra);
 int count_fits(Instance *c, size_t nvr, const char *call);
-void drop_plans(Instance *c);
-PyObject *real_plan(Instance *c, int kind, const fmi2ValueReference vr[], size_t nvr);
 void log_later(Instance *c, const char *format, ...);
 PyObject *text_list(Instance *c, const fmi2String texts[], size_t n, const fmi2ValueReference vr[],
                     const char *call, const char *what);
@@ -81,5 +76,20 @@ int bridge_adapter(Instance *c, const char *resources, const char *instance_name
 
 /* With the GIL held: release the Adapter and its methods (after its free_instance). */
 void bridge_release(Instance *c);
+
+/* Without the GIL, the per-step path (contract.h): 1 when C served the call whole (the
+ * values read or written, fmi2OK), 0 when Python must (nothing changed). A get of outputs
+ * the slave has not computed sets *stale and answers 0. */
+int buffered_get(Instance *c, const fmi2ValueReference vr[], size_t nvr, fmi2Real values[],
+                 int *stale);
+int buffered_set(Instance *c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real values[]);
+
+/* Without the GIL: the steps (1 us ticks) of a doStep that passes the clock and sequence
+ * checks, else 0 (do_step must decide and say why). */
+long long checked_steps(Instance *c, fmi2Real time, fmi2Real step);
+
+/* Without the GIL: a checked step of a model that holds no state, done (only the clock
+ * moves, the outputs become stale): 1, else 0 (Python steps). */
+int stepped_alone(Instance *c, long long steps, fmi2Real end);
 
 #endif
