@@ -19,6 +19,8 @@
 const char *const METHOD_NAMES[M_COUNT] = {PNCW_ADAPTER_METHODS(PNCW_METHOD_NAME)};
 #undef PNCW_METHOD_NAME
 _Static_assert(sizeof(fmi2Boolean) == sizeof(fmi2Integer), "Booleans travel as C ints");
+_Static_assert(sizeof(PncwRealEntry) == 2 * sizeof(int) + 2 * sizeof(double),
+               "real_table's entries have no padding (PNCW_REAL_ENTRY_FORMAT)");
 
 static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
 static Instance **live = NULL;
