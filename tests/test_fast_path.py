@@ -19,7 +19,7 @@ from fmi_host import LOGS, load
 from test_standalone import CC, HOSTS
 
 from pncw_cosim.fmu import native
-from pncw_cosim.fmu.slave import slave_class
+from pncw_cosim.fmu.slave import MODES, slave_class
 from pncw_cosim.master.runner import STATUS
 
 
@@ -241,3 +241,5 @@ def test_the_contract_s_table_and_words_are_the_adapter_s():
     names = re.findall(r"X\(W_(\w+),", contract)
     assert names == ["MODE", "TICKS", "OUTPUTS_VALID", "CHANGED", "STEP"]
     assert [getattr(native, f"W_{n}") for n in names] == list(range(len(names)))
+    modes = ", ".join(f"{i} {mode}" for i, mode in enumerate(MODES))
+    assert f'X(W_MODE, "the slave\'s mode: {modes}")' in contract
