@@ -6,8 +6,9 @@ Each DIR holds the five FMUs of one build (`python build_fmus.py --out DIR`, run
 checkout of the revision to compare). Measured in one run, the two builds interleaved (one
 run of each per round, so that a change of the machine's load hits both alike):
 
-- the active rig at 1 ms through our master in this process: CPU time of the whole run and
-  wall time of the stepping loop, per macro step;
+- the active rig at 1 ms through our master in this process (run_scenario's steps without
+  its results): CPU time of the whole run and of the stepping loop (between the first and
+  the last progress call), wall time of the loop, per macro step;
 - each FMU alone in a C host with no Python (benchmarks/step_host.c, the bundled
   interpreter), on its reference input: the median set, doStep and get of a step, and the
   host process's CPU time per step.
@@ -36,7 +37,9 @@ sys.path.insert(0, str(ROOT))
 from fmpy import read_model_description  # noqa: E402
 
 from pncw_cosim.components import COMPONENTS  # noqa: E402
-from pncw_cosim.master import run_scenario  # noqa: E402
+from pncw_cosim.master import prepare_scenario  # noqa: E402
+from pncw_cosim.master.experiment import stop_time_of  # noqa: E402
+from pncw_cosim.master.runner import run_scenario_object  # noqa: E402
 from pncw_cosim.studies.reference_results import CASES  # noqa: E402
 
 ACTIVE = ROOT / "scenarios" / "active.toml"
@@ -47,18 +50,38 @@ def spread(values: list[float]) -> dict:
     return {"min": min(values), "median": statistics.median(values), "max": max(values)}
 
 
+class LoopClock:
+    """The progress callback (every 100 macro steps): this process's CPU time per macro step
+    between its first and its last call, the stepping loop alone."""
+
+    def __init__(self):
+        self.first = self.last = None
+
+    def __call__(self, k: int, n: int) -> None:
+        mark = (k, time.process_time())
+        self.first = self.first or mark
+        self.last = mark
+
+    def us_per_step(self) -> float:
+        return (self.last[1] - self.first[1]) / (self.last[0] - self.first[0]) * 1e6
+
+
 def rig(folders: dict[str, Path], reps: int) -> dict:
-    """label -> CPU and loop time per macro step of the active rig; the first round (imports,
-    extraction) dropped."""
-    found: dict[str, dict[str, list[float]]] = {label: {"cpu": [], "loop": []} for label in folders}
+    """label -> CPU (the whole run; the loop alone) and loop wall time per macro step of the
+    active rig; the first round (imports, extraction) dropped."""
+    measures = ("cpu", "loop_cpu", "loop")
+    found = {label: {m: [] for m in measures} for label in folders}
     for round_ in range(reps + 1):
         for label, folder in folders.items():
+            clock = LoopClock()
             cpu = time.process_time()
-            run = run_scenario(ACTIVE, fmu_dir=folder, build=False, plots=False)
+            scenario = prepare_scenario(ACTIVE, fmu_dir=folder, build=False)
+            run = run_scenario_object(scenario, stop_time_of(scenario), clock)
             cpu = time.process_time() - cpu
             if round_:
                 steps = run.timing["macro_steps"]
                 found[label]["cpu"].append(cpu / steps * 1e6)
+                found[label]["loop_cpu"].append(clock.us_per_step())
                 found[label]["loop"].append(run.timing["loop_s"] / steps * 1e6)
     return {label: {k: spread(v) for k, v in runs.items()} for label, runs in found.items()}
 
@@ -143,7 +166,11 @@ def table(results: dict) -> str:
 
         lines.append(f"| {what} | {text(a)} | {text(b)} | {a['median'] / b['median']:.2f} |")
 
-    for key, what in (("cpu", "rig, CPU per macro step [us]"), ("loop", "rig, loop per step [us]")):
+    for key, what in (
+        ("cpu", "rig, CPU per macro step, whole run [us]"),
+        ("loop_cpu", "rig, CPU per macro step, loop [us]"),
+        ("loop", "rig, wall per macro step, loop [us]"),
+    ):
         row(what, results["rig"][before][key], results["rig"][after][key])
     for name, labels in results["per_fmu"].items():
         for key in ("doStep_median_us", "set_median_us", "get_median_us", "cpu_per_step_us"):

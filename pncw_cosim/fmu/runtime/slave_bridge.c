@@ -379,6 +379,7 @@ void free_instance_memory(Instance *c) {
     free(c->name);
     free(c);
 }
+
 /* With the GIL held: the Adapter's real_table as n entries, or NULL (an error queued). */
 static PncwRealEntry *real_table(Instance *c, size_t n) {
     PyObject *bytes = P.PyObject_GetAttrString(c->adapter, "real_table");
@@ -399,7 +400,7 @@ static PncwRealEntry *real_table(Instance *c, size_t n) {
  * else -1 (messages queued). */
 static int attach(Instance *c) {
     Buffers *b = calloc(1, sizeof *b);
-    if (b) b->reals = calloc(c->n_variables + 1, sizeof *b->reals);
+    if (b) b->reals = calloc(c->n_variables + 1, sizeof *b->reals); /* + 1: never calloc(0) */
     if (b && b->reals) b->table = real_table(c, c->n_variables);
     if (!b || !b->reals || !b->table) {
         if (!b || !b->reals)
