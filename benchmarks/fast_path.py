@@ -173,7 +173,8 @@ def table(results: dict) -> str:
     ):
         row(what, results["rig"][before][key], results["rig"][after][key])
     for name, labels in results["per_fmu"].items():
-        for key in ("doStep_median_us", "set_median_us", "get_median_us", "cpu_per_step_us"):
+        keys = ("doStep_median", "set_median", "get_median", "cpu_per_step", "get_repeated")
+        for key in (f"{k}_us" for k in (*keys, "set_repeated")):
             what = f"{name} {key[:-3].replace('_', ' ')} [us]"
             row(what, labels[before][key], labels[after][key])
     return "\n".join(lines)
