@@ -76,6 +76,7 @@ def real_table(slave) -> bytes:
     reference): Real parameters, inputs and outputs; C accepts a set of an input in the
     modes the calling sequence allows, within its declared range (parameters: Python)."""
     biggest = sys.float_info.max
+    kinds = {"parameter": REAL_PARAMETER, "input": REAL_INPUT, "output": REAL_OUTPUT}
     entries = []
     for vr in range(len(slave.vars)):
         name = slave.vars[vr].name
@@ -83,11 +84,10 @@ def real_table(slave) -> bytes:
         if var.type != "Real":
             entries.append(REAL_ENTRY.pack(NOT_REAL, 0, 0.0, 0.0))
             continue
-        kind = {"parameter": REAL_PARAMETER, "input": REAL_INPUT, "output": REAL_OUTPUT}
         lo = -biggest if var.minimum is None else float(var.minimum)
         hi = biggest if var.maximum is None else float(var.maximum)
         modes = _INPUT_MODES if var.causality == "input" else 0
-        entries.append(REAL_ENTRY.pack(kind[var.causality], modes, lo, hi))
+        entries.append(REAL_ENTRY.pack(kinds[var.causality], modes, lo, hi))
     return b"".join(entries)
 
 
