@@ -34,6 +34,17 @@ RightHandSide = Callable[[Vector], Vector]  # dx/dt = f(x), the inputs held
 Validity = Callable[[Vector], bool]  # a physical-range check of a state
 
 
+class Rate:
+    """A right-hand side as an object: calling it is :meth:`rate` (compiled, the Newton
+    iteration calls that method directly, a C call, where a plain function is a Python one)."""
+
+    def __call__(self, x: Sequence[float]) -> Vector:
+        return self.rate(x)
+
+    def rate(self, x: Sequence[float]) -> Vector:
+        raise NotImplementedError
+
+
 class IntegrationError(RuntimeError):
     """A step that could not be completed (Newton did not converge or the state blew up)."""
 
@@ -120,9 +131,10 @@ def _solve_stage3(
     y0, y1, y2 = Y
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = Minv
     t0, t1, t2 = tol
+    system = f if isinstance(f, Rate) else None
     previous = 0.0
     for _ in range(NEWTON_MAX_ITER):
-        w0, w1, w2 = f([y0, y1, y2])
+        w0, w1, w2 = f([y0, y1, y2]) if system is None else system.rate([y0, y1, y2])
         r0, r1, r2 = y0 - b0 - gh * w0, y1 - b1 - gh * w1, y2 - b2 - gh * w2
         d0 = m00 * r0 + m01 * r1 + m02 * r2
         d1 = m10 * r0 + m11 * r1 + m12 * r2
@@ -170,8 +182,10 @@ def sdirk2_step(
         if Minv is None:
             Minv = iteration_matrix_inverse(f, x, slope, h, scale)
     tol = [NEWTON_TOL * s for s in scale]
-    stages = _stages3 if len(x) == 3 else _stages
-    x_new, k2 = stages(f, x, GAMMA * h, slope, Minv, tol)
+    if len(x) == 3:
+        x_new, k2 = _stages3(f, x, GAMMA * h, slope, Minv, tol)
+    else:
+        x_new, k2 = _stages(f, x, GAMMA * h, slope, Minv, tol)
     if not math.isfinite(sum(x_new)):  # finite terms have a finite sum, barring overflow
         raise IntegrationError("the state became non-finite")
     if valid is not None and not valid(x_new):

@@ -47,6 +47,10 @@ class FlowFunction:
 
     def __call__(self, r: float) -> float:
         """f(r) [s*sqrt(K)/m] for the pressure ratio r = P_D/P_U in [0, 1]."""
+        return self.value(r)
+
+    def value(self, r: float) -> float:
+        """f(r), as calling the function does (a method: compiled, a direct C call)."""
         if r <= self.c_r:
             return self.f_choked
         if r <= self.r_lam:
@@ -60,5 +64,5 @@ class FlowFunction:
         upstream temperature (one temperature for the whole rig, as in the paper).
         """
         if P_1 >= P_2:
-            return CA * P_1 / math.sqrt(T) * self(P_2 / P_1) if P_1 > 0.0 else 0.0
-        return -CA * P_2 / math.sqrt(T) * self(P_1 / P_2)
+            return CA * P_1 / math.sqrt(T) * self.value(P_2 / P_1) if P_1 > 0.0 else 0.0
+        return -CA * P_2 / math.sqrt(T) * self.value(P_1 / P_2)

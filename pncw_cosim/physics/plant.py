@@ -15,10 +15,10 @@ from types import SimpleNamespace
 from .chamber import pressure_rate
 from .choices import TANK_MODELS
 from .geometry import annulus_area, chamber_volume, end_stop_penetration
-from .integrators import ReusingStepper
+from .integrators import Rate, ReusingStepper
 from .orifice import FlowFunction
 from .parameters import Parameters
-from .piston import acceleration, pneumatic_force
+from .piston import LoadParameters, acceleration, pneumatic_force
 from .tank import regulator_mass_flow, tank_mass_flow, tank_pressure_rate
 
 #: substep of the internal integrator [s]: accurate to well below 1 kPa (docs/fmus.md)
@@ -31,6 +31,11 @@ class CylinderTankPlant:
     def __init__(self, p: Parameters, tank: str = "ideal", h_max: float = H_MAX):
         TANK_MODELS.check(tank)
         self.p = SimpleNamespace(**p)
+        # what derivatives() reads at every evaluation (compiled: C doubles, no look-ups)
+        self.load = LoadParameters(p)
+        self.P_e, self.P_t, self.T, self.V_b0, self.k, self.R = (
+            float(p[name]) for name in ("P_e", "P_t", "T", "V_b0", "k", "R")
+        )
         self.tank = tank
         self.h_max = h_max
         self.flow = FlowFunction(p.k, p.R, p.r_lam)
@@ -48,18 +53,19 @@ class CylinderTankPlant:
     def derivatives(self, x: Sequence[float], F_m: float, mdot_v: float) -> list[float]:
         """dx/dt [z_dot, z_ddot, dP_b/dt (, dP_t/dt)] for motor force F_m [N] and valve
         mass flow mdot_v [kg/s] into chamber B."""
-        p = self.p
         z, z_dot, P_b = x[0], x[1], x[2]
-        P_t = x[3] if self.n_states == 4 else p.P_t
-        z_ddot, _ = acceleration(z, z_dot, F_m, pneumatic_force(P_b, p.P_e, self.A_b), p)
-        mdot_t = tank_mass_flow(P_b, P_t, self.CA_t, p.T, self.flow)
-        V_b = chamber_volume(z, p.V_b0, self.A_b)
+        P_t = x[3] if self.n_states == 4 else self.P_t
+        F_p = pneumatic_force(P_b, self.P_e, self.A_b)
+        z_ddot, _ = acceleration(z, z_dot, F_m, F_p, self.load)
+        mdot_t = tank_mass_flow(P_b, P_t, self.CA_t, self.T, self.flow)
+        V_b = chamber_volume(z, self.V_b0, self.A_b)
         dx = [
             z_dot,
             z_ddot,
-            pressure_rate(P_b, V_b, self.A_b, z_dot, mdot_v - mdot_t, p.k, p.R, p.T),
+            pressure_rate(P_b, V_b, self.A_b, z_dot, mdot_v - mdot_t, self.k, self.R, self.T),
         ]
         if self.n_states == 4:
+            p = self.p
             mdot_reg = regulator_mass_flow(
                 P_t, p.P_t, p.P_s, p.P_e, p.A_reg, p.dP_reg, p.T, self.flow
             )
@@ -72,7 +78,7 @@ class CylinderTankPlant:
         z, z_dot, P_b = float(x[0]), float(x[1]), float(x[2])
         P_t = float(x[3]) if self.n_states == 4 else p.P_t
         F_p = pneumatic_force(P_b, p.P_e, self.A_b)
-        _, F_f = acceleration(z, z_dot, F_m, F_p, p)
+        _, F_f = acceleration(z, z_dot, F_m, F_p, self.load)
         return {
             "z": z,
             "z_dot": z_dot,
@@ -87,9 +93,19 @@ class CylinderTankPlant:
 
     def step(self, x: Sequence[float], h: float, F_m: float, mdot_v: float) -> list[float]:
         """The state after h [s] with F_m and mdot_v held (raises IntegrationError)."""
-        return self.stepper.advance(lambda y: self.derivatives(y, F_m, mdot_v), x, h)
+        return self.stepper.advance(HeldInputs(self, F_m, mdot_v), x, h)
 
     def physical(self, x: Sequence[float]) -> bool:
         """Absolute pressures positive and the chamber volume positive."""
         pressures_ok = x[2] > 0.0 and (self.n_states == 3 or x[3] > 0.0)
         return pressures_ok and chamber_volume(x[0], self.p.V_b0, self.A_b) > 0.0
+
+
+class HeldInputs(Rate):
+    """The plant's right-hand side with its inputs held over a step."""
+
+    def __init__(self, plant: CylinderTankPlant, F_m: float, mdot_v: float):
+        self.plant, self.F_m, self.mdot_v = plant, F_m, mdot_v
+
+    def rate(self, x: Sequence[float]) -> list[float]:
+        return self.plant.derivatives(x, self.F_m, self.mdot_v)
