@@ -40,7 +40,7 @@ from ..components import COMPONENTS, component
 from ..files import PlaceError, check_writable_folder, cut, place_argument, refuse_protected
 from ..shipped import shipped_file
 from ..version import __version__
-from . import native_build
+from . import compiled, native_build
 from .documentation import documentation_files, documentation_sources
 from .trust import MANIFEST, Manifest, cache_root, in_cache, private_folder
 
@@ -60,6 +60,7 @@ EMBEDDED = (
     "fmu/slave.py",
     "fmu/passthrough.py",
     "fmu/native.py",
+    "fmu/compiled_choice.py",
 )
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest a zip can state: no build time in the FMU
 
@@ -89,12 +90,17 @@ def _package(name, folder, run_init):
 
 def _load_private_library():
     # the FMU's own pythonfmu under the FMU's private name, without its __init__ (which
-    # imports pythonfmu's builder), then the FMU's own pncw_cosim
+    # imports pythonfmu's builder), then the FMU's own pncw_cosim, its compiled physics where
+    # they suit this interpreter
+    global _PHYSICS_LINE
     _package(_PRIVATE + "_pythonfmu", _HERE / "pythonfmu", run_init=False)
     _package(_PRIVATE, _HERE / _PRIVATE, run_init=True)
+    choice = importlib.import_module(_PRIVATE + ".fmu.compiled_choice")
+    _PHYSICS_LINE = choice.choose(_PRIVATE, _HERE / _PRIVATE)
     return importlib.import_module(_PRIVATE + ".fmu.{adapter}")
 
 
+_PHYSICS_LINE = ""
 Fmi2Slave = _load_private_library().{factory}("{name}"{runtime_argument})
 
 
@@ -142,6 +148,7 @@ def source_hash(
         digest.update(text.encode() + b"\0")
     if runtime == "native":
         digest.update(native_build.source_identity(bundle) + b"\0")
+        digest.update(compiled.identity() + b"\0")
     for relative in embedded_files():
         digest.update(relative.as_posix().encode() + b"\0")
         digest.update((LIBRARY / relative).read_bytes() + b"\0")
@@ -276,6 +283,8 @@ def build_one(name: str, passthrough: bool, dest: Path, runtime: str) -> Path:
             "resources/slavemodule.txt": module.encode(),
         }
     )
+    if native and not passthrough:
+        resources |= compiled.carried(private)
     binaries = _native_files(name) if native else _pythonfmu_binaries(name)
     entries = resources | binaries | documentation_files(name)
     entries["modelDescription.xml"] = _model_description(resources, module, name, native)
@@ -358,6 +367,8 @@ def run_build(args: argparse.Namespace, log=print) -> int:
             f"the build interpreter {native_build.bundle_refusal()}: the FMUs carry no Python "
             "and need a Python host (--bundle-python PATH bundles a CPython 3.11)"
         )
+    if runtime == "native" and not args.passthrough and compiled.unavailable():
+        log(f"{compiled.unavailable()}: the FMUs carry their interpreted physics only")
     for name in names:
         log(f"built {build_into(name, out, args.passthrough, runtime)}")
     return 0

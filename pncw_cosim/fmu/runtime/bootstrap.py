@@ -62,4 +62,9 @@ def instantiate(
         raise LoadError(f"fmuGUID {guid!r} is not this FMU's GUID {info['guid']!r}")
     adapter = importlib.import_module(f"{private}.fmu.native").Adapter
     slave = cls(instance_name=instance_name, resources=str(folder), visible=bool(visible))
-    return adapter(slave, guid, logging_on)
+    made = adapter(slave, guid, logging_on)
+    made.take_log()  # instantiation chatter: nothing to report
+    line = getattr(slave_module, "_PHYSICS_LINE", "")
+    if line:  # compiled or interpreted physics, and why (fmu/compiled_choice.py)
+        slave.log(f"fmi2Instantiate: {line}")
+    return made

@@ -451,11 +451,7 @@ int bridge_adapter(Instance *c, const char *resources, const char *instance_name
         if (count) P.Py_DecRef(count);
         P.PyErr_Clear();
         c->n_variables = n > 0 ? (size_t)n : 0; /* unknown: every nvr > 0 is refused */
-        PyObject *pending = P.PyObject_CallObject(c->methods[M_TAKE_LOG], NULL);
-        if (pending)
-            P.Py_DecRef(pending); /* instantiation chatter: nothing to report */
-        else
-            P.PyErr_Clear();
+        fetch_log(c); /* bootstrap.py's line on the physics it runs (the chatter dropped) */
     }
     if (globals) P.Py_DecRef(globals);
     return c->adapter ? 0 : -1;
