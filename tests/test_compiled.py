@@ -1,0 +1,167 @@
+"""The physics compiled from its own source (pncw_cosim/fmu/compiled.py): the native FMUs carry
+Cython-compiled modules beside the interpreted ones and load them only on the interpreter they
+were built for (fmu/compiled_choice.py). Compiled and interpreted give bit-identical results on
+every FMU's reference input and on the paper's ten runs; an FMU whose compiled modules do not
+suit its interpreter runs interpreted and says so; a build without Cython says so in one line.
+
+Each variant (the session's FMUs, which carry the compiled modules, and copies of them without,
+or with a tampered ABI tag) runs in a subprocess of its own (tests/compiled_runner.py): the
+copies share their private package's name with the originals."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmi_host import NAMES, ROOT
+
+from pncw_cosim.fmu import compiled
+from pncw_cosim.fmu.compiled_choice import INFO
+from pncw_cosim.params import SETTING_VELOCITIES
+
+pytestmark = pytest.mark.skipif(
+    compiled.unavailable() is not None, reason=f"compiled physics: {compiled.unavailable()}"
+)
+RUNNER = Path(__file__).resolve().parent / "compiled_runner.py"
+PAPER_RUNS = [f"{m}:{v}" for m in ("conventional", "active") for v in SETTING_VELOCITIES]
+PYTHON_312 = Path(os.environ.get("PYENV_ROOT") or "/root/.pyenv") / "versions/3.12.1/bin/python3"
+
+
+def run(mode: str, folder: Path, *names: str) -> dict:
+    """The runner's JSON for FMUs in folder (a subprocess: its own private packages)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    command = [sys.executable, str(RUNNER), mode, str(folder), *names]
+    proc = subprocess.run(command, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout)
+
+
+def copy_fmu(fmu: Path, dest: Path, change) -> Path:
+    """A copy of fmu in dest with each entry's bytes passed through change(name, data) (None:
+    left out)."""
+    dest.mkdir(parents=True, exist_ok=True)
+    target = dest / fmu.name
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(target, "w") as copy:
+        for info in source.infolist():
+            data = change(info.filename, source.read(info))
+            if data is not None:
+                copy.writestr(info, data)
+    return target
+
+
+def without_compiled(name: str, data: bytes) -> bytes | None:
+    return None if "/compiled/" in name else data
+
+
+def physics_line(messages: list[str]) -> str:
+    lines = [m for m in messages if "physics" in m]
+    assert len(lines) == 1, messages
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def variants(fmus, tmp_path_factory) -> dict[str, Path]:
+    """The session's FMU folder (compiled) and a folder of the same FMUs without them."""
+    folder = next(iter(fmus.values())).parent
+    for fmu in fmus.values():
+        with zipfile.ZipFile(fmu) as archive:
+            assert any(n.endswith(INFO) for n in archive.namelist()), f"{fmu.name}: no {INFO}"
+    plain = tmp_path_factory.mktemp("interpreted")
+    for fmu in fmus.values():
+        copy_fmu(fmu, plain, without_compiled)
+    return {"compiled": folder, "interpreted": plain}
+
+
+@pytest.fixture(scope="module")
+def references(variants) -> dict[str, dict]:
+    return {kind: run("reference", folder, *NAMES) for kind, folder in variants.items()}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_compiled_physics_is_bit_identical_on_the_reference_input(references, name):
+    fast, plain = references["compiled"][name], references["interpreted"][name]
+    assert "runs its compiled physics (9 modules" in physics_line(fast["messages"])
+    assert "runs its interpreted physics: the FMU carries no compiled modules" in physics_line(
+        plain["messages"]
+    )
+    assert fast["outputs"].keys() == plain["outputs"].keys()
+    for key, values in plain["outputs"].items():
+        assert fast["outputs"][key] == values, f"{name}.{key}"
+
+
+def test_compiled_physics_is_bit_identical_on_the_paper_runs(variants):
+    fast, plain = (run("paper", variants[k], *PAPER_RUNS) for k in ("compiled", "interpreted"))
+    assert sorted(fast) == sorted(plain) == sorted(PAPER_RUNS)
+    for label, signals in plain.items():
+        assert len(signals["plant.P_b"]) > 2000  # the whole run was recorded
+        for key, values in signals.items():
+            assert fast[label][key] == values, f"{label}: {key}"
+
+
+def test_compiled_modules_for_another_interpreter_are_not_loaded_and_the_fmu_says_so(
+    fmus, references, tmp_path
+):
+    def other_abi(name: str, data: bytes) -> bytes:
+        return data.replace(b"cpython-311", b"cpython-312") if name.endswith(INFO) else data
+
+    copy_fmu(fmus["CylinderTank"], tmp_path, other_abi)
+    found = run("reference", tmp_path, "CylinderTank")["CylinderTank"]
+    assert physics_line(found["messages"]).endswith(
+        "runs its interpreted physics: its compiled modules are for cpython-312-x86_64-linux-gnu,"
+        " this interpreter is cpython-311-x86_64-linux-gnu"
+    )
+    assert found["outputs"] == references["interpreted"]["CylinderTank"]["outputs"]
+
+
+@pytest.mark.skipif(not PYTHON_312.is_file(), reason="no pyenv CPython 3.12")
+def test_a_python_3_12_refuses_the_compiled_modules(fmus, tmp_path):
+    with zipfile.ZipFile(fmus["CylinderTank"]) as archive:
+        archive.extractall(tmp_path)
+    private = next((tmp_path / "resources").glob("pncw_cosim_*/"))
+    probe = (
+        "import importlib.util, sys; from pathlib import Path\n"
+        "spec = importlib.util.spec_from_file_location('choice', sys.argv[1])\n"
+        "choice = importlib.util.module_from_spec(spec); spec.loader.exec_module(choice)\n"
+        "print(choice._mismatch(Path(sys.argv[2])))\n"
+    )
+    command = [str(PYTHON_312), "-I", "-c", probe, str(private / "fmu/compiled_choice.py")]
+    proc = subprocess.run([*command, str(private)], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == (
+        "its compiled modules are for cpython-311-x86_64-linux-gnu, this interpreter is "
+        "cpython-312-x86_64-linux-gnu"
+    )
+
+
+def test_the_carried_modules_name_the_fmu_s_private_package():
+    private = "pncw_cosim_0123456789ab"
+    entries = compiled.carried(private)
+    modules = {n: d for n, d in entries.items() if n.endswith(compiled.SUFFIX)}
+    assert len(modules) == len(compiled.modules()) == 9
+    for name, data in modules.items():
+        assert compiled.PLACEHOLDER.encode() not in data, name
+        assert f"{private}.physics.".encode() in data, name
+    info = json.loads(entries[f"resources/{private}/{INFO}"])
+    assert info["abi"] == "cpython-311-x86_64-linux-gnu" and info["modules"] == list(
+        compiled.modules()
+    )
+
+
+def test_a_build_without_cython_carries_the_interpreted_physics_and_says_so_once(tmp_path):
+    script = (
+        "import sys; sys.modules['Cython'] = None\n"
+        "from pncw_cosim.fmu.build import main\n"
+        "sys.exit(main(['--dest', sys.argv[1], 'Trajectory', 'LinearMotor']))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    command = [sys.executable, "-c", script, str(tmp_path)]
+    proc = subprocess.run(command, capture_output=True, text=True, env=env, check=True)
+    said = [line for line in proc.stdout.splitlines() if "Cython" in line]
+    assert said == ["no Cython (pip install cython): the FMUs carry their interpreted physics only"]
+    for name in ("Trajectory", "LinearMotor"):
+        with zipfile.ZipFile(tmp_path / f"{name}.fmu") as archive:
+            assert not [n for n in archive.namelist() if "/compiled/" in n], name
