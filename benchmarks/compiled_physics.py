@@ -37,8 +37,9 @@ def compiled_library(folder: Path) -> str:
         target = folder / name.removeprefix("resources/")
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes(data)
+    package = folder / PRIVATE
     spec = importlib.util.spec_from_file_location(
-        PRIVATE, folder / PRIVATE / "__init__.py", submodule_search_locations=[str(folder / PRIVATE)]
+        PRIVATE, package / "__init__.py", submodule_search_locations=[str(package)]
     )
     module = importlib.util.module_from_spec(spec)
     sys.modules[PRIVATE] = module

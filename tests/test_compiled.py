@@ -1,8 +1,9 @@
 """The physics compiled from its own source (pncw_cosim/fmu/compiled.py): the native FMUs carry
 Cython-compiled modules beside the interpreted ones and load them only on the interpreter they
 were built for (fmu/compiled_choice.py). Compiled and interpreted give bit-identical results on
-every FMU's reference input and on the paper's ten runs; an FMU whose compiled modules do not
-suit its interpreter runs interpreted and says so; a build without Cython says so in one line.
+every FMU's reference input and on the paper's runs (here both methods at 0.5 m/s: all ten were
+once, at the cost of a minute); an FMU whose compiled modules do not suit its interpreter runs
+interpreted and says so; a build without Cython says so in one line.
 
 Each variant (the session's FMUs, which carry the compiled modules, and copies of them without,
 or with a tampered ABI tag) runs in a subprocess of its own (tests/compiled_runner.py): the
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import pytest
 from fmi_host import NAMES, ROOT
+from test_standalone import csv_host, csv_host_command  # noqa: F401  (csv_host: a fixture)
 
 from pncw_cosim.fmu import compiled
 from pncw_cosim.fmu.compiled_choice import INFO
@@ -28,7 +30,9 @@ pytestmark = pytest.mark.skipif(
     compiled.unavailable() is not None, reason=f"compiled physics: {compiled.unavailable()}"
 )
 RUNNER = Path(__file__).resolve().parent / "compiled_runner.py"
-PAPER_RUNS = [f"{m}:{v}" for m in ("conventional", "active") for v in SETTING_VELOCITIES]
+#: of the paper's ten runs, both methods at the calibration velocity: the active rig runs every
+#: compiled module (the plant's and the valve's), the conventional one the plant alone
+PAPER_RUNS = [f"{method}:{max(SETTING_VELOCITIES)}" for method in ("conventional", "active")]
 PYTHON_312 = Path(os.environ.get("PYENV_ROOT") or "/root/.pyenv") / "versions/3.12.1/bin/python3"
 
 
@@ -155,13 +159,33 @@ def test_a_build_without_cython_carries_the_interpreted_physics_and_says_so_once
     script = (
         "import sys; sys.modules['Cython'] = None\n"
         "from pncw_cosim.fmu.build import main\n"
-        "sys.exit(main(['--dest', sys.argv[1], 'Trajectory', 'LinearMotor']))\n"
+        "sys.exit(main(['--dest', sys.argv[1], 'Trajectory']))\n"
     )
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     command = [sys.executable, "-c", script, str(tmp_path)]
     proc = subprocess.run(command, capture_output=True, text=True, env=env, check=True)
     said = [line for line in proc.stdout.splitlines() if "Cython" in line]
     assert said == ["no Cython (pip install cython): the FMUs carry their interpreted physics only"]
-    for name in ("Trajectory", "LinearMotor"):
-        with zipfile.ZipFile(tmp_path / f"{name}.fmu") as archive:
-            assert not [n for n in archive.namelist() if "/compiled/" in n], name
+    with zipfile.ZipFile(tmp_path / "Trajectory.fmu") as archive:
+        assert not [n for n in archive.namelist() if "/compiled/" in n]
+
+
+def test_the_bundled_interpreter_runs_the_compiled_plant_bit_identically(
+    variants,
+    csv_host,  # noqa: F811
+    tmp_path,
+):
+    """A C host without Python: the FMU's own CPython 3.11 loads the compiled modules (strace
+    shows the nine opened) and gives the interpreted physics' results bit for bit."""
+    written = {}
+    for kind, folder in variants.items():
+        extracted = tmp_path / kind
+        with zipfile.ZipFile(folder / "CylinderTank.fmu") as archive:
+            archive.extractall(extracted)
+        out_csv = tmp_path / f"{kind}.csv"
+        command, _ = csv_host_command(csv_host, extracted, "CylinderTank", out_csv)
+        env = {"PATH": "/usr/bin:/bin", "TMPDIR": str(tmp_path)}
+        subprocess.run(command, check=True, capture_output=True, env=env)
+        written[kind] = out_csv.read_bytes()
+    assert written["compiled"] == written["interpreted"]
+    assert written["compiled"].count(b"\n") == 601

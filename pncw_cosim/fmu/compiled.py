@@ -140,9 +140,11 @@ def _compile_into(folder: Path, names: tuple[str, ...]) -> None:
             target = work / f"{name}{SUFFIX}"
             native_build._strip(target)
             os.replace(target, built / target.name)
-        if folder.exists():  # another process was first: its modules are the same
-            return
-        os.replace(built, folder)
+        try:
+            os.replace(built, folder)
+        except OSError:
+            if not folder.is_dir():
+                raise  # not another process first (its modules would be the same)
 
 
 def _cc_command(stem: str, name: str) -> list[str]:
