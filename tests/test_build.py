@@ -28,7 +28,8 @@ def _library_files(fmu) -> set[str]:
 @pytest.mark.parametrize("name", NAMES)
 def test_an_fmu_embeds_the_bottom_layers_only(fmus, name):
     files = _library_files(fmus[name])
-    assert files == {p.as_posix() for p in embedded_files()} | {"build_info.json"}
+    compiled = {path for path in files if path.startswith("compiled/")}  # tests/test_compiled.py
+    assert files - compiled == {p.as_posix() for p in embedded_files()} | {"build_info.json"}
     for path in files:
         assert not path.startswith(NOT_EMBEDDED), path
     assert {"physics/plant.py", "components/base.py", "fmu/slave.py"} <= files

@@ -1,9 +1,9 @@
 """The physics compiled from its own source (pncw_cosim/fmu/compiled.py): the native FMUs carry
 Cython-compiled modules beside the interpreted ones and load them only on the interpreter they
 were built for (fmu/compiled_choice.py). Compiled and interpreted give bit-identical results on
-every FMU's reference input and on the paper's runs (here both methods at 0.5 m/s: all ten were
-once, at the cost of a minute); an FMU whose compiled modules do not suit its interpreter runs
-interpreted and says so; a build without Cython says so in one line.
+every FMU's reference input and on the paper's runs (here both methods at 0.5 m/s; all ten were
+compared once, at the cost of a minute); an FMU whose compiled modules do not suit its
+interpreter runs interpreted and says so; a build without Cython says so in one line.
 
 Each variant (the session's FMUs, which carry the compiled modules, and copies of them without,
 or with a tampered ABI tag) runs in a subprocess of its own (tests/compiled_runner.py): the

@@ -533,7 +533,10 @@ def _build_in_fresh_process(
 ) -> None:
     """Build in a new interpreter: a process that has loaded pythonfmu FMUs imports their
     embedded pythonfmu (no binaries) instead of the installed one."""
-    env = {**os.environ, "PYTHONPATH": str(LIBRARY.parent)}
+    # this library first; the rest of the path kept (a build tool such as Cython may be there:
+    # the build must see what source_hash saw, or its FMUs would be stale at once)
+    path = [str(LIBRARY.parent), *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
     flags = ["--passthrough"] if passthrough else []
     flags += ["--runtime", runtime] if runtime else []
     flags += ["--bundle-python", str(bundle)] if bundle else []

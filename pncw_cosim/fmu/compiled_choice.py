@@ -44,7 +44,7 @@ def _mismatch(folder: Path) -> str | None:
         info = json.loads((folder / INFO).read_text())
         abi, suffix, modules = info["abi"], info["suffix"], list(info["modules"])
     except FileNotFoundError:
-        return "the FMU carries no compiled modules (built without Cython or a C compiler)"
+        return "the FMU carries no compiled modules"
     except (OSError, ValueError, KeyError, TypeError) as exc:
         return f"{INFO} is unreadable ({type(exc).__name__})"
     here = interpreter_abi()
