@@ -47,7 +47,7 @@ from ..components import COMPONENTS, component
 from ..files import PlaceError, check_writable_folder, cut, place_argument, refuse_protected
 from ..shipped import shipped_file
 from ..version import __version__
-from . import native_build, windows_bundle
+from . import compiled, native_build, windows_bundle
 from .documentation import documentation_files, documentation_sources
 from .model_description3 import model_description3, terminals_and_icons
 from .platforms import FMI_VERSIONS as FMI_VERSION_NAMES
@@ -70,6 +70,7 @@ EMBEDDED = (
     "fmu/slave.py",
     "fmu/passthrough.py",
     "fmu/native.py",
+    "fmu/compiled_choice.py",
 )
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest a zip can state: no build time in the FMU
 
@@ -99,12 +100,17 @@ def _package(name, folder, run_init):
 
 def _load_private_library():
     # the FMU's own pythonfmu under the FMU's private name, without its __init__ (which
-    # imports pythonfmu's builder), then the FMU's own pncw_cosim
+    # imports pythonfmu's builder), then the FMU's own pncw_cosim, its compiled physics where
+    # they suit this interpreter
+    global _PHYSICS_LINE
     _package(_PRIVATE + "_pythonfmu", _HERE / "pythonfmu", run_init=False)
     _package(_PRIVATE, _HERE / _PRIVATE, run_init=True)
+    choice = importlib.import_module(_PRIVATE + ".fmu.compiled_choice")
+    _PHYSICS_LINE = choice.choose(_PRIVATE, _HERE / _PRIVATE)
     return importlib.import_module(_PRIVATE + ".fmu.{adapter}")
 
 
+_PHYSICS_LINE = ""
 Fmi2Slave = _load_private_library().{factory}("{name}"{runtime_argument})
 
 
@@ -195,6 +201,7 @@ def source_hash(
         digest.update(f"fmi {fmi}".encode() + b"\0" + MODEL_DESCRIPTION3.read_bytes() + b"\0")
     if runtime == "native":
         digest.update(native_build.source_identity(bundle) + b"\0")
+        digest.update(compiled.identity() + b"\0")
         platforms = platforms or default_platforms()
         digest.update(",".join(platforms).encode() + b"\0")
         if "win64" in platforms:
@@ -361,6 +368,8 @@ def build_one(
             "resources/slavemodule.txt": module.encode(),
         }
     )
+    if native and not passthrough:
+        resources |= compiled.carried(private)
     binaries = _native_files(name, platforms, fmi) if native else _pythonfmu_binaries(name)
     entries = resources | binaries | documentation_files(name)
     entries["modelDescription.xml"] = _model_description(resources, module, name, native, fmi)
@@ -468,6 +477,8 @@ def run_build(args: argparse.Namespace, log=print) -> int:
             "and need a Python host (--bundle-python PATH bundles a CPython 3.11)"
         )
     platforms = _platforms(getattr(args, "platforms", None), runtime, log)
+    if runtime == "native" and not args.passthrough and compiled.unavailable():
+        log(f"{compiled.unavailable()}: the FMUs carry their interpreted physics only")
     for name in names:
         log(f"built {build_into(name, out, args.passthrough, runtime, platforms, fmi)}")
     return 0
@@ -701,7 +712,10 @@ def _build_in_fresh_process(
 ) -> None:
     """Build in a new interpreter: a process that has loaded pythonfmu FMUs imports their
     embedded pythonfmu (no binaries) instead of the installed one."""
-    env = {**os.environ, "PYTHONPATH": str(LIBRARY.parent)}
+    # this library first; the rest of the path kept (a build tool such as Cython may be there:
+    # the build must see what source_hash saw, or its FMUs would be stale at once)
+    path = [str(LIBRARY.parent), *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
     flags = ["--passthrough"] if passthrough else []
     flags += ["--runtime", runtime] if runtime else []
     flags += ["--bundle-python", str(bundle)] if bundle else []
