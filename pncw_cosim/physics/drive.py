@@ -82,12 +82,12 @@ class TrapezoidalMove:
             return self.z_end, 0.0, 0.0
         tau = t - self.t_start
         if tau < ta:
-            s, v, acc = 0.5 * a * tau**2, a * tau, a
+            s, v, acc = 0.5 * a * (tau * tau), a * tau, a
         elif tau < ta + tc:
-            s, v, acc = 0.5 * a * ta**2 + vp * (tau - ta), vp, 0.0
+            s, v, acc = 0.5 * a * (ta * ta) + vp * (tau - ta), vp, 0.0
         else:
             rest = self.duration - tau
-            s, v, acc = self._distance - 0.5 * a * rest**2, a * rest, -a
+            s, v, acc = self._distance - 0.5 * a * (rest * rest), a * rest, -a
         return self.z_start + direction * s, direction * v, direction * acc
 
 
@@ -158,7 +158,7 @@ class ServoGains:
         return cls(
             M=p.M,
             beta=p.beta,
-            K_p=p.M * omega**2,
+            K_p=p.M * (omega * omega),
             K_d=2.0 * p.zeta_drive * p.M * omega,
             F_bal=balance_force(p),
             F_max=p.F_m_max,

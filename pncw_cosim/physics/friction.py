@@ -15,7 +15,7 @@ inside the band with a force inside the static limits is driven back to zero (no
 
 from __future__ import annotations
 
-import math
+from .elementary import exp
 
 
 def sliding_friction(
@@ -23,8 +23,8 @@ def sliding_friction(
 ) -> float:
     """Stribeck friction [N] while sliding (eq. 2); opposes z_dot; limits F_fm1/F_fm2 at 0+/0-."""
     if z_dot >= 0.0:
-        return F_f1 + (F_fm1 - F_f1) * math.exp(-5.0 * z_dot / v_c1)
-    return F_f2 + (F_fm2 - F_f2) * math.exp(-5.0 * z_dot / v_c2)
+        return F_f1 + (F_fm1 - F_f1) * exp(-5.0 * z_dot / v_c1)
+    return F_f2 + (F_fm2 - F_f2) * exp(-5.0 * z_dot / v_c2)
 
 
 def friction_force(

@@ -12,12 +12,12 @@ import math
 
 def bore_area(D_bore: float) -> float:
     """A_a = pi*D**2/4 [m2], full piston area (chamber A side)."""
-    return math.pi * D_bore**2 / 4.0
+    return math.pi * (D_bore * D_bore) / 4.0
 
 
 def rod_area(d_rod: float) -> float:
     """A_r = pi*d**2/4 [m2], piston-rod cross-section."""
-    return math.pi * d_rod**2 / 4.0
+    return math.pi * (d_rod * d_rod) / 4.0
 
 
 def annulus_area(D_bore: float, d_rod: float) -> float:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from .elementary import cos_turns, log
+
 _MASK = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
 
@@ -31,4 +33,4 @@ def uniform(seed: int, n: int, stream: int = 0) -> float:
 def gaussian(seed: int, n: int) -> float:
     """A standard normal number: draw n of the seed (Box-Muller on two uniforms)."""
     u1, u2 = uniform(seed, n, 0), uniform(seed, n, 1)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    return math.sqrt(-2.0 * log(u1)) * cos_turns(u2)

@@ -18,15 +18,17 @@ from __future__ import annotations
 
 import math
 
+from .elementary import pow, pow_difference
+
 
 def critical_pressure_ratio(k: float) -> float:
     """C_r = (2/(k+1))**(k/(k-1)), the pressure ratio of choking (0.528 for k = 1.4)."""
-    return (2.0 / (k + 1.0)) ** (k / (k - 1.0))
+    return pow(2.0 / (k + 1.0), k / (k - 1.0))
 
 
 def choked_flow_function(k: float, R: float) -> float:
     """f in the choked regime [s*sqrt(K)/m]: 0.040418 for k = 1.4, R = 287 J/(kg K)."""
-    return math.sqrt(k / R * (2.0 / (k + 1.0)) ** ((k + 1.0) / (k - 1.0)))
+    return math.sqrt(k / R * pow(2.0 / (k + 1.0), (k + 1.0) / (k - 1.0)))
 
 
 class FlowFunction:
@@ -43,7 +45,7 @@ class FlowFunction:
         self._lam_slope = self._subsonic(r_lam) / (1.0 - r_lam)
 
     def _subsonic(self, r: float) -> float:
-        return math.sqrt(self._sub * (r**self._e1 - r**self._e2))
+        return math.sqrt(self._sub * pow_difference(r, self._e1, self._e2))
 
     def __call__(self, r: float) -> float:
         """f(r) [s*sqrt(K)/m] for the pressure ratio r = P_D/P_U in [0, 1]."""

@@ -65,7 +65,11 @@ class SampledTrajectory:
         t, z, m = self.t, self.z, self.curvature
         h = t[i + 1] - t[i]
         a, b = (t[i + 1] - time) / h, (time - t[i]) / h
-        position = a * z[i] + b * z[i + 1] + ((a**3 - a) * m[i] + (b**3 - b) * m[i + 1]) * h * h / 6
+        position = (
+            a * z[i]
+            + b * z[i + 1]
+            + ((a * a * a - a) * m[i] + (b * b * b - b) * m[i + 1]) * h * h / 6
+        )
         slope = (z[i + 1] - z[i]) / h
         velocity = slope + ((1 - 3 * a * a) * m[i] + (3 * b * b - 1) * m[i + 1]) * h / 6
         return position, velocity, a * m[i] + b * m[i + 1]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+from .elementary import exp, expm1, log
 from .orifice import FlowFunction
 
 
@@ -62,14 +63,14 @@ def flow_gain_b(C_2: float, k: float, k_v: float, R: float, T: float, A_b: float
 def spool_after(x_v: float, u: float, h: float, f_v: float, u_max: float) -> float:
     """x_v [1] after h [s] of eq. (6) with the command u [V] held: the exact solution."""
     target = static_spool_position(u, u_max)
-    return target + (x_v - target) * math.exp(-2.0 * math.pi * f_v * h)
+    return target + (x_v - target) * exp(-2.0 * math.pi * f_v * h)
 
 
 def spool_integral(x_v: float, u: float, h: float, f_v: float, u_max: float) -> float:
     """Integral of x_v over [0, h] [s] under eq. (6) with u held (exact)."""
     target = static_spool_position(u, u_max)
     omega = 2.0 * math.pi * f_v
-    return target * h + (x_v - target) * (-math.expm1(-omega * h)) / omega
+    return target * h + (x_v - target) * (-expm1(-omega * h)) / omega
 
 
 def spool_zero_crossing(x_v: float, u: float, h: float, f_v: float, u_max: float) -> float | None:
@@ -77,7 +78,7 @@ def spool_zero_crossing(x_v: float, u: float, h: float, f_v: float, u_max: float
     target = static_spool_position(u, u_max)
     if x_v == 0.0 or target == 0.0 or (x_v > 0.0) == (target > 0.0):
         return None
-    tau = math.log((x_v - target) / -target) / (2.0 * math.pi * f_v)
+    tau = log((x_v - target) / -target) / (2.0 * math.pi * f_v)
     return tau if 0.0 < tau < h else None
 
 
