@@ -214,6 +214,8 @@ def expm1(x: float) -> float:
     if not _EXPM1_MIN < x < 709.0:
         return -1.0 if x <= _EXPM1_MIN else _exp_outside(x, 0.0)  # there e**x - 1 rounds to e**x
     if -0.0625 < x < 0.0625:
+        if x == 0.0:
+            return x  # keeps the sign of -0.0
         p = 1.0 / 720.0 + x * (1.0 / 5040.0 + x * (1.0 / 40320.0 + x * (1.0 / 362880.0)))
         p = 0.5 + x * (1.0 / 6.0 + x * (1.0 / 24.0 + x * (1.0 / 120.0 + x * p)))
         return x + x * x * p
@@ -324,17 +326,18 @@ def cos_turns(u: float) -> float:
     nd = (4.0 * u + _ROUND) - _ROUND
     r = u - 0.25 * nd  # exact: |r| <= 1/8
     z = r * r
+    split = r * _SPLIT_26
+    r_hi = split - (split - r)  # 26 bits: r_hi*r_hi and r_hi*TWO_PI_HI are exact
     quadrant = int(nd) & 3
     if quadrant == 0 or quadrant == 2:
         c = COS_TURNS[4] + z * (COS_TURNS[5] + z * (COS_TURNS[6] + z * COS_TURNS[7]))
         c = z * z * (COS_TURNS[1] + z * (COS_TURNS[2] + z * (COS_TURNS[3] + z * c)))
-        hz = z * COS_TURNS[0]
+        hz = (r_hi * r_hi) * COS_TURNS[0]
         w = 1.0 + hz
-        c = w + (((1.0 - w) + hz) + c)  # (1 - w) + hz: the rounding error of w, exactly
+        # (1 - w) + hz: the rounding error of w, exactly; then the rest of r*r*COS_TURNS[0]
+        c = w + (((1.0 - w) + hz) + ((r - r_hi) * (r + r_hi) * COS_TURNS[0] + c))
         return c if quadrant == 0 else 0.0 - c
     s = SIN_TURNS[5] + z * (SIN_TURNS[6] + z * (SIN_TURNS[7] + z * SIN_TURNS[8]))
     s = z * (SIN_TURNS[1] + z * (SIN_TURNS[2] + z * (SIN_TURNS[3] + z * (SIN_TURNS[4] + z * s))))
-    split = r * _SPLIT_26
-    r_hi = split - (split - r)  # r_hi*TWO_PI_HI is exact
     s = r_hi * TWO_PI_HI + ((r - r_hi) * TWO_PI_HI + r * (TWO_PI_LO + s))
     return 0.0 - s if quadrant == 1 else s  # so that cos(pi/2) is +0.0
