@@ -246,12 +246,15 @@ def _log_dd(x: float) -> tuple[float, float]:
         return _log_outside(x), 0.0
     if _SQRT_HALF <= x < _SQRT_TWO:  # the arguments of the physics mostly: no call
         m, e = x, 0
+    elif 0.5 <= x < _SQRT_HALF:
+        m, e = x + x, -1
     else:
         m, e = frexp(x)
         if m < _SQRT_HALF:
             m, e = m + m, e - 1
     i = int(m * 64.0 + 0.5) - 45  # m > 0: int() is floor
     invc = LOG_INVC[i]
+    log_c = LOG_HI[i]
     split = m * _SPLIT_21
     m_hi = split - (split - m)
     r_hi = m_hi * invc - 1.0  # exact, and so is r_hi*r_hi: r_hi has at most 25 bits
@@ -261,13 +264,13 @@ def _log_dd(x: float) -> tuple[float, float]:
     r_err = (r_hi - (r - rounded)) + (r_lo - rounded)  # Knuth's TwoSum: r + r_err = r_hi + r_lo
     # e*ln2 + log(c) + r - r_hi**2/2 by exact sums (Fast2Sum: each first term the larger)
     a = e * LN2_HI
-    s0 = a + LOG_HI[i]
+    s0 = a + log_c
     s1 = s0 + r
     q = -0.5 * r_hi * r_hi
     s2 = s1 + q
     tail = 1.0 / 6.0 - r * (1.0 / 7.0 - r * (0.125 - r * (1.0 / 9.0)))
     tail = r * r * r * (1.0 / 3.0 - r * (0.25 - r * (0.2 - r * tail)))
-    lo = ((a - s0) + LOG_HI[i]) + ((s0 - s1) + r) + ((s1 - s2) + q)
+    lo = ((a - s0) + log_c) + ((s0 - s1) + r) + ((s1 - s2) + q)
     lo += (e * LN2_LO + LOG_LO[i] + r_err) + (tail - r_lo * (r_hi + 0.5 * r_lo))
     hi = s2 + lo
     return hi, (s2 - hi) + lo
@@ -288,7 +291,9 @@ def pow(x: float, y: float) -> float:
 def pow_difference(x: float, a: float, b: float) -> float:
     """x**a - x**b for x > 0 as x**a * -expm1((b - a)*log(x)): one logarithm, and no
     cancellation as x nears 1 (b - a is exact when a and b are within a factor 2)."""
-    hi, lo = _log_dd(_positive_base(x))
+    if not 0.0 < x < _INF:
+        _positive_base(x)
+    hi, lo = _log_dd(x)
     return _exp_product(a, hi, lo) * (0.0 - expm1((b - a) * hi))
 
 
