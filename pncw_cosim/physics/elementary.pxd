@@ -24,7 +24,7 @@ cpdef double expm1(double x) except? -1.0
 cpdef double log(double x) except? -1.0
 
 @cython.locals(m=cython.double, e=cython.int, i=cython.int, invc=cython.double,
-               split=cython.double, m_hi=cython.double, r_hi=cython.double, r_lo=cython.double,
+               log_c=cython.double, split=cython.double, m_hi=cython.double, r_hi=cython.double, r_lo=cython.double,
                r=cython.double, rounded=cython.double, r_err=cython.double, a=cython.double,
                s0=cython.double, s1=cython.double, q=cython.double, s2=cython.double,
                tail=cython.double, lo=cython.double, hi=cython.double)

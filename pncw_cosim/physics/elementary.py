@@ -9,10 +9,13 @@ multiply-add and no library transcendental, so the interpreted module and a C co
 (Cython with ``elementary.pxd``, ``-ffp-contract=off``) give the same bits on every platform.
 
 Accuracy, the largest error found against ``decimal`` at 40 digits (tests/test_elementary.py
-asserts these bounds; "ulp" is the spacing of doubles at the true value): exp 0.51 ulp,
-expm1 0.76 ulp, log 0.51 ulp, pow 0.52 ulp, cos_turns 0.78 ulp.
-Cost, CPython 3.11 interpreted, ns a call (``math`` in brackets): exp 330 (45), expm1 340
-(45), log 560 (40), pow 860 (``**``: 45), cos_turns 420 (``math.cos(2*pi*u)``: 60).
+asserts these bounds; "ulp" is the spacing of doubles at the true value): exp 0.51 ulp
+(0.74 for subnormal results), expm1 0.56, log 0.50, pow 0.51, cos_turns 0.90 ulp;
+pow_difference 2.8 ulp of the difference (no cancellation as x nears 1). ``math`` measured
+the same way: exp 0.50, expm1 0.78, log 0.51 ulp.
+Cost, CPython 3.11 interpreted on a loaded 2-core machine, us a call (``math`` in brackets):
+exp 0.6 (0.045), expm1 0.7 (0.05), log 1.2 (0.1), pow 2.5 (``**``: 0.06), pow_difference 2.9,
+cos_turns 0.7 (0.09). Compiled with elementary.pxd and called from Python: exp 0.14.
 
 Methods (Tang's table-driven reductions, written for this module):
 - exp: x = (64*i + j)*ln2/64 + r, |r| <= ln2/128; exp(x) = 2**i * 2**(j/64) * exp(r), the 64
