@@ -3,7 +3,8 @@
 A run that restores a saved state repeats its noise exactly (the state holds the counter,
 not a generator), and a draw needs nothing but integer arithmetic of the standard library:
 SplitMix64 (Steele, Lea & Flood 2014) of (seed, n) gives two 53-bit uniforms, the
-Box-Muller transform a standard normal.
+Box-Muller transform a standard normal (with :mod:`.elementary`'s log and cosine: the same
+draws on every platform).
 """
 
 from __future__ import annotations
