@@ -1,5 +1,5 @@
 # Cython declarations for elementary.py (pure-Python mode): C functions with typed locals, so
-# that compiled callers call C. Compiled with -ffp-contract=off (no fused multiply-add) it
+# that compiled callers call C (the inner helpers inline). Compiled with -ffp-contract=off (no fused multiply-add) it
 # gives the interpreted module's bits: Cython 3.3.2, gcc 12 -O2, 0 differences over 200 000
 # arguments of every function. The tables stay Python tuples (read into typed locals).
 cimport cython
@@ -13,7 +13,7 @@ cpdef double exp(double x) except? -1.0
 
 @cython.locals(kd=cython.double, k=cython.int, j=cython.int, r=cython.double,
                t=cython.double, p=cython.double)
-cdef double _exp_dd(double hi, double lo) except? -1.0
+cdef inline double _exp_dd(double hi, double lo) except? -1.0
 
 cdef double _exp_outside(double hi, double lo) except? -1.0
 
@@ -30,7 +30,7 @@ cpdef double log(double x) except? -1.0
                rounded=cython.double, r_err=cython.double, a=cython.double,
                s0=cython.double, s1=cython.double, q=cython.double, s2=cython.double,
                tail=cython.double, lo=cython.double, hi=cython.double)
-cdef (double, double) _log_dd(double x) except *
+cdef inline (double, double) _log_dd(double x) except *
 
 cdef double _log_outside(double x) except? -1.0
 
@@ -44,7 +44,7 @@ cdef double _positive_base(double x) except? -1.0
 
 @cython.locals(p=cython.double, split=cython.double, y_hi=cython.double,
                y_lo=cython.double, h_hi=cython.double, h_lo=cython.double, q=cython.double)
-cdef double _exp_product(double y, double hi, double lo) except? -1.0
+cdef inline double _exp_product(double y, double hi, double lo) except? -1.0
 
 @cython.locals(nd=cython.double, r=cython.double, z=cython.double, split=cython.double,
                r_hi=cython.double, quadrant=cython.int, c=cython.double, hz=cython.double,
