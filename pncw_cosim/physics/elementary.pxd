@@ -1,7 +1,8 @@
 # Cython declarations for elementary.py (pure-Python mode): C functions with typed locals, so
-# that compiled callers call C (the inner helpers inline). Compiled with -ffp-contract=off (no fused multiply-add) it
-# gives the interpreted module's bits: Cython 3.3.2, gcc 12 -O2, 0 differences over 200 000
-# arguments of every function. The tables stay Python tuples (read into typed locals).
+# that compiled callers call C (the inner helpers inline). Compiled with -ffp-contract=off
+# (no fused multiply-add) it gives the interpreted module's bits: Cython 3.3.2, gcc 12 -O2,
+# 0 differences over 200 000 arguments of every function (with -march=native and fused
+# multiply-adds allowed: 1005). The tables stay Python tuples (read into typed locals).
 cimport cython
 
 cdef double _EXP_MAX, _EXP_MIN, _EXPM1_MIN, _SPLIT_21, _SPLIT_26, _SQRT_HALF, _SQRT_TWO
