@@ -7,7 +7,10 @@ the same physics gave different outputs. The functions here use only ``+ - * /``
 rounded by IEEE 754 everywhere), ``int()`` of whole numbers and ``frexp`` (exact; off the
 physics' arguments), powers of two from a table, no fused multiply-add and no library
 transcendental, so the interpreted module and a C compile of it (Cython with
-``elementary.pxd``, ``-ffp-contract=off``) give the same bits on every platform.
+``elementary.pxd``, ``-ffp-contract=off``) give the same bits on every platform. Measured:
+CPython 3.13 for Windows under wine 8 gives Linux's bits for 50 000 arguments of each of
+the six functions; ``math``/``**`` differed there for exp 28, expm1 114, log 5, ``**`` 26,
+``cos`` 1515 of them.
 
 Accuracy, the largest error found against ``decimal`` at 40 digits (tests/test_elementary.py
 asserts these bounds; "ulp" is the spacing of doubles at the true value): exp 0.51 ulp
