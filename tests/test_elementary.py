@@ -191,7 +191,7 @@ def test_no_library_transcendental_is_called(monkeypatch):
     def refuse(*_):
         raise AssertionError("a platform libm function was called")
 
-    for name in ("exp", "expm1", "log", "log1p", "log2", "log10", "pow", "cos", "sin", "tan"):
+    for name in TRANSCENDENTAL:  # below: every math function that calls the C library
         monkeypatch.setattr(math, name, refuse)
     spec = importlib.util.find_spec("pncw_cosim.physics.elementary")
     fresh = importlib.util.module_from_spec(spec)
@@ -199,33 +199,22 @@ def test_no_library_transcendental_is_called(monkeypatch):
     assert results(fresh) == expected
 
 
-TRANSCENDENTAL = {
-    "exp",
-    "expm1",
-    "log",
-    "log1p",
-    "log2",
-    "log10",
-    "pow",
-    "cos",
-    "sin",
-    "tan",
-    "acos",
-    "asin",
-    "atan",
-    "atan2",
-    "cosh",
-    "sinh",
-    "tanh",
-    "erf",
-    "gamma",
+# math's exact functions, CPython's own (not the C library's) and the constants
+# fmt: off
+EXACT = {
+    "sqrt", "floor", "ceil", "trunc", "fabs", "copysign", "frexp", "ldexp", "modf", "fmod",
+    "remainder", "nextafter", "ulp", "isfinite", "isinf", "isnan", "isclose", "fsum", "isqrt",
+    "hypot", "dist", "prod", "sumprod", "gcd", "lcm", "comb", "perm", "factorial",
+    "pi", "e", "tau", "inf", "nan",
 }
+# fmt: on
+TRANSCENDENTAL = {name for name in dir(math) if not name.startswith("_")} - EXACT
 
 
 @pytest.mark.parametrize("folder", ["physics", "components"])
 def test_the_physics_and_the_components_use_no_platform_libm(folder):
-    """No math.<transcendental> (elementary's instead) and no ** but between integer
-    literals (exact integer arithmetic): pow(), exp() and log() differ between C libraries."""
+    """No math function that calls the C library (elementary's instead) and no ** but between
+    integer literals (exact integer arithmetic): exp, log, pow differ between C libraries."""
     for path in sorted((ROOT / "pncw_cosim" / folder).glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             where = f"{path.name}:{getattr(node, 'lineno', '?')}"
