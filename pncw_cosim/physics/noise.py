@@ -3,12 +3,15 @@
 A run that restores a saved state repeats its noise exactly (the state holds the counter,
 not a generator), and a draw needs nothing but integer arithmetic of the standard library:
 SplitMix64 (Steele, Lea & Flood 2014) of (seed, n) gives two 53-bit uniforms, the
-Box-Muller transform a standard normal.
+Box-Muller transform a standard normal (with :mod:`.elementary`'s log and cosine: the same
+draws on every platform).
 """
 
 from __future__ import annotations
 
 import math
+
+from .elementary import cos_turns, log
 
 _MASK = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
@@ -31,4 +34,4 @@ def uniform(seed: int, n: int, stream: int = 0) -> float:
 def gaussian(seed: int, n: int) -> float:
     """A standard normal number: draw n of the seed (Box-Muller on two uniforms)."""
     u1, u2 = uniform(seed, n, 0), uniform(seed, n, 1)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    return math.sqrt(-2.0 * log(u1)) * cos_turns(u2)
