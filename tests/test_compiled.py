@@ -89,7 +89,9 @@ def references(variants) -> dict[str, dict]:
 @pytest.mark.parametrize("name", NAMES)
 def test_compiled_physics_is_bit_identical_on_the_reference_input(references, name):
     fast, plain = references["compiled"][name], references["interpreted"][name]
-    assert "runs its compiled physics (9 modules" in physics_line(fast["messages"])
+    assert f"runs its compiled physics ({len(compiled.modules())} modules" in physics_line(
+        fast["messages"]
+    )
     assert "runs its interpreted physics: the FMU carries no compiled modules" in physics_line(
         plain["messages"]
     )
@@ -145,7 +147,7 @@ def test_the_carried_modules_name_the_fmu_s_private_package():
     private = "pncw_cosim_0123456789ab"
     entries = compiled.carried(private)
     modules = {n: d for n, d in entries.items() if n.endswith(compiled.SUFFIX)}
-    assert len(modules) == len(compiled.modules()) == 9
+    assert sorted(n.split(".")[0].rsplit("/", 1)[-1] for n in modules) == sorted(compiled.modules())
     for name, data in modules.items():
         assert compiled.PLACEHOLDER.encode() not in data, name
         assert f"{private}.physics.".encode() in data, name
@@ -176,7 +178,7 @@ def test_the_bundled_interpreter_runs_the_compiled_plant_bit_identically(
     tmp_path,
 ):
     """A C host without Python: the FMU's own CPython 3.11 loads the compiled modules (strace
-    shows the nine opened) and gives the interpreted physics' results bit for bit."""
+    shows them opened) and gives the interpreted physics' results bit for bit."""
     written = {}
     for kind, folder in variants.items():
         extracted = tmp_path / kind
