@@ -29,28 +29,15 @@ def run_csv_host(wine, exe: Path, folder: Path, name: str, out_csv: Path):
     return wine.run(command), out_names
 
 
-#: the outputs of the win64 binaries that differ from out.csv (and from the Linux binaries') in
-#: their last bits, with the relative bound they hold. CPython's math and ** call the C library:
-#: glibc's on Linux, ucrtbase's on Windows (wine 8.0's here), whose pow, exp, tanh and sin
-#: differ from glibc's by an ulp at some arguments (pow at about 1 in 1000). Measured: one
-#: sample of 601 of CylinderTank's mdot_t, 1.2e-14 relative; every other output bit for bit.
-LAST_BITS = {("CylinderTank", "mdot_t"): 1e-12}
-
-
 def assert_equals_out_csv(name: str, got: dict, expected: dict | None = None) -> None:
     """Outputs recorded on the reference input (name -> values, time among them: the host's
-    k*h) against out.csv (or expected): bit for bit, but for the places LAST_BITS lists."""
+    k*h) against out.csv (or expected), bit for bit: the physics uses no C-library math
+    (physics/elementary.py), so wine's ucrtbase and glibc give the same bits."""
     expected = expected or read_csv(ROOT / "fmus" / name / "out.csv")
     np.testing.assert_allclose(got["time"], expected["time"], rtol=0, atol=1e-12)
     for key, values in got.items():
-        if key == "time":
-            continue
-        bound = LAST_BITS.get((name, key))
-        if bound is None:
+        if key != "time":
             np.testing.assert_array_equal(values, expected[key], err_msg=f"{name}.{key}")
-        else:
-            scale = bound * np.abs(expected[key]).max()
-            np.testing.assert_allclose(values, expected[key], rtol=0, atol=scale)
 
 
 def recorded(out_csv: Path, out_names) -> dict:
@@ -73,8 +60,7 @@ def test_a_win64_c_host_gives_out_csv_and_the_linux_binary_s_bytes(
     linux = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert linux.returncode == 0, linux.stderr[-3000:]
     assert_equals_out_csv(name, recorded(windows_out, out_names), recorded(linux_out, out_names))
-    if not any(n == name for n, _ in LAST_BITS):
-        assert windows_out.read_bytes() == linux_out.read_bytes()  # every value, 17 digits
+    assert windows_out.read_bytes() == linux_out.read_bytes()  # every value, 17 digits
 
 
 def test_an_fmu_in_a_folder_with_spaces_and_non_ascii_characters(fmus, wine, win64_hosts, tmp_path):
