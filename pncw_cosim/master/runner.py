@@ -45,6 +45,7 @@ from fmpy.fmi2 import (
 
 from ..fmu import archive as untrusted
 from ..fmu.trust import remove_stale, temp_root
+from . import stepping
 from .scenario import Scenario
 from .streaming import Progress, RunView, overrides
 
@@ -57,7 +58,17 @@ class StopRequest:
     (a run asked to stop then computes nothing) and by a study's gathering of cases."""
 
     def __init__(self):
-        self.signal: int | None = None
+        self.flag = ctypes.c_int(0)  # the signal number as the compiled loop reads it
+        self.signal = None
+
+    @property
+    def signal(self) -> int | None:
+        return self._signal
+
+    @signal.setter
+    def signal(self, value: int | None) -> None:
+        self._signal = value
+        self.flag.value = 0 if value is None else value
 
     def check(self, time: float = 0.0) -> None:
         """Raise Interrupted (without a result) when a stop has been requested."""
@@ -205,6 +216,7 @@ class _Slave:
         self.get = functools.partial(get, c, self.out_vr, len(self.out_names))
         self.put = functools.partial(put, c, self.in_vr, len(self.inputs), self.in_val)
         self.step = functools.partial(step, c)
+        self.c_calls = (put, get, step)  # for the compiled loop (module stepping)
 
     def read(self, t: float, into=None) -> None:
         if self.out_names:
@@ -285,7 +297,7 @@ def _wire(scenario: Scenario, slaves: dict[str, _Slave]):
 
 
 def run_scenario_object(
-    scenario: Scenario, stop_time: float, progress=None, *, source=None, observers=()
+    scenario: Scenario, stop_time: float, progress=None, *, source=None, observers=(), loop=None
 ) -> RunResult:
     """Run a loaded scenario until stop_time [s]; raises RunError with a partial result.
     Asked to stop before its first step (a signal while the FMUs were built, the scenario
@@ -294,8 +306,14 @@ def run_scenario_object(
     progress: ``progress(k, n)`` every 100 macro steps. source: an
     :class:`~.streaming.InputSource` pacing the loop and setting the inputs no connection
     feeds; observers: :class:`~.streaming.Observer` objects watching it (module streaming).
+    loop: "compiled" (the default, where it is built) or "python" (the reference), else
+    $PNCW_COSIM_LOOP (module stepping); a run with a source steps in Python.
     """
     STOP.check()
+    try:
+        wanted = stepping.choice(loop)
+    except ValueError as exc:
+        raise SetupError("(master)", 0.0, str(exc), []) from None
     observers = [*observers, *([Progress(progress)] if progress is not None else [])]
     started = time.perf_counter()
     logs, folders, slaves = Logs(), {}, {}
@@ -351,7 +369,17 @@ def run_scenario_object(
         stepped = [o.stepped for o in observers if overrides(o, "stepped")]
         batched = [o.batch for o in observers if overrides(o, "batch")]
         set_inputs = None if source is None else source.set
+        compiled = _compiled_loop(wanted, source, order, recording, n, h, scenario.coupling)
+        watching = [o for o in observers if overrides(o, "stepped")]
+        stride = math.gcd(*[getattr(o, "stepped_stride", 1) for o in watching])
         while k < n:
+            while compiled is not None and k < n:  # the same steps in C, in chunks
+                code = compiled.run(stepping.chunk_end(k, n, stride or stepping.CHUNK))
+                k = compiled.k
+                if code != stepping.DONE:
+                    _raise_compiled_failure(compiled, code, k * h)
+                for observe in stepped:
+                    observe(k)
             end = n if source is None else source.advance(k, n)
             while k < end:
                 if STOP.signal is not None:
@@ -411,6 +439,30 @@ def _extract(fmu: Path, folder: Path) -> str:
     except untrusted.ArchiveError as exc:
         raise RunError("(master)", 0.0, f"{fmu}: {exc}", []) from None
     return str(folder)
+
+
+def _compiled_loop(wanted, source, order, recording, n: int, h: float, coupling: str):
+    """The compiled loop of a run (module stepping), or None: the Python loop was asked
+    for, a source paces the run, a slave is not an FMI 2.0 one, or it is not built."""
+    if wanted != "compiled" or source is not None or any(type(s) is not _Slave for s in order):
+        return None
+    lib = stepping.library()
+    if lib is None:
+        return None
+    return stepping.CompiledLoop(lib, order, recording, n, h, coupling == "jacobi", STOP.flag)
+
+
+def _raise_compiled_failure(compiled, code: int, t: float) -> None:
+    """What the Python loop raises where the compiled one stopped: Interrupted before the
+    step, or the RunError of the call that failed (same instance, call and message)."""
+    if code == stepping.STOPPED:
+        raise Interrupted(STOP.signal or STOP.flag.value, t)
+    slave, call, status, pending = compiled.failure()
+    if call == "finite":
+        _check_finite(slave, slave.pending_mv if pending else slave.out_mv, t)
+    else:
+        _check(status, slave, call, t)
+    raise RunError(slave.name, t, f"{call} failed in the compiled loop", [])  # not reached
 
 
 def _gauss_seidel_step(order: list[_Slave], k: int, n: int, h: float) -> None:

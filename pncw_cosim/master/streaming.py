@@ -80,6 +80,10 @@ class RunView:
 class Progress(Observer):
     """``progress(k, n)`` after every 100th macro step and at the end of a complete run."""
 
+    #: stepped(k) acts only where (k - 1) % stepped_stride == 0: a compiled loop need not
+    #: return to Python in between (an observer without this attribute: every step)
+    stepped_stride = 100
+
     def __init__(self, progress):
         self.progress = progress
 
@@ -87,7 +91,7 @@ class Progress(Observer):
         self.n = view.n
 
     def stepped(self, k: int) -> None:
-        if (k - 1) % 100 == 0:
+        if (k - 1) % self.stepped_stride == 0:
             self.progress(k - 1, self.n)
 
     def finished(self, k: int, complete: bool) -> None:
