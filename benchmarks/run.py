@@ -482,7 +482,7 @@ def render(results: dict) -> str:
         "",
         targets(results),
     ]
-    return "\n".join(lines) + "\n\n" + _sweep_section() + _twin_section()
+    return "\n".join(lines) + "\n\n" + _speed_section() + _sweep_section() + _twin_section()
 
 
 def _spread(s, unit: str) -> str:
@@ -492,6 +492,18 @@ def _spread(s, unit: str) -> str:
     if not isinstance(s, dict):
         return f"{s:.1f} {unit}"
     return f"{s['median']:.1f} ({s['min']:.1f}-{s['max']:.1f}) {unit}"
+
+
+def _speed_section() -> str:
+    """The compiled-speed figures of benchmarks/speed.py, kept when this rewrites the
+    document (that script measures them)."""
+    from speed import OUT_JSON as SPEED_JSON
+    from speed import render as render_speed
+
+    if not SPEED_JSON.is_file():
+        return ""
+    text = render_speed(json.loads(SPEED_JSON.read_text()))
+    return f"<!-- speed:begin -->\n{text}\n<!-- speed:end -->\n\n"
 
 
 def _sweep_section() -> str:

@@ -114,7 +114,7 @@ class RunResult:
     parameters: dict[str, dict[str, dict]]
     metrics: dict = field(default_factory=dict)
     complete: bool = True
-    timing: dict = field(default_factory=dict)  # wall seconds: setup, loop; macro steps
+    timing: dict = field(default_factory=dict)  # seconds: setup, loop; macro steps; loop
     extra: dict = field(default_factory=dict)  # entries a caller adds to summary.json
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -362,7 +362,7 @@ def run_scenario_object(
         view = RunView(recording, columns, h, n)
         for observer in observers:
             observer.started(view)
-        loop_start = time.perf_counter()
+        loop_start, loop_cpu = time.perf_counter(), time.process_time()
         step = _jacobi_step if scenario.coupling == "jacobi" else _gauss_seidel_step
         multirate = [s for s in order if s.decimation > 1]
         record = recording.record
@@ -402,7 +402,13 @@ def run_scenario_object(
         _read_feedthrough_at_stop(order, early, n * h)
         record(n + 1)
         loop = time.perf_counter() - loop_start
-        result.timing = {"setup_s": loop_start - started, "loop_s": loop, "macro_steps": n}
+        result.timing = {
+            "setup_s": loop_start - started,
+            "loop_s": loop,
+            "loop_cpu_s": time.process_time() - loop_cpu,  # the process's, FMUs included
+            "macro_steps": n,
+            "loop": "python" if compiled is None else "compiled",
+        }
     except FMICallException as exc:
         raise _fail(result, recording, k, columns, current, h, str(exc), logs) from None
     except Interrupted as exc:

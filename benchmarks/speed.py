@@ -1,0 +1,507 @@
+"""Benchmark: compiled speed (the master's compiled loop, the FMUs' fast path and compiled
+physics) against today's path, interleaved in one run.
+
+Usage: python benchmarks/speed.py [--reps N] [--baseline REV] [--what LIST]
+
+"Today" is revision REV (default: main) exported with git archive, its FMUs built by its own
+code: the rig stepped by this master's Python loop (unchanged from REV) on them, and REV's
+own `pncw-cosim paper`. "Now" is this checkout: its FMUs (with whatever fast path and
+compiled physics it has) and the compiled loop. Every comparison runs its configurations
+interleaved (one of each per round, so that a change of the machine's load hits all alike)
+and keeps CPU time (the process's, FMUs included) and wall time with min, median and max:
+
+- rig: the active rig at 1 ms, the stepping loop: today, now with the Python loop, now with
+  the compiled loop; and the master alone (null FMUs, benchmarks/null_fmu.c) in both loops;
+- fmus: each FMU's calls in a bare C host (benchmarks/dostep_host.c), today and now;
+- paper: `pncw-cosim paper --no-plots` end to end in a child, today, now with the Python
+  loop and now with the compiled loop;
+- study: design-study cases (active rig, one override each) one after another in this
+  process, as a worker runs them: cases per minute per worker;
+- limit: each model's step called directly from Python (no FMI layer, no master) in this
+  process, weighted by the rig's decimations: what the physics costs per macro step;
+- profile: where an active run's time goes now (py-spy's samples of a child, own time).
+
+Writes benchmarks/speed.json and the "Compiled speed" section of docs/performance.md. Not
+part of the test suite; needs git, gcc and (for the profile) py-spy on PATH or in PY_SPY.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.parse
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from null_fmus import build_null_fmus  # noqa: E402
+
+from pncw_cosim.components import COMPONENTS, component  # noqa: E402
+from pncw_cosim.fmu.build import ensure_built  # noqa: E402
+from pncw_cosim.fmu.native_build import fmi_headers  # noqa: E402
+from pncw_cosim.master import load_scenario, run_scenario  # noqa: E402
+from pncw_cosim.master.runner import run_scenario_object  # noqa: E402
+from pncw_cosim.params import default_parameters  # noqa: E402
+from pncw_cosim.report.docgen import replace_section  # noqa: E402
+from pncw_cosim.report.tables import markdown_table  # noqa: E402
+from pncw_cosim.studies import reference_results  # noqa: E402
+from pncw_cosim.studies.reference_results import CASES, read_csv  # noqa: E402
+
+WORK = ROOT / "benchmarks" / ".speed"  # today's source and FMUs, this checkout's, the host
+ACTIVE = ROOT / "scenarios" / "active.toml"
+OUT_JSON = ROOT / "benchmarks" / "speed.json"
+OUT_DOC = ROOT / "docs" / "performance.md"
+COMMAND = "python benchmarks/speed.py"
+WHAT = ("rig", "fmus", "paper", "study", "limit", "profile")
+
+
+def stats(values) -> dict:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+
+def run(command, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(command, check=True, capture_output=True, text=True, **kw)
+
+
+def source_revision(rev: str | None = None) -> str:
+    """This checkout's revision (-dirty with uncommitted changes), or rev's short hash."""
+    git = ["git", "-C", str(ROOT)]
+    command = (
+        [*git, "describe", "--always", "--dirty"]
+        if rev is None
+        else [*git, "rev-parse", "--short", rev]
+    )
+    return run(command).stdout.strip()
+
+
+def prepare(baseline: str) -> dict[str, Path]:
+    """today's source (git archive of baseline) with its FMUs, this checkout's FMUs, their
+    null twins: the folders."""
+    today = WORK / "today"
+    shutil.rmtree(today, ignore_errors=True)
+    (today / "src").mkdir(parents=True)
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", baseline], check=True, capture_output=True
+    ).stdout
+    subprocess.run(["tar", "-x", "-C", str(today / "src")], input=archive, check=True)
+    env = {**os.environ, "PYTHONPATH": str(today / "src")}
+    command = [sys.executable, "-m", "pncw_cosim.fmu.build", "--dest", str(today / "fmus")]
+    run(command, cwd=today / "src", env=env)
+    now = WORK / "now"
+    ensure_built(now, COMPONENTS)
+    build_null_fmus(now, WORK / "null", COMPONENTS)
+    return {"today": today / "fmus", "now": now, "null": WORK / "null", "src": today / "src"}
+
+
+def rig(folders: dict, reps: int) -> dict:
+    """The active rig's stepping loop in each configuration, interleaved."""
+    configs = {
+        "today (Python loop)": (folders["today"], "python"),
+        "now, Python loop": (folders["now"], "python"),
+        "now, compiled loop": (folders["now"], "compiled"),
+        "master alone, Python loop": (folders["null"], "python"),
+        "master alone, compiled loop": (folders["null"], "compiled"),
+    }
+    scenarios = {d: load_scenario(ACTIVE, fmu_dir=d) for d in {d for d, _ in configs.values()}}
+    stop = 2.42  # s: the paper motion at 0.5 m/s (the scenario's metrics' stop time)
+    samples = collections.defaultdict(list)
+    for r in range(reps + 1):  # the first round pays the imports and the loop's build
+        for label, (folder, loop) in configs.items():
+            result = run_scenario_object(scenarios[folder], stop, loop=loop)
+            assert result.timing["loop"] == loop, (label, result.timing)
+            if r:
+                samples[label].append(result.timing)
+    out = {}
+    for label, timings in samples.items():
+        steps = timings[0]["macro_steps"]
+        cpu = [t["loop_cpu_s"] for t in timings]
+        wall = [t["loop_s"] for t in timings]
+        out[label] = {
+            "macro_steps": steps,
+            "simulated_s": steps * 1e-3,
+            "loop_cpu_s": stats(cpu),
+            "loop_wall_s": stats(wall),
+            "cpu_us_per_step": statistics.median(cpu) / steps * 1e6,
+            "rtf_cpu": steps * 1e-3 / statistics.median(cpu),
+            "rtf_cpu_range": [steps * 1e-3 / max(cpu), steps * 1e-3 / min(cpu)],
+            "rtf_wall": steps * 1e-3 / statistics.median(wall),
+        }
+    return out
+
+
+def _host(folder: Path) -> Path:
+    exe = folder / "dostep_host"
+    source = ROOT / "benchmarks" / "dostep_host.c"
+    run(["gcc", "-O2", "-I", str(fmi_headers()), "-o", str(exe), str(source), "-ldl"])
+    return exe
+
+
+def _host_command(host: Path, folder: Path, name: str, reps: int) -> list[str]:
+    """dostep_host's command for the FMU extracted to folder, on its reference input."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(folder / "modelDescription.xml"))
+    variables = {v.name: v for v in md.modelVariables}
+    inputs = read_csv(ROOT / "fmus" / name / "in.csv")
+    expected = read_csv(ROOT / "fmus" / name / "out.csv")
+    in_names = [k for k in inputs if k != "time"]
+    out_names = [k for k in expected if k != "time" and variables[k].type == "Real"]
+    options = [
+        f"{variables[k].valueReference}={v}"
+        for k, v in CASES[name][0].items()
+        if variables[k].type == "Integer"
+    ]
+    return [
+        str(host),
+        str(folder / "binaries" / "linux64" / f"{name}.so"),
+        "file://" + urllib.parse.quote(str(folder / "resources")),
+        md.guid,
+        str(ROOT / "fmus" / name / "in.csv"),
+        "0.001",
+        str(CASES[name][1]),
+        ",".join(str(variables[k].valueReference) for k in in_names),
+        ",".join(str(variables[k].valueReference) for k in out_names),
+        str(reps),
+        *options,
+    ]
+
+
+def fmus(folders: dict, reps: int) -> dict:
+    """Each FMU's calls in the C host, today's and now's FMUs interleaved per FMU."""
+    from fmpy import extract
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        host = _host(Path(tmp))
+        for name in COMPONENTS:
+            rows = collections.defaultdict(list)
+            for _ in range(reps):
+                for label in ("today", "now"):
+                    folder = Path(tmp) / label / name
+                    if not folder.exists():
+                        extract(str(folders[label] / f"{name}.fmu"), str(folder))
+                    lines = run(_host_command(host, folder, name, 3)).stdout.split("\n")
+                    rows[label] += [list(map(float, ln.split())) for ln in lines if ln]
+            out[name] = {
+                label: {
+                    key: stats([r[i] for r in values])
+                    for i, key in enumerate(("doStep_us", "set_us", "get_us", "cpu_us"))
+                }
+                for label, values in rows.items()
+            }
+    return out
+
+
+PAPER_IN_A_CHILD = """
+import resource, sys
+from pncw_cosim.cli import main
+
+code = main(sys.argv[1:])
+usage = resource.getrusage(resource.RUSAGE_SELF)
+print("cpu_s", usage.ru_utime + usage.ru_stime)
+sys.exit(code)
+"""
+
+
+def paper(folders: dict, reps: int) -> dict:
+    """`pncw-cosim paper --no-plots` in a child: today's code and FMUs, now's in both loops."""
+    configs = {
+        "today": (folders["src"], folders["today"], {}),
+        "now, Python loop": (ROOT, folders["now"], {"PNCW_COSIM_LOOP": "python"}),
+        "now, compiled loop": (ROOT, folders["now"], {"PNCW_COSIM_LOOP": "compiled"}),
+    }
+    samples = collections.defaultdict(list)
+    for _ in range(reps):
+        for label, (source, fmu_dir, extra) in configs.items():
+            env = {**os.environ, "PYTHONPATH": str(source), **extra}
+            with tempfile.TemporaryDirectory() as tmp:
+                args = ["paper", "--out", tmp, "--scenarios", str(ROOT / "scenarios")]
+                args += ["--fmu-dir", str(fmu_dir), "--no-plots"]
+                start = time.perf_counter()
+                proc = run([sys.executable, "-c", PAPER_IN_A_CHILD, *args], cwd=source, env=env)
+                wall = time.perf_counter() - start
+            cpu = float(
+                next(ln.split()[1] for ln in proc.stdout.splitlines() if ln[:6] == "cpu_s ")
+            )
+            samples[label].append((wall, cpu))
+    return {
+        label: {"wall_s": stats([w for w, _ in s]), "cpu_s": stats([c for _, c in s])}
+        for label, s in samples.items()
+    }
+
+
+def study(folders: dict, reps: int, cases: int = 8) -> dict:
+    """Design-study cases one after another in this process (a worker's work, without
+    Dask's scheduling, about 3 ms a case): today's FMUs in the Python loop, now's compiled."""
+    configs = {"today": (folders["today"], "python"), "now": (folders["now"], "compiled")}
+    samples = collections.defaultdict(list)
+    values = [2e-5 + 4e-5 * i / (cases - 1) for i in range(cases)]
+    saved = os.environ.get("PNCW_COSIM_LOOP")
+    try:
+        for r in range(reps + 1):
+            for label, (folder, loop) in configs.items():
+                os.environ["PNCW_COSIM_LOOP"] = loop
+                wall, cpu = time.perf_counter(), time.process_time()
+                for value in values:
+                    overrides = {"ctrl.G_e": value, "motion.v_max": 0.5}
+                    run_scenario(
+                        ACTIVE, fmu_dir=folder, build=False, overrides=overrides, plots=False
+                    )
+                wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+                if r:
+                    samples[label].append((wall / cases, cpu / cases))
+    finally:
+        os.environ.pop("PNCW_COSIM_LOOP", None)
+        if saved is not None:
+            os.environ["PNCW_COSIM_LOOP"] = saved
+    out = {}
+    for label, s in samples.items():
+        wall, cpu = [w for w, _ in s], [c for _, c in s]
+        out[label] = {
+            "case_wall_s": stats(wall),
+            "case_cpu_s": stats(cpu),
+            "cases_per_min_wall": 60 / statistics.median(wall),
+            "cases_per_min_cpu": 60 / statistics.median(cpu),
+        }
+    return out
+
+
+def limit(reps: int) -> dict:
+    """Each model's step called from Python on its reference input (no FMI layer): its CPU
+    microseconds, and the rig's per macro step (the instances' decimations)."""
+    p = default_parameters()
+    per_model = {}
+    for name in COMPONENTS:
+        inputs, _ = reference_results.reference_result(name)  # warms the imports too
+        changed, _stop = CASES[name]
+        at = [
+            {k: float(v[i]) for k, v in inputs.items() if k != "time"}
+            for i in range(len(inputs["time"]))
+        ]
+        t = inputs["time"]
+        times = []
+        for _ in range(reps):
+            model = component(name).MODEL(p, reference_results._options(name, changed))
+            model.reset(at[0])
+            start = time.process_time()
+            for k in range(len(t) - 1):
+                model.step(t[k], 1e-3, at[k])
+            times.append((time.process_time() - start) / (len(t) - 1) * 1e6)
+        per_model[name] = stats(times)
+    scenario = load_scenario(ACTIVE, fmu_dir=WORK / "now")
+    rig_us = sum(
+        per_model[inst.fmu]["median"] / inst.decimation for inst in scenario.instances.values()
+    )
+    modules = {name: component(name).MODEL.__module__ for name in COMPONENTS}
+    compiled = {
+        name: getattr(sys.modules[module], "__file__", "").endswith(".so")
+        for name, module in modules.items()
+    }
+    return {"per_model_us": per_model, "rig_us_per_macro_step": rig_us, "compiled": compiled}
+
+
+PROFILED = """
+import sys
+from pncw_cosim.master import load_scenario
+from pncw_cosim.master.runner import run_scenario_object
+scenario = load_scenario(sys.argv[1], fmu_dir=sys.argv[2])
+for _ in range(int(sys.argv[3])):
+    run_scenario_object(scenario, 2.42)
+"""
+
+
+def profile(folders: dict, runs: int = 6, top: int = 14) -> dict:
+    """py-spy's samples of a child stepping the active rig now (compiled loop): the share
+    of samples by own frame (the innermost Python or native function), and by file."""
+    spy = os.environ.get("PY_SPY") or shutil.which("py-spy")
+    if spy is None:
+        return {"skipped": "py-spy not found (PY_SPY or PATH)"}
+    with tempfile.TemporaryDirectory() as tmp:
+        raw = Path(tmp) / "samples.txt"
+        command = [spy, "record", "--native", "-r", "400", "-f", "raw", "-o", str(raw), "--"]
+        command += [sys.executable, "-c", PROFILED, str(ACTIVE), str(folders["now"]), str(runs)]
+        run(command, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        own, files, total = collections.Counter(), collections.Counter(), 0
+        for line in raw.read_text().splitlines():
+            stack, _, count = line.rpartition(" ")
+            frames = stack.split(";")
+            if not any("run_scenario_object" in f for f in frames):
+                continue  # imports and set-up outside the runs
+            n = int(count)
+            total += n
+            leaf = _frame(frames[-1])
+            own[leaf] += n
+            files[leaf.split(":")[0].split(" (")[-1]] += n
+    return {
+        "samples": total,
+        "own": [[name, n / total] for name, n in own.most_common(top)],
+        "by_file": [[name, n / total] for name, n in files.most_common(top)],
+    }
+
+
+def _frame(frame: str) -> str:
+    """'function (file:line)' with the folders cut away."""
+    function, _, where = frame.partition(" (")
+    where = where.rstrip(")").rpartition(":")[0] or where.rstrip(")")
+    return f"{function} ({Path(where).name})"
+
+
+def render(results: dict) -> str:
+    lines = [
+        "## Compiled speed (issue 24)",
+        "",
+        f"Generated by `{COMMAND}` on {results['machine']}: revision {results['revision']} "
+        f'("now": {results["combination"]}) against {results["baseline"]} ("today"), '
+        f"{results['reps']} repetitions, the configurations of each table interleaved; "
+        "CPU time of the process (FMUs included), median (min-max).",
+        "",
+    ]
+    if "rig" in results:
+        lines += ["Active rig, 1 ms, 2.42 s simulated, the stepping loop:", ""]
+        rows = [
+            [
+                label,
+                _s(r["loop_cpu_s"], 3),
+                f"{r['cpu_us_per_step']:.1f}",
+                f"{r['rtf_cpu']:.0f} ({r['rtf_cpu_range'][0]:.0f}-{r['rtf_cpu_range'][1]:.0f})",
+                f"{r['rtf_wall']:.0f}",
+            ]
+            for label, r in results["rig"].items()
+        ]
+        header = [
+            "configuration",
+            "loop CPU [s]",
+            "CPU [us/step]",
+            "real-time factor (CPU)",
+            "real-time factor (wall)",
+        ]
+        lines += [markdown_table(header, rows), ""]
+    if "fmus" in results:
+        lines += [
+            "Each FMU alone in a bare C host (benchmarks/dostep_host.c), reference "
+            "inputs, 1 ms steps; wall time per call, CPU per step of the three calls:",
+            "",
+        ]
+        rows = [
+            [
+                name,
+                label,
+                _s(v["doStep_us"], 2),
+                _s(v["set_us"], 2),
+                _s(v["get_us"], 2),
+                _s(v["cpu_us"], 2),
+            ]
+            for name, entry in results["fmus"].items()
+            for label, v in entry.items()
+        ]
+        header = ["FMU", "build", "doStep [us]", "setReal [us]", "getReal [us]", "CPU [us/step]"]
+        lines += [markdown_table(header, rows), ""]
+    if "paper" in results:
+        lines += ["`pncw-cosim paper --no-plots` (ten runs) end to end, in a child:", ""]
+        rows = [
+            [label, _s(v["cpu_s"], 2), _s(v["wall_s"], 2)] for label, v in results["paper"].items()
+        ]
+        lines += [markdown_table(["configuration", "CPU [s]", "wall [s]"], rows), ""]
+    if "study" in results:
+        lines += [
+            "Design-study cases (active rig, 2.42 s each) one after another in one "
+            "process, as a worker runs them (Dask adds about 3 ms a case):",
+            "",
+        ]
+        rows = [
+            [
+                label,
+                _s(v["case_cpu_s"], 3),
+                f"{v['cases_per_min_cpu']:.0f}",
+                f"{v['cases_per_min_wall']:.0f}",
+            ]
+            for label, v in results["study"].items()
+        ]
+        lines += [
+            markdown_table(
+                ["FMUs and loop", "CPU per case [s]", "cases/min (CPU)", "cases/min (wall)"], rows
+            ),
+            "",
+        ]
+    if "limit" in results:
+        lim = results["limit"]
+        lines += [
+            "The limit: each model's step called directly from Python (no FMI layer, "
+            "no master; compiled module where marked), CPU per call:",
+            "",
+        ]
+        rows = [
+            [name, _s(v, 2), "yes" if lim["compiled"][name] else "no"]
+            for name, v in lim["per_model_us"].items()
+        ]
+        lines += [
+            markdown_table(["model", "step [us]", "compiled"], rows),
+            "",
+            f"The rig's models per macro step (the controller every 10th): "
+            f"{lim['rig_us_per_macro_step']:.1f} us.",
+            "",
+        ]
+    if "profile" in results and "own" in results["profile"]:
+        prof = results["profile"]
+        lines += [
+            f"Where an active run's time goes now (py-spy --native, {prof['samples']} "
+            "samples of the runs, own time):",
+            "",
+            "```",
+        ]
+        lines += [f"{share * 100:5.1f} %  {name}" for name, share in prof["own"]]
+        lines += ["```", ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _s(s: dict, digits: int) -> str:
+    return f"{s['median']:.{digits}f} ({s['min']:.{digits}f}-{s['max']:.{digits}f})"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reps", type=int, default=5, help="repetitions per timing (5)")
+    parser.add_argument("--baseline", default="main", help="today's revision (main)")
+    parser.add_argument("--what", default=",".join(WHAT), help="which measurements")
+    parser.add_argument("--combination", default="this branch", help="what 'now' holds")
+    args = parser.parse_args()
+    what = args.what.split(",")
+    folders = prepare(args.baseline)
+    results = {
+        "machine": f"{platform.node()} ({platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()})",
+        "revision": source_revision(),
+        "baseline": f"{args.baseline} ({source_revision(args.baseline)})",
+        "combination": args.combination,
+        "reps": args.reps,
+    }
+    steps = {
+        "rig": lambda: rig(folders, args.reps),
+        "fmus": lambda: fmus(folders, args.reps),
+        "paper": lambda: paper(folders, max(1, args.reps // 2)),
+        "study": lambda: study(folders, max(1, args.reps // 2)),
+        "limit": lambda: limit(args.reps),
+        "profile": lambda: profile(folders),
+    }
+    for name in what:
+        print(f"{name} ...", flush=True)
+        results[name] = steps[name]()
+        OUT_JSON.write_text(json.dumps(results, indent=2) + "\n")
+    OUT_DOC.write_text(replace_section(OUT_DOC.read_text(), "speed", render(results)))
+    print(render(results))
+    os._exit(0)  # (as run.py: nothing to tear down that an exit could trip over)
+
+
+if __name__ == "__main__":
+    main()
