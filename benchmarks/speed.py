@@ -321,9 +321,11 @@ for _ in range(int(sys.argv[3])):
 """
 
 
-def profile(folders: dict, runs: int = 6, top: int = 14) -> dict:
-    """py-spy's samples of a child stepping the active rig now (compiled loop): the share
-    of samples by own frame (the innermost Python or native function), and by file."""
+def profile(folders: dict, runs: int = 6, top: int = 16) -> dict:
+    """py-spy's samples (--native) of a child stepping the active rig now (compiled loop),
+    those inside the stepping loop: the share by the innermost Python function (native
+    frames below it, CPython's own included, count as its own time) and by its file; a
+    sample with no Python frame inside the loop counts for the C library it is in."""
     spy = os.environ.get("PY_SPY") or shutil.which("py-spy")
     if spy is None:
         return {"skipped": "py-spy not found (PY_SPY or PATH)"}
@@ -331,30 +333,40 @@ def profile(folders: dict, runs: int = 6, top: int = 14) -> dict:
         raw = Path(tmp) / "samples.txt"
         command = [spy, "record", "--native", "-r", "400", "-f", "raw", "-o", str(raw), "--"]
         command += [sys.executable, "-c", PROFILED, str(ACTIVE), str(folders["now"]), str(runs)]
-        run(command, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
-        own, files, total = collections.Counter(), collections.Counter(), 0
+        # (py-spy 0.4.2 may end with "No child process" after writing its samples)
+        subprocess.run(
+            command, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True
+        )
+        functions, files, total = collections.Counter(), collections.Counter(), 0
         for line in raw.read_text().splitlines():
             stack, _, count = line.rpartition(" ")
             frames = stack.split(";")
-            if not any("run_scenario_object" in f for f in frames):
-                continue  # imports and set-up outside the runs
-            n = int(count)
+            inside = [i for i, f in enumerate(frames) if f.startswith("pncw_loop_run ")]
+            if not inside:
+                continue  # set-up, initialisation, imports: outside the stepping loop
+            n, frames = int(count), frames[inside[0] :]
             total += n
-            leaf = _frame(frames[-1])
-            own[leaf] += n
-            files[leaf.split(":")[0].split(" (")[-1]] += n
+            python = [f for f in frames if ".py:" in f]
+            function, where = _frame(python[-1] if python else frames[-1])
+            functions[f"{function} ({where})"] += n
+            files[where] += n
     return {
         "samples": total,
-        "own": [[name, n / total] for name, n in own.most_common(top)],
-        "by_file": [[name, n / total] for name, n in files.most_common(top)],
+        "functions": [[name, n / total] for name, n in functions.most_common(top)],
+        "files": [[name, n / total] for name, n in files.most_common(top)],
     }
 
 
-def _frame(frame: str) -> str:
-    """'function (file:line)' with the folders cut away."""
+def _frame(frame: str) -> tuple[str, str]:
+    """(function, place): the place a file below the package (its hash-named copy inside an
+    FMU cut away) or a C library's name."""
     function, _, where = frame.partition(" (")
-    where = where.rstrip(")").rpartition(":")[0] or where.rstrip(")")
-    return f"{function} ({Path(where).name})"
+    where = where.rstrip(")").rpartition(":")[0] if ".py:" in where else where.rstrip(")")
+    parts = Path(where).parts
+    for anchor in ("physics", "components", "fmu", "master"):
+        if anchor in parts:
+            return function, "/".join(parts[parts.index(anchor) :])
+    return function, Path(where).name
 
 
 def render(results: dict) -> str:
@@ -452,16 +464,20 @@ def render(results: dict) -> str:
             f"{lim['rig_us_per_macro_step']:.1f} us.",
             "",
         ]
-    if "profile" in results and "own" in results["profile"]:
+    if "profile" in results and "files" in results["profile"]:
         prof = results["profile"]
         lines += [
-            f"Where an active run's time goes now (py-spy --native, {prof['samples']} "
-            "samples of the runs, own time):",
+            f"Where the compiled loop's time goes now (py-spy --native, {prof['samples']} "
+            "samples inside the loop; the innermost Python function's own time, the "
+            "interpreter's C frames below it included), by file and by function:",
             "",
             "```",
+            *[f"{share * 100:5.1f} %  {name}" for name, share in prof["files"]],
+            "",
+            *[f"{share * 100:5.1f} %  {name}" for name, share in prof["functions"]],
+            "```",
+            "",
         ]
-        lines += [f"{share * 100:5.1f} %  {name}" for name, share in prof["own"]]
-        lines += ["```", ""]
     return "\n".join(lines).rstrip() + "\n"
 
 
