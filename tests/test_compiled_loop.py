@@ -6,7 +6,9 @@ loop, said in one line; the build cached by digest and trusted by its SHA-256.""
 
 from __future__ import annotations
 
+import ctypes
 import json
+import math
 import os
 import shutil
 import signal
@@ -16,7 +18,15 @@ import sys
 import pytest
 from fmi_host import ROOT
 
-from pncw_cosim.master import STOP, Interrupted, RunError, SetupError, load_scenario, stepping
+from pncw_cosim.master import (
+    STOP,
+    Interrupted,
+    RunError,
+    SetupError,
+    load_scenario,
+    runner,
+    stepping,
+)
 from pncw_cosim.master.runner import run_scenario_object
 
 SCENARIOS = ROOT / "scenarios"
@@ -61,6 +71,18 @@ def _both(scenario, stop=None, **kw):
     return out
 
 
+def _assert_same_error(a: RunError, b: RunError) -> None:
+    """The same error: class, instance, time, call and status, the FMU's log messages (but
+    the instantiation's, whose wording depends on the FMUs' first start in this process)."""
+    assert type(a) is type(b) and (a.instance, a.time, a.what) == (b.instance, b.time, b.what)
+    assert str(a).partition(" FMU log:")[0] == str(b).partition(" FMU log:")[0]
+    started = "[OK] fmi2Instantiate:"
+    assert [m for m in a.messages if not m.startswith(started)] == [
+        m for m in b.messages if not m.startswith(started)
+    ]
+    _assert_identical(a.result, b.result)
+
+
 def _assert_identical(a, b):
     assert list(a.columns) == list(b.columns) and a.t.tobytes() == b.t.tobytes()
     for name in a.columns:  # bytes: NaN rows (a failed run's) compare too
@@ -98,9 +120,9 @@ def test_a_stop_request_stops_both_loops_at_the_same_macro_step(fmu_dir, tmp_pat
 
     python, compiled = _both(scenario, progress=progress)
     assert isinstance(python, Interrupted) and isinstance(compiled, Interrupted)
-    assert str(python) == str(compiled) and python.time == compiled.time == pytest.approx(0.701)
+    _assert_same_error(python, compiled)
+    assert compiled.time == pytest.approx(0.701) and "interrupted by SIGINT" in str(compiled)
     assert chunks[0] == 9  # to Python at each progress call (k = 1, 101 ... 701), then stopped
-    _assert_identical(python.result, compiled.result)
     assert not compiled.result.complete and len(compiled.result.t) == 702
 
 
@@ -108,11 +130,9 @@ def test_a_failing_fmu_gives_the_same_error_in_both_loops(fmu_dir, tmp_path, chu
     overrides = {"valve.k_v": 5e-3}  # the plant refuses the valve's mass flow mid-run
     scenario = _scenario(tmp_path, "active", "gauss-seidel", fmu_dir, overrides)
     python, compiled = _both(scenario)
-    assert type(python) is type(compiled) is RunError and chunks[0] >= 1
-    assert str(python) == str(compiled)  # instance, time, call, status, the FMU's log
+    assert type(compiled) is RunError and chunks[0] >= 1
+    _assert_same_error(python, compiled)
     assert compiled.instance == "plant" and "input 'mdot_v'" in str(compiled)
-    assert (compiled.time, compiled.messages) == (python.time, python.messages)
-    _assert_identical(python.result, compiled.result)
 
 
 def test_an_unknown_loop_is_refused_in_one_line(fmu_dir, tmp_path, monkeypatch):
@@ -186,3 +206,81 @@ def test_ctrl_c_in_the_compiled_loop_exits_130_with_the_partial_results(fmu_dir,
     assert summary["complete"] is False and "interrupted by SIGINT" in summary["reason"]
     rows = (out / "results.csv").read_text().splitlines()[1:]
     assert len(rows) > 1 and float(rows[-1].split(",")[0]) < 40.0
+
+
+class Fault:
+    """Makes the nth call of one FMI function on one instance (the instances numbered as
+    they are first called: the scenario's order) return status, or, status "nan", makes
+    fmi2GetReal's first value NaN there: the FMU's function wrapped in a C callback, so
+    that both loops call it (the compiled one through its address)."""
+
+    def __init__(self, call: str, instance: int, nth: int, status):
+        self.call, self.instance, self.nth, self.status = call, instance, nth, status
+        self.callbacks: list = []
+
+    def reset(self) -> None:
+        self.seen: list[int] = []  # components, in the order first called
+        self.count = 0
+
+    def prototype(self, original):
+        def prototype(dll, name, argtypes):
+            function = original(dll, name, argtypes)
+            return function if name != self.call else self._wrapped(function, argtypes)
+
+        return prototype
+
+    def _wrapped(self, function, argtypes):
+        def call(*args):
+            status = function(*args)
+            if args[0] not in self.seen:
+                self.seen.append(args[0])
+            if self.seen.index(args[0]) == self.instance:
+                self.count += 1
+                if self.count == self.nth:
+                    if self.status != "nan":
+                        return self.status
+                    args[3][0] = math.nan
+            return status
+
+        callback = ctypes.CFUNCTYPE(ctypes.c_int, *argtypes)(call)
+        self.callbacks.append(callback)  # alive as long as the run
+        return callback
+
+
+FAULTS = [  # coupling, call, instance (0 valve, 1 ctrl, 2 drive, 3 plant), nth, status
+    ("gauss-seidel", "fmi2DoStep", 3, 40, 3),
+    ("gauss-seidel", "fmi2SetReal", 0, 25, 4),
+    ("gauss-seidel", "fmi2GetReal", 1, 9, "nan"),
+    ("gauss-seidel", "fmi2DoStep", 2, 30, 1),  # a Warning: the run goes on
+    ("jacobi", "fmi2GetReal", 1, 9, "nan"),  # the controller's outputs held for 10 steps
+    ("jacobi", "fmi2DoStep", 2, 70, 7),  # no status of the standard
+    ("jacobi", "fmi2GetReal", 3, 50, 2),
+]
+
+
+@pytest.mark.parametrize("coupling,call,instance,nth,status", FAULTS)
+def test_a_failing_call_stops_both_loops_at_the_same_place_with_the_same_error(
+    fmu_dir, tmp_path, monkeypatch, chunks, coupling, call, instance, nth, status
+):
+    fault = Fault(call, instance, nth, status)
+    monkeypatch.setattr(runner, "_prototype", fault.prototype(runner._prototype))
+    scenario = _scenario(tmp_path, "active", coupling, fmu_dir)
+    results = []
+    for loop in ("python", "compiled"):
+        fault.reset()
+        try:
+            results.append(run_scenario_object(scenario, 0.3, loop=loop))
+        except RunError as exc:
+            results.append(exc)
+        assert fault.count >= nth  # the fault was reached in this loop
+    python, compiled = results
+    assert chunks[0] >= 1 and type(python) is type(compiled)
+    if status == 1:
+        assert compiled.complete
+        _assert_identical(python, compiled)
+        return
+    assert type(compiled) is RunError and compiled.time > 0
+    assert compiled.instance == scenario.order[instance]
+    _assert_same_error(python, compiled)
+    expected = "non-finite output" if status == "nan" else f"{call} returned fmi2"
+    assert expected in str(compiled)
