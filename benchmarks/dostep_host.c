@@ -3,10 +3,11 @@
  *
  * usage: dostep_host BINARY URI GUID IN.csv STEP STOP IN_VRS OUT_VRS REPS [VR=INT ...]
  *   as tests/hosts/csv_host.c (inputs of row k set at t_k, a step to t_k+1, outputs read),
- *   REPS times, each on a fresh instance. Prints one line per repetition:
- *   "doStep_us set_us get_us cpu_us": the mean wall time of each call (CLOCK_MONOTONIC
- *   around each call, the clock's own cost subtracted) and the process's CPU time per step
- *   of the three calls together.
+ *   REPS times, each on a fresh instance. Prints one line per repetition, the process's CPU
+ *   time in microseconds per step: "all setget doStep": the three calls of a step; setReal
+ *   and getReal alone (as many again on the same instance after the run, no doStep
+ *   between); doStep by the difference. (A clock read around each call would cost more than
+ *   a fast call and, on a loaded machine, count other processes' time.)
  */
 #include <dlfcn.h>
 #include <stdio.h>
@@ -48,12 +49,6 @@ static double rows[MAX_ROWS][MAX_VARS + 1];
     if (!name) { fprintf(stderr, "missing %s\n", #name); return 3; }
 #define CHECK(call)                                                 \
     if ((call) > fmi2Warning) { fprintf(stderr, "%s failed\n", #call); return 5; }
-#define TIMED(sum, call)                                            \
-    do {                                                            \
-        double a_ = now(CLOCK_MONOTONIC);                           \
-        CHECK(call)                                                 \
-        sum += now(CLOCK_MONOTONIC) - a_ - clock_cost;              \
-    } while (0)
 
 int main(int argc, char **argv) {
     if (argc < 10) {
@@ -85,10 +80,6 @@ int main(int argc, char **argv) {
         n_rows++;
     }
     fclose(in);
-    double clock_cost = 0.0, t0 = now(CLOCK_MONOTONIC);
-    for (int i = 0; i < 100000; i++) now(CLOCK_MONOTONIC);
-    clock_cost = (now(CLOCK_MONOTONIC) - t0) / 100000;
-
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     long n_steps = (long)(stop / step + 0.5);
     for (int rep = 0; rep < reps; rep++) {
@@ -104,17 +95,24 @@ int main(int argc, char **argv) {
         }
         CHECK(fmi2SetReal(c, in_refs, n_in, &rows[0][1]))
         CHECK(fmi2ExitInitializationMode(c))
-        double values[MAX_VARS], t_set = 0, t_step = 0, t_get = 0;
-        double cpu = now(CLOCK_PROCESS_CPUTIME_ID);
+        double values[MAX_VARS];
+        double all = now(CLOCK_PROCESS_CPUTIME_ID);
         for (long k = 0; k < n_steps; k++) {
             size_t row = (size_t)k < n_rows ? (size_t)k : n_rows - 1;
-            TIMED(t_set, fmi2SetReal(c, in_refs, n_in, &rows[row][1]));
-            TIMED(t_step, fmi2DoStep(c, k * step, step, fmi2True));
-            TIMED(t_get, fmi2GetReal(c, out_refs, n_out, values));
+            CHECK(fmi2SetReal(c, in_refs, n_in, &rows[row][1]))
+            CHECK(fmi2DoStep(c, k * step, step, fmi2True))
+            CHECK(fmi2GetReal(c, out_refs, n_out, values))
         }
-        cpu = now(CLOCK_PROCESS_CPUTIME_ID) - cpu - 6 * n_steps * clock_cost;
-        printf("%.4f %.4f %.4f %.4f\n", t_step / n_steps * 1e6, t_set / n_steps * 1e6,
-               t_get / n_steps * 1e6, cpu / n_steps * 1e6);
+        all = now(CLOCK_PROCESS_CPUTIME_ID) - all;
+        double setget = now(CLOCK_PROCESS_CPUTIME_ID);
+        for (long k = 0; k < n_steps; k++) {
+            size_t row = (size_t)k < n_rows ? (size_t)k : n_rows - 1;
+            CHECK(fmi2SetReal(c, in_refs, n_in, &rows[row][1]))
+            CHECK(fmi2GetReal(c, out_refs, n_out, values))
+        }
+        setget = now(CLOCK_PROCESS_CPUTIME_ID) - setget;
+        printf("%.4f %.4f %.4f\n", all / n_steps * 1e6, setget / n_steps * 1e6,
+               (all - setget) / n_steps * 1e6);
         fflush(stdout);
         CHECK(fmi2Terminate(c))
         fmi2FreeInstance(c);
