@@ -252,25 +252,31 @@ def study(folders: dict, reps: int, cases: int = 8) -> dict:
         for r in range(reps + 1):
             for label, (folder, loop) in configs.items():
                 os.environ["PNCW_COSIM_LOOP"] = loop
-                wall, cpu = time.perf_counter(), time.process_time()
+                wall, cpu, parts = time.perf_counter(), time.process_time(), [0.0, 0.0]
                 for value in values:
                     overrides = {"ctrl.G_e": value, "motion.v_max": 0.5}
-                    run_scenario(
+                    result = run_scenario(
                         ACTIVE, fmu_dir=folder, build=False, overrides=overrides, plots=False
                     )
+                    parts[0] += result.timing["setup_s"]
+                    parts[1] += result.timing["loop_s"]
                 wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
                 if r:
-                    samples[label].append((wall / cases, cpu / cases))
+                    samples[label].append((wall / cases, cpu / cases, *parts))
     finally:
         os.environ.pop("PNCW_COSIM_LOOP", None)
         if saved is not None:
             os.environ["PNCW_COSIM_LOOP"] = saved
     out = {}
     for label, s in samples.items():
-        wall, cpu = [w for w, _ in s], [c for _, c in s]
+        wall, cpu = [w for w, *_ in s], [c for _, c, *_ in s]
+        setup, loop = sum(x[2] for x in s), sum(x[3] for x in s)
         out[label] = {
             "case_wall_s": stats(wall),
             "case_cpu_s": stats(cpu),
+            # of a case's wall time: unpacking and setting up the FMUs, the stepping loop
+            "setup_share": setup / (sum(wall) * cases),
+            "loop_share": loop / (sum(wall) * cases),
             "cases_per_min_wall": 60 / statistics.median(wall),
             "cases_per_min_cpu": 60 / statistics.median(cpu),
         }
@@ -429,6 +435,7 @@ def render(results: dict) -> str:
         rows = [
             [
                 label,
+                f"{v['setup_share'] * 100:.0f} / {v['loop_share'] * 100:.0f} %",
                 _s(v["case_cpu_s"], 3),
                 f"{v['cases_per_min_cpu']:.0f}",
                 f"{v['cases_per_min_wall']:.0f}",
@@ -437,7 +444,14 @@ def render(results: dict) -> str:
         ]
         lines += [
             markdown_table(
-                ["FMUs and loop", "CPU per case [s]", "cases/min (CPU)", "cases/min (wall)"], rows
+                [
+                    "FMUs and loop",
+                    "set-up / loop share of the wall time",
+                    "CPU per case [s]",
+                    "cases/min (CPU)",
+                    "cases/min (wall)",
+                ],
+                rows,
             ),
             "",
         ]
