@@ -487,7 +487,56 @@ def render(results: dict) -> str:
             "```",
             "",
         ]
+    lines += targets(results)
+    notes = ROOT / "benchmarks" / "speed_notes.md"  # the reading of these figures, by hand
+    if notes.is_file():
+        lines += ["", notes.read_text().strip()]
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _met(value: float, goal: float, more: bool = True) -> str:
+    return "met" if (value >= goal if more else value <= goal) else "not met"
+
+
+def targets(results: dict) -> list[str]:
+    """The issue's targets beside what this run measured (the parts it measured)."""
+    out = ["Against the targets (CPU time medians):", ""]
+    rig_rows = results.get("rig", {})
+    now, today = rig_rows.get("now, compiled loop"), rig_rows.get("today (Python loop)")
+    if now and today:
+        ratio = today["loop_cpu_s"]["median"] / now["loop_cpu_s"]["median"]
+        out += [
+            f"- active rig, stepping loop >= 100x real time: {now['rtf_cpu']:.0f}x "
+            f"({_met(now['rtf_cpu'], 100)}); >= 7x today's in the same run: {ratio:.1f}x "
+            f"({_met(ratio, 7)})"
+        ]
+    if "fmus" in results:
+        dostep = {n: e["now"]["doStep_us"]["median"] for n, e in results["fmus"].items()}
+        plant = dostep.pop("CylinderTank", float("nan"))
+        worst = max(dostep, key=dostep.get)
+        out += [
+            f"- doStep in a C host <= 3 us (plant): {plant:.1f} us ({_met(plant, 3, False)}); "
+            f"<= 1 us (the others): at most {dostep[worst]:.1f} us, {worst} "
+            f"({_met(dostep[worst], 1, False)})"
+        ]
+    if "paper" in results:
+        paper = results["paper"]
+        ratio = paper["today"]["cpu_s"]["median"] / paper["now, compiled loop"]["cpu_s"]["median"]
+        out += [f"- `pncw-cosim paper` >= 3x faster: {ratio:.1f}x CPU ({_met(ratio, 3)})"]
+    if "study" in results:
+        study = results["study"]
+        ratio = study["now"]["cases_per_min_cpu"] / study["today"]["cases_per_min_cpu"]
+        out += [
+            f"- design-study cases per minute per worker >= 5x: {ratio:.1f}x ({_met(ratio, 5)})"
+        ]
+    if "limit" in results and now:
+        lim = results["limit"]["rig_us_per_macro_step"]
+        out += [
+            f"- the limit: the rig's models alone cost {lim:.1f} us per macro step, the "
+            f"compiled loop's run {now['cpu_us_per_step']:.1f} us: "
+            f"{now['cpu_us_per_step'] / lim:.2f} times the models alone"
+        ]
+    return out
 
 
 def _loads(results: dict) -> str:
