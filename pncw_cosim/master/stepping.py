@@ -19,7 +19,6 @@ other makers), ``compiled`` (the default) this one where it is built.
 from __future__ import annotations
 
 import ctypes
-import fcntl
 import functools
 import hashlib
 import os
@@ -108,7 +107,7 @@ def library() -> ctypes.CDLL | None:
     try:
         path = _built()
         lib = ctypes.CDLL(str(path))
-    except (OSError, RuntimeError) as exc:
+    except (OSError, RuntimeError, ImportError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         sys.stderr.write(f"pncw-cosim: no compiled stepping loop ({reason}): stepping in Python\n")
         return None
@@ -124,6 +123,8 @@ def _built() -> Path:
     name = f"stepping-{digest()}.so"
     if Manifest(folder).matches(name):
         return folder / name
+    import fcntl  # here: the master stays importable where there is none (Windows)
+
     with open(folder / ".build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         manifest = Manifest(folder)
