@@ -64,9 +64,8 @@ static int all_finite(const double* values, size_t n) {
     return 1;
 }
 
-static int write_inputs(Loop* loop, size_t i, double t) {
+static int write_inputs(Loop* loop, size_t i) {
     Slave* s = &loop->slaves[i];
-    (void)t;
     if (s->n_in == 0) return PNCW_DONE;
     for (size_t j = 0; j < s->n_in; j++) s->in_val[j] = *s->in_src[j];
     int status = s->set_real(s->component, s->in_vr, s->n_in, s->in_val);
@@ -103,18 +102,17 @@ static int read_after_step(Loop* loop, size_t i, long k) {
     return read_into(loop, i, s->pending, 1);
 }
 
-#define TRY(call)                          \
-    do {                                   \
-        int code_ = (call);                \
+#define TRY(call)                             \
+    do {                                      \
+        int code_ = (call);                   \
         if (code_ != PNCW_DONE) return code_; \
     } while (0)
 
 static int gauss_seidel_step(Loop* loop, long k) {
-    double t = (double)k * loop->h;
     for (size_t i = 0; i < loop->n_slaves; i++) {
         Slave* s = &loop->slaves[i];
         if (k % s->decimation) continue;
-        TRY(write_inputs(loop, i, t));
+        TRY(write_inputs(loop, i));
         if (s->feedthrough) TRY(read_into(loop, i, s->out_val, 0));
         TRY(do_step(loop, i, k));
         if (!s->feedthrough) TRY(read_after_step(loop, i, k));
@@ -123,9 +121,8 @@ static int gauss_seidel_step(Loop* loop, long k) {
 }
 
 static int jacobi_step(Loop* loop, long k) {
-    double t = (double)k * loop->h;
     for (size_t i = 0; i < loop->n_slaves; i++)
-        if (k % loop->slaves[i].decimation == 0) TRY(write_inputs(loop, i, t));
+        if (k % loop->slaves[i].decimation == 0) TRY(write_inputs(loop, i));
     for (size_t i = 0; i < loop->n_slaves; i++)
         if (k % loop->slaves[i].decimation == 0) TRY(do_step(loop, i, k));
     for (size_t i = 0; i < loop->n_slaves; i++)
