@@ -4,10 +4,9 @@
  * usage: dostep_host BINARY URI GUID IN.csv STEP STOP IN_VRS OUT_VRS REPS [VR=INT ...]
  *   as tests/hosts/csv_host.c (inputs of row k set at t_k, a step to t_k+1, outputs read),
  *   REPS times, each on a fresh instance. Prints one line per repetition, the process's CPU
- *   time in microseconds per step: "all setget doStep": the three calls of a step; setReal
- *   and getReal alone (as many again on the same instance after the run, no doStep
- *   between); doStep by the difference. (A clock read around each call would cost more than
- *   a fast call and, on a loaded machine, count other processes' time.)
+ *   time in microseconds per step: "all set doStep get": the three calls of a step, and each
+ *   call's own (the CPU clock read around it, the cost of a read subtracted; CPU time, so
+ *   that on a loaded machine other processes' time is not counted).
  */
 #include <dlfcn.h>
 #include <stdio.h>
@@ -43,12 +42,19 @@ static double now(clockid_t clock) {
 }
 
 static double rows[MAX_ROWS][MAX_VARS + 1];
+static double clock_cost; /* seconds of CPU time one read of the CPU clock costs */
 
 #define LOAD(name)                                                  \
     name##TYPE *name = (name##TYPE *)dlsym(lib, #name);             \
     if (!name) { fprintf(stderr, "missing %s\n", #name); return 3; }
 #define CHECK(call)                                                 \
     if ((call) > fmi2Warning) { fprintf(stderr, "%s failed\n", #call); return 5; }
+#define TIMED(sum, call)                                            \
+    do {                                                            \
+        double a_ = now(CLOCK_PROCESS_CPUTIME_ID);                  \
+        CHECK(call)                                                 \
+        sum += now(CLOCK_PROCESS_CPUTIME_ID) - a_ - clock_cost;     \
+    } while (0)
 
 int main(int argc, char **argv) {
     if (argc < 10) {
@@ -80,6 +86,9 @@ int main(int argc, char **argv) {
         n_rows++;
     }
     fclose(in);
+    double t0 = now(CLOCK_PROCESS_CPUTIME_ID);
+    for (int i = 0; i < 100000; i++) now(CLOCK_PROCESS_CPUTIME_ID);
+    clock_cost = (now(CLOCK_PROCESS_CPUTIME_ID) - t0) / 100000;
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     long n_steps = (long)(stop / step + 0.5);
     for (int rep = 0; rep < reps; rep++) {
@@ -95,24 +104,17 @@ int main(int argc, char **argv) {
         }
         CHECK(fmi2SetReal(c, in_refs, n_in, &rows[0][1]))
         CHECK(fmi2ExitInitializationMode(c))
-        double values[MAX_VARS];
+        double values[MAX_VARS], t_set = 0, t_step = 0, t_get = 0;
         double all = now(CLOCK_PROCESS_CPUTIME_ID);
         for (long k = 0; k < n_steps; k++) {
             size_t row = (size_t)k < n_rows ? (size_t)k : n_rows - 1;
-            CHECK(fmi2SetReal(c, in_refs, n_in, &rows[row][1]))
-            CHECK(fmi2DoStep(c, k * step, step, fmi2True))
-            CHECK(fmi2GetReal(c, out_refs, n_out, values))
+            TIMED(t_set, fmi2SetReal(c, in_refs, n_in, &rows[row][1]));
+            TIMED(t_step, fmi2DoStep(c, k * step, step, fmi2True));
+            TIMED(t_get, fmi2GetReal(c, out_refs, n_out, values));
         }
-        all = now(CLOCK_PROCESS_CPUTIME_ID) - all;
-        double setget = now(CLOCK_PROCESS_CPUTIME_ID);
-        for (long k = 0; k < n_steps; k++) {
-            size_t row = (size_t)k < n_rows ? (size_t)k : n_rows - 1;
-            CHECK(fmi2SetReal(c, in_refs, n_in, &rows[row][1]))
-            CHECK(fmi2GetReal(c, out_refs, n_out, values))
-        }
-        setget = now(CLOCK_PROCESS_CPUTIME_ID) - setget;
-        printf("%.4f %.4f %.4f\n", all / n_steps * 1e6, setget / n_steps * 1e6,
-               (all - setget) / n_steps * 1e6);
+        all = now(CLOCK_PROCESS_CPUTIME_ID) - all - 6 * n_steps * clock_cost;
+        printf("%.4f %.4f %.4f %.4f\n", all / n_steps * 1e6, t_set / n_steps * 1e6,
+               t_step / n_steps * 1e6, t_get / n_steps * 1e6);
         fflush(stdout);
         CHECK(fmi2Terminate(c))
         fmi2FreeInstance(c);

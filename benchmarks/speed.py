@@ -196,7 +196,7 @@ def fmus(folders: dict, reps: int) -> dict:
             out[name] = {
                 label: {
                     key: stats([r[i] for r in values])
-                    for i, key in enumerate(("all_us", "setget_us", "doStep_us"))
+                    for i, key in enumerate(("all_us", "set_us", "doStep_us", "get_us"))
                 }
                 for label, values in rows.items()
             }
@@ -409,16 +409,23 @@ def render(results: dict) -> str:
     if "fmus" in results:
         lines += [
             "Each FMU alone in a bare C host (benchmarks/dostep_host.c), reference "
-            "inputs, 1 ms steps, CPU time per step: setReal, doStep and getReal; setReal and "
-            "getReal alone (as many again, no step between); doStep the difference:",
+            "inputs, 1 ms steps, CPU time per call (the process's CPU clock read around "
+            "each, the cost of a read subtracted) and per step of the three:",
             "",
         ]
         rows = [
-            [name, label, _s(v["doStep_us"], 2), _s(v["setget_us"], 2), _s(v["all_us"], 2)]
+            [
+                name,
+                label,
+                _s(v["doStep_us"], 2),
+                _s(v["set_us"], 2),
+                _s(v["get_us"], 2),
+                _s(v["all_us"], 2),
+            ]
             for name, entry in results["fmus"].items()
             for label, v in entry.items()
         ]
-        header = ["FMU", "build", "doStep [us]", "setReal + getReal [us]", "all three [us]"]
+        header = ["FMU", "build", "doStep [us]", "setReal [us]", "getReal [us]", "step [us]"]
         lines += [markdown_table(header, rows), ""]
     if "paper" in results:
         lines += ["`pncw-cosim paper --no-plots` (ten runs) end to end, in a child:", ""]
