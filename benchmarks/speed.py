@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import importlib
 import json
 import os
 import platform
@@ -47,16 +48,14 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from null_fmus import build_null_fmus  # noqa: E402
 
-from pncw_cosim.components import COMPONENTS, component  # noqa: E402
+from pncw_cosim.components import COMPONENTS, FMUS  # noqa: E402
 from pncw_cosim.fmu.build import ensure_built  # noqa: E402
 from pncw_cosim.fmu.native_build import fmi_headers  # noqa: E402
 from pncw_cosim.master import load_scenario, run_scenario  # noqa: E402
 from pncw_cosim.master.runner import run_scenario_object  # noqa: E402
-from pncw_cosim.params import default_parameters  # noqa: E402
 from pncw_cosim.report.docgen import replace_section  # noqa: E402
 from pncw_cosim.report.tables import markdown_table  # noqa: E402
-from pncw_cosim.studies import reference_results  # noqa: E402
-from pncw_cosim.studies.reference_results import CASES, read_csv  # noqa: E402
+from pncw_cosim.studies.reference_results import CASES, declared_options, read_csv  # noqa: E402
 
 WORK = ROOT / "benchmarks" / ".speed"  # today's source and FMUs, this checkout's, the host
 ACTIVE = ROOT / "scenarios" / "active.toml"
@@ -284,37 +283,62 @@ def study(folders: dict, reps: int, cases: int = 8) -> dict:
 
 
 def limit(reps: int) -> dict:
-    """Each model's step called from Python on its reference input (no FMI layer): its CPU
-    microseconds, and the rig's per macro step (the instances' decimations)."""
-    p = default_parameters()
-    per_model = {}
-    for name in COMPONENTS:
-        inputs, _ = reference_results.reference_result(name)  # warms the imports too
-        changed, _stop = CASES[name]
-        at = [
-            {k: float(v[i]) for k, v in inputs.items() if k != "time"}
-            for i in range(len(inputs["time"]))
-        ]
-        t = inputs["time"]
-        times = []
+    """Each model's step and outputs called from Python on its FMU's reference input (no
+    FMI layer, no master), interpreted and, where the compiled physics is built (its
+    benchmark's loader, benchmarks/compiled_physics.py), compiled, interleaved: CPU
+    microseconds per step, and the rig's per macro step (the instances' decimations)."""
+    packages = {"interpreted": "pncw_cosim"}
+    scratch = Path(tempfile.mkdtemp())
+    try:
+        import compiled_physics
+
+        from pncw_cosim.fmu import compiled
+
+        if compiled.unavailable() is None:
+            compiled_physics.compiled_library(scratch)
+            packages["compiled"] = compiled_physics.PRIVATE
+    except ImportError:
+        pass  # no compiled physics in this checkout
+    times = collections.defaultdict(list)
+    for fmu in FMUS:
+        runs = {kind: _stepper(package, fmu) for kind, package in packages.items()}
         for _ in range(reps):
-            model = component(name).MODEL(p, reference_results._options(name, changed))
-            model.reset(at[0])
-            start = time.process_time()
-            for k in range(len(t) - 1):
-                model.step(t[k], 1e-3, at[k])
-            times.append((time.process_time() - start) / (len(t) - 1) * 1e6)
-        per_model[name] = stats(times)
-    scenario = load_scenario(ACTIVE, fmu_dir=WORK / "now")
-    rig_us = sum(
-        per_model[inst.fmu]["median"] / inst.decimation for inst in scenario.instances.values()
-    )
-    modules = {name: component(name).MODEL.__module__ for name in COMPONENTS}
-    compiled = {
-        name: getattr(sys.modules[module], "__file__", "").endswith(".so")
-        for name, module in modules.items()
+            for kind, step in runs.items():
+                start = time.process_time()
+                steps = step()
+                times[kind, fmu.name].append((time.process_time() - start) / steps * 1e6)
+    shutil.rmtree(scratch, ignore_errors=True)
+    per_model = {
+        kind: {fmu.name: stats(times[kind, fmu.name]) for fmu in FMUS} for kind in packages
     }
-    return {"per_model_us": per_model, "rig_us_per_macro_step": rig_us, "compiled": compiled}
+    scenario = load_scenario(ACTIVE, fmu_dir=WORK / "now")
+    rig_us = {
+        kind: sum(us[i.fmu]["median"] / i.decimation for i in scenario.instances.values())
+        for kind, us in per_model.items()
+    }
+    return {"per_model_us": per_model, "rig_us_per_macro_step": rig_us}
+
+
+def _stepper(package: str, fmu):
+    """A function stepping the component's model (from package) over its reference input
+    once; returns the steps."""
+    params = importlib.import_module(f"{package}.params")
+    module = importlib.import_module(f"{package}.components.{fmu.module}")
+    options = {**declared_options(fmu.name), **fmu.reference_options}
+    options["resources"] = str(ROOT / "scenarios")  # the shipped trajectory files
+    model = module.MODEL(params.default_parameters(), options)
+    columns = read_csv(ROOT / "fmus" / fmu.name / "in.csv")
+    names = [n for n in columns if n != "time"]
+    rows = [{n: float(columns[n][k]) for n in names} for k in range(len(columns["time"]))]
+
+    def run() -> int:
+        model.reset(rows[0])
+        for k, inputs in enumerate(rows):
+            model.step(k * 1e-3, 1e-3, inputs)
+            model.outputs((k + 1) * 1e-3, inputs)
+        return len(rows)
+
+    return run
 
 
 PROFILED = """
@@ -464,22 +488,22 @@ def render(results: dict) -> str:
         ]
     if "limit" in results:
         lim = results["limit"]
+        kinds = list(lim["per_model_us"])
         lines += [
-            "The limit: each model's step called directly from Python (no FMI layer, "
-            "no master; compiled module where marked), CPU per call:",
+            "The limit: each model's step and outputs called directly from Python (no FMI "
+            "layer, no master), CPU per step:",
             "",
         ]
-        rows = [
-            [name, _s(v, 2), "yes" if lim["compiled"][name] else "no"]
-            for name, v in lim["per_model_us"].items()
-        ]
-        lines += [
-            markdown_table(["model", "step [us]", "compiled"], rows),
-            "",
-            f"The rig's models per macro step (the controller every 10th): "
-            f"{lim['rig_us_per_macro_step']:.1f} us.",
-            "",
-        ]
+        names = list(lim["per_model_us"][kinds[0]])
+        rows = [[name, *(_s(lim["per_model_us"][k][name], 2) for k in kinds)] for name in names]
+        rows.append(
+            [
+                "the rig per macro step (controller every 10th)",
+                *(f"{lim['rig_us_per_macro_step'][k]:.1f}" for k in kinds),
+            ]
+        )
+        header = ["model", *(f"{k} [us]" for k in kinds)]
+        lines += [markdown_table(header, rows), ""]
     if "profile" in results and "files" in results["profile"]:
         prof = results["profile"]
         lines += [
@@ -537,10 +561,12 @@ def targets(results: dict) -> list[str]:
             f"- design-study cases per minute per worker >= 5x: {ratio:.1f}x ({_met(ratio, 5)})"
         ]
     if "limit" in results and now:
-        lim = results["limit"]["rig_us_per_macro_step"]
+        kinds = results["limit"]["rig_us_per_macro_step"]
+        kind = "compiled" if "compiled" in kinds else "interpreted"
+        lim = kinds[kind]
         out += [
-            f"- the limit: the rig's models alone cost {lim:.1f} us per macro step, the "
-            f"compiled loop's run {now['cpu_us_per_step']:.1f} us: "
+            f"- the limit: the rig's models alone ({kind}) cost {lim:.1f} us per macro step, "
+            f"the compiled loop's run {now['cpu_us_per_step']:.1f} us: "
             f"{now['cpu_us_per_step'] / lim:.2f} times the models alone"
         ]
     return out
