@@ -103,6 +103,19 @@ def prepare(baseline: str) -> dict[str, Path]:
     return {"today": today / "fmus", "now": now, "null": WORK / "null", "src": today / "src"}
 
 
+def child_env(source: Path, **extra: str) -> dict:
+    """A child's environment: source first on PYTHONPATH, then the rest of this process's
+    PYTHONPATH (e.g. a Cython there: without it a child's FMU build would differ and
+    rebuild the FMUs interpreted), this checkout left out."""
+    rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    rest = [p for p in rest if Path(p).resolve() != ROOT]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(source), *rest]), **extra}
+
+
+def _fingerprint(folder: Path) -> dict:
+    return {p.name: p.stat().st_mtime_ns for p in folder.glob("*.fmu")}
+
+
 def rig(folders: dict, reps: int) -> dict:
     """The active rig's stepping loop in each configuration, interleaved."""
     configs = {
@@ -223,13 +236,16 @@ def paper(folders: dict, reps: int) -> dict:
     samples = collections.defaultdict(list)
     for _ in range(reps):
         for label, (source, fmu_dir, extra) in configs.items():
-            env = {**os.environ, "PYTHONPATH": str(source), **extra}
+            env = child_env(source, **extra)
+            before = _fingerprint(fmu_dir)
             with tempfile.TemporaryDirectory() as tmp:
                 args = ["paper", "--out", tmp, "--scenarios", str(ROOT / "scenarios")]
                 args += ["--fmu-dir", str(fmu_dir), "--no-plots"]
                 start = time.perf_counter()
                 proc = run([sys.executable, "-c", PAPER_IN_A_CHILD, *args], cwd=source, env=env)
                 wall = time.perf_counter() - start
+            if _fingerprint(fmu_dir) != before:  # its build differs: it measured a build
+                raise RuntimeError(f"{label}: the paper job rebuilt the FMUs in {fmu_dir}")
             cpu = float(
                 next(ln.split()[1] for ln in proc.stdout.splitlines() if ln[:6] == "cpu_s ")
             )
@@ -364,9 +380,7 @@ def profile(folders: dict, runs: int = 6, top: int = 16) -> dict:
         command = [spy, "record", "--native", "-r", "400", "-f", "raw", "-o", str(raw), "--"]
         command += [sys.executable, "-c", PROFILED, str(ACTIVE), str(folders["now"]), str(runs)]
         # (py-spy 0.4.2 may end with "No child process" after writing its samples)
-        subprocess.run(
-            command, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True
-        )
+        subprocess.run(command, cwd=ROOT, env=child_env(ROOT), capture_output=True)
         functions, files, total = collections.Counter(), collections.Counter(), 0
         for line in raw.read_text().splitlines():
             stack, _, count = line.rpartition(" ")
