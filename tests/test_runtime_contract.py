@@ -22,7 +22,7 @@ ATTRIBUTES = re.findall(r'X\("(\w+)", "', CONTRACT)
 
 def test_the_contract_lists_every_method_once():
     assert len(METHODS) > 20 and len({m[1] for m in METHODS}) == len(METHODS)
-    assert ATTRIBUTES == ["n_variables", "strings"]
+    assert ATTRIBUTES == ["n_variables", "real_table", "strings"]
     assert "runtime/contract.h" in (native.__doc__ or "")  # the Python half points to it
 
 
@@ -65,7 +65,9 @@ def test_a_runtime_binary_exports_only_the_fmi_functions_and_its_shared_state(fm
     ).stdout
     exported = {line.split()[-1] for line in listing.splitlines() if line.strip()}
     assert "pncw_runtime_shared" in exported and "fmi2DoStep" in exported
-    others = {s for s in exported if not s.startswith("fmi2") and s != "pncw_runtime_shared"}
+    others = {
+        s for s in exported if not s.startswith(("fmi2", "fmi3")) and s != "pncw_runtime_shared"
+    }
     assert not others, sorted(others)
     headers = subprocess.run(
         ["objdump", "-p", str(binary)], capture_output=True, text=True, check=True

@@ -35,9 +35,12 @@ RUNTIME = Path(__file__).resolve().parent / "runtime"
 #: the runtime's C, in rooms (runtime/contract.h: the contract with fmu/native.py)
 C_SOURCES = (
     "fmi2_api.c",
+    "fmi3_api.c",
     "slave_bridge.c",
     "interpreter.c",
     "platform_posix.c",
+    "interpreter_win32.c",
+    "platform_win32.c",
     "bundled.c",
     "keys_shim.c",
     "contract.h",
@@ -47,6 +50,9 @@ C_SOURCES = (
     "python_api.h",
     "glibc_compat.h",
 )
+#: the sources of one platform's runtime only (the other .c files serve both)
+WIN32_SOURCES = ("interpreter_win32.c", "platform_win32.c")
+POSIX_SOURCES = ("interpreter.c", "platform_posix.c", "bundled.c", "keys_shim.c")
 #: the bundled interpreter's pthread keys handed to the host's libc (its own small library,
 #: first in the interpreter's namespace): its source and its name in resources/python
 KEYS_SHIM = "keys_shim.c"
@@ -68,10 +74,22 @@ def compiler() -> str | None:
     return shutil.which("cc") or shutil.which("gcc")
 
 
+def win64_compiler() -> str | None:
+    """mingw-w64's cross compiler for win64 (Debian: gcc-mingw-w64-x86-64), or None."""
+    return shutil.which(WIN64_COMPILER)
+
+
+def win64_problem() -> str | None:
+    """Why the runtime cannot be compiled for win64 here (one line), or None."""
+    if win64_compiler() is None:
+        return f"no mingw-w64 cross compiler ({WIN64_COMPILER}) found"
+    return None
+
+
 def fmi_headers() -> Path:
     import fmpy
 
-    return Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 headers fmpy ships
+    return Path(fmpy.__file__).parent / "c-code"  # the FMI 2.0 and 3.0 headers fmpy ships
 
 
 FACTS = r"""
@@ -281,12 +299,12 @@ def runtime_binary() -> bytes:
         str(fmi_headers()),
         "-I",
         str(RUNTIME),
-        "-fvisibility=hidden",  # exported: fmi2* and pncw_runtime_shared only
+        "-fvisibility=hidden",  # exported: fmi2*, fmi3* and pncw_runtime_shared only
         f"-Wl,-soname,{SONAME}",
         *(
             str(RUNTIME / name)
             for name in C_SOURCES
-            if name.endswith(".c") and name not in ("bundled.c", KEYS_SHIM)
+            if name.endswith(".c") and name not in ("bundled.c", KEYS_SHIM, *WIN32_SOURCES)
         ),
     ]
     headers = python_headers()
@@ -300,6 +318,56 @@ def runtime_binary() -> bytes:
     return _compiled("the native runtime", "runtime.so", arguments)
 
 
+#: the mingw-w64 cross compiler of the win64 runtime
+WIN64_COMPILER = "x86_64-w64-mingw32-gcc"
+
+
+def win64_runtime_command(cc: str, target: Path) -> list[str]:
+    """The command that cross-compiles the runtime into the win64 DLL at target: the fmi2*
+    functions exported (fmi2Functions.h's dllexport), only system DLLs imported (libgcc and
+    winpthreads linked statically), Windows 10 API, stripped, neither a link time stamp nor
+    an image base derived from the path (the bytes depend on the sources only)."""
+    sources = [
+        str(RUNTIME / name)
+        for name in C_SOURCES
+        if name.endswith(".c") and name not in POSIX_SOURCES
+    ]
+    return [
+        cc,
+        *("-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"),
+        "-shared",
+        "-D_WIN32_WINNT=0x0A00",
+        "-I",
+        str(fmi_headers()),
+        "-I",
+        str(RUNTIME),
+        *sources,
+        "-static-libgcc",
+        "-static",
+        "-lpthread",
+        "-Wl,--no-insert-timestamp",
+        "-Wl,--disable-auto-image-base",  # else a base from the output path's hash
+        "-s",
+        "-o",
+        str(target),
+    ]
+
+
+@cache
+def win64_runtime_binary() -> bytes:
+    """The runtime cross-compiled for win64 (binaries/win64/<modelIdentifier>.dll), once per
+    process; RuntimeError when the cross compiler is missing or fails."""
+    cc = shutil.which(WIN64_COMPILER)
+    if cc is None:
+        raise RuntimeError(f"no mingw-w64 cross compiler ({WIN64_COMPILER}) found")
+    with tempfile.TemporaryDirectory(prefix="pncw_cc_") as tmp:
+        target = Path(tmp) / "runtime.dll"
+        proc = subprocess.run(win64_runtime_command(cc, target), capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the win64 runtime failed: {proc.stderr[-2000:]}")
+        return target.read_bytes()
+
+
 @cache
 def keys_shim_binary() -> bytes:
     """The keys library (runtime/keys_shim.c) compiled for this machine (once per process)."""
@@ -310,6 +378,11 @@ def keys_shim_binary() -> bytes:
         "-Wl,-z,defs",
     ]
     return _compiled("the keys library", KEYS_LIBRARY, arguments)
+
+
+def win64_identity() -> bytes:
+    """What the win64 binary is made of, for the build's content hash: its sources."""
+    return b"\0".join((RUNTIME / n).read_bytes() for n in C_SOURCES if n not in POSIX_SOURCES)
 
 
 def _strip(path: Path) -> None:

@@ -38,7 +38,7 @@ from ..components.base import (
     Variable,
 )
 from ..params import PARAMETERS_BY_NAME, ParameterError, default_parameters
-from ..units import UNITS
+from ..units import DISPLAY_UNITS, UNITS
 from ..version import BUILD_INFO, __version__
 
 
@@ -252,6 +252,7 @@ class PncwSlave(Fmi2Slave):
         if not names or None in names:
             return None
         inputs, biggest = self._input_values, sys.float_info.max
+        allowed = SEQUENCE["set an input"]
         bounds = [
             (
                 -biggest if self._spec[n].minimum is None else self._spec[n].minimum,
@@ -261,6 +262,8 @@ class PncwSlave(Fmi2Slave):
         ]
 
         def write(values) -> None:
+            if self._mode not in allowed:
+                self._set_checked(vrs, values)  # refuses, naming the calling sequence
             for value, (lo, hi) in zip(values, bounds, strict=True):
                 if not lo <= value <= hi:  # out of range, infinite or NaN
                     self._set_checked(vrs, values)  # refuses, naming the input and its value
@@ -490,6 +493,12 @@ class PncwSlave(Fmi2Slave):
         if self._refused is not None:
             message, self._refused = self._refused, None
             return self._fail(f"doStep at t = {current_time!r} s refused: {message}")
+        return self.advance(steps)
+
+    def advance(self, steps: int) -> int:
+        """The communication step of ``steps`` ticks (> 0) from the FMU's time, once the
+        calling sequence and the clock allowed it (:meth:`step`, or the native runtime's C):
+        the fmi2Status, Discard for a step the model cannot complete (state rolled back)."""
         start, h = self._time, timing.seconds(steps)
         saved, outputs = self._model.get_state(), None
         try:
@@ -616,6 +625,9 @@ def _complete_model_description(root: Element, variables: tuple[Variable, ...]) 
         unit = SubElement(units, "Unit", name=name)
         if UNITS[name] is not None:
             SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+        for shown, factor, offset in DISPLAY_UNITS.get(name, ()):
+            scale = {"factor": repr(factor)} | ({"offset": repr(offset)} if offset else {})
+            SubElement(unit, "DisplayUnit", name=shown, **scale)
     children = list(root)
     position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
     root.insert(position, units)
@@ -626,6 +638,8 @@ def _complete_model_description(root: Element, variables: tuple[Variable, ...]) 
         typed = sv[0]
         if var.type == "Real":
             typed.set("unit", var.unit)
+            if var.unit in DISPLAY_UNITS:
+                typed.set("displayUnit", DISPLAY_UNITS[var.unit][0][0])
         if var.minimum is not None and var.type != "Boolean":
             typed.set("min", f"{var.minimum:.16g}")
         if var.maximum is not None and var.type != "Boolean":
