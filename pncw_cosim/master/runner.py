@@ -446,14 +446,15 @@ def run_scenario_object(
     return result
 
 
-#: what an FMU may carry for hosts without Python: this master is a Python host, so the FMU
-#: runtime uses the master's interpreter and the bundled one need not be unpacked (it is most
-#: of a native FMU's bytes)
-BUNDLED_PYTHON = "resources/python/"
+#: what an FMU may carry for hosts without Python (Linux's interpreter, Windows' beside it):
+#: this master is a Python host, so the FMU runtime uses the master's interpreter and the
+#: bundled ones need not be unpacked (they are most of a native FMU's bytes: unpacked for
+#: every run, the Windows one alone would cost a short run more than its steps)
+BUNDLED_PYTHON = ("resources/python/", "resources/python-win64/")
 
 
 def _extract(fmu: Path, folder: Path) -> str:
-    """Unpack an FMU into folder, its bundled interpreter left out; names and sizes checked
+    """Unpack an FMU into folder, its bundled interpreters left out; names and sizes checked
     and bounded (:mod:`pncw_cosim.fmu.archive`) before anything is written."""
     try:
         untrusted.extract(fmu, folder, lambda m: not m.startswith(BUNDLED_PYTHON))
