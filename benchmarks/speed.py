@@ -390,8 +390,8 @@ def profile(folders: dict, runs: int = 6, top: int = 16) -> dict:
                 continue  # set-up, initialisation, imports: outside the stepping loop
             n, frames = int(count), frames[inside[0] :]
             total += n
-            python = [f for f in frames if ".py:" in f]
-            function, where = _frame(python[-1] if python else frames[-1])
+            own = [f for f in frames if ".py:" in f or ".cpython-" in f]  # compiled modules
+            function, where = _frame(own[-1] if own else frames[-1])
             functions[f"{function} ({where})"] += n
             files[where] += n
     return {
@@ -406,6 +406,8 @@ def _frame(frame: str) -> tuple[str, str]:
     FMU cut away) or a C library's name."""
     function, _, where = frame.partition(" (")
     where = where.rstrip(")").rpartition(":")[0] if ".py:" in where else where.rstrip(")")
+    if ".cpython-" in where:  # a compiled module (Cython): no symbols, named by its file
+        return "(compiled)", f"{Path(where).name.partition('.cpython-')[0]} (compiled module)"
     parts = Path(where).parts
     for anchor in ("physics", "components", "fmu", "master"):
         if anchor in parts:
@@ -522,8 +524,9 @@ def render(results: dict) -> str:
         prof = results["profile"]
         lines += [
             f"Where the compiled loop's time goes now (py-spy --native, {prof['samples']} "
-            "samples inside the loop; the innermost Python function's own time, the "
-            "interpreter's C frames below it included), by file and by function:",
+            "samples inside the loop; the innermost Python function's or compiled module's "
+            "own time, the interpreter's C frames below it included), by file and by "
+            "function:",
             "",
             "```",
             *[f"{share * 100:5.1f} %  {name}" for name, share in prof["files"]],
