@@ -27,7 +27,20 @@ import pytest
 LEAK_PATTERNS = ("pncw-cosim*", "pncw-run*")
 
 REAL_TMP = Path(tempfile.gettempdir())
-REAL_CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "pncw-cosim"
+#: the worker processes of pytest-xdist inherit the first process's hermetic variables: the
+#: user's real cache is the one that process found, and the build cache (compiled runtimes and
+#: physics, most of a minute of compiling) is that process's, shared by the run's workers
+WORKER = os.environ.get("PYTEST_XDIST_WORKER")
+RUN_CACHE = os.environ.get("PNCW_TEST_RUN_CACHE") if WORKER else None
+REAL_CACHE = (
+    Path(
+        (WORKER and os.environ.get("PNCW_TEST_REAL_CACHE"))
+        or os.environ.get("XDG_CACHE_HOME")
+        or Path.home() / ".cache"
+    )
+    / "pncw-cosim"
+)
+os.environ["PNCW_TEST_REAL_CACHE"] = str(REAL_CACHE.parent)
 STARTED = time.time()
 # pytest's basetemp under the real temporary folder, as without this file (its numbered
 # folders and their clean-up stay as they are)
@@ -42,6 +55,10 @@ for variable, folder in (
     (SESSION / folder).mkdir()
     os.environ[variable] = str(SESSION / folder)
 tempfile.tempdir = str(SESSION / "tmp")
+if RUN_CACHE:
+    os.environ["XDG_CACHE_HOME"] = RUN_CACHE
+else:
+    os.environ["PNCW_TEST_RUN_CACHE"] = str(SESSION / "cache")
 
 from fmi_host import NAMES, build  # noqa: E402  (after the environment is set)
 from win64 import win64_hosts, windows_python, wine  # noqa: E402, F401  (fixtures)

@@ -276,19 +276,75 @@ def source_identity(bundle: Path | None = None) -> bytes:
 
 def _compiled(what: str, name: str, arguments: list[str]) -> bytes:
     """A shared object compiled with the system C compiler from arguments (sources, flags,
-    libraries), stripped: its bytes; RuntimeError naming ``what`` when it fails."""
+    libraries), stripped: its bytes (from the build cache when made before); RuntimeError
+    naming ``what`` when it fails."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc or gcc) found: build with --runtime pythonfmu")
-    with tempfile.TemporaryDirectory(prefix="pncw_cc_") as tmp:
-        target = Path(tmp) / name
-        common = ["-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"]
-        command = [cc, *common, "-shared", "-fPIC", *arguments, "-o", str(target)]
-        proc = subprocess.run(command, capture_output=True, text=True)
+    common = ["-O2", "-std=gnu11", "-Wall", "-Wextra", "-Wno-format-truncation"]
+
+    def command(target: Path) -> list[str]:
+        return [cc, *common, "-shared", "-fPIC", *arguments, "-o", str(target)]
+
+    def make(target: Path) -> None:
+        proc = subprocess.run(command(target), capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {what} failed: {proc.stderr[-2000:]}")
         _strip(target)
-        return target.read_bytes()
+
+    return cached_binary(name, command(Path(name)), make)
+
+
+@cache
+def compiler_identity(cc: str) -> str:
+    """What a compiler says of its version (part of a compiled binary's cache key)."""
+    return subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.strip()
+
+
+def cached_binary(name: str, command: list[str], make) -> bytes:
+    """The bytes make(target) compiles with command, from the build cache (the private
+    folder cache_folder("native")) where the same command, compiler and runtime sources made
+    them before, else compiled now and kept there. An entry is named by the digest of what
+    made it and of its own bytes, which are checked when read: a damaged or truncated entry is
+    compiled again, never used. Each FMU build runs in a process of its own: without the
+    cache every build would compile the runtimes anew (seconds each)."""
+    from .trust import UntrustedFolder, cache_folder  # (trust imports POSIX-only modules)
+
+    key = hashlib.sha256()
+    for part in (*command, compiler_identity(command[0]), _runtime_sources_digest()):
+        key.update(part.encode() + b"\0")
+    stem = f"{name}-{key.hexdigest()[:32]}"
+    try:
+        folder = cache_folder("native")
+    except (OSError, UntrustedFolder):
+        folder = None  # no usable cache: compile in a temporary folder only
+    if folder is not None:
+        for entry in folder.glob(f"{stem}-*"):
+            data = entry.read_bytes() if entry.is_file() and not entry.is_symlink() else b""
+            if entry.name == f"{stem}-{hashlib.sha256(data).hexdigest()[:32]}":
+                return data
+    with tempfile.TemporaryDirectory(prefix="pncw_cc_") as tmp:
+        target = Path(tmp) / name
+        make(target)
+        data = target.read_bytes()
+    if folder is not None:  # written whole under a name of its own, then renamed
+        kept = folder / f"{stem}-{hashlib.sha256(data).hexdigest()[:32]}"
+        partial = folder / f".{kept.name}.{os.getpid()}.partial"
+        partial.write_bytes(data)
+        os.replace(partial, kept)
+    return data
+
+
+@cache
+def _runtime_sources_digest() -> str:
+    """SHA-256 of the runtime's C and the FMI headers it includes."""
+    digest = hashlib.sha256()
+    files = sorted(RUNTIME.glob("*.[ch]")) + sorted(fmi_headers().glob("*.h"))
+    headers = python_headers()  # the bundled CPython's, which bundled.c is compiled against
+    files += [headers / "patchlevel.h"] if headers and (headers / "patchlevel.h").is_file() else []
+    for path in files:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
 
 
 @cache
@@ -360,12 +416,13 @@ def win64_runtime_binary() -> bytes:
     cc = shutil.which(WIN64_COMPILER)
     if cc is None:
         raise RuntimeError(f"no mingw-w64 cross compiler ({WIN64_COMPILER}) found")
-    with tempfile.TemporaryDirectory(prefix="pncw_cc_") as tmp:
-        target = Path(tmp) / "runtime.dll"
+
+    def make(target: Path) -> None:
         proc = subprocess.run(win64_runtime_command(cc, target), capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the win64 runtime failed: {proc.stderr[-2000:]}")
-        return target.read_bytes()
+
+    return cached_binary("runtime.dll", win64_runtime_command(cc, Path("runtime.dll")), make)
 
 
 @cache
