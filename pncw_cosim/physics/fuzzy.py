@@ -62,7 +62,7 @@ def firing(e: float, de: float) -> list[float]:
     return out
 
 
-def breakpoints(w: list[float]) -> list[float]:
+def breakpoints(w: Sequence[float]) -> list[float]:
     """Sorted points of [-1, 1] where the aggregated output set for the label strengths w
     can bend: the fired labels' vertices and clipping corners, and the crossings of
     neighbouring clipped triangles (the two edges meet, or an edge meets the other's
@@ -77,10 +77,10 @@ def breakpoints(w: list[float]) -> list[float]:
             points.update(
                 (c + HALF_WIDTH / 2.0, c + (1.0 - w[k + 1]) * HALF_WIDTH, c + HALF_WIDTH - slack)
             )
-    return sorted(y for y in points if -1.0 <= y <= 1.0)
+    return sorted([y for y in points if -1.0 <= y <= 1.0])
 
 
-def aggregated(y: float, fired: list[tuple[float, float]]) -> float:
+def aggregated(y: float, fired: Sequence[tuple[float, float]]) -> float:
     """The aggregated output set at y: max over the fired labels (centre, strength) of
     min(strength, the label's triangle at y), 0 where none reaches."""
     best = 0.0
