@@ -174,6 +174,8 @@ def servo_force(
     gains: ServoGains,
 ) -> float:
     """Motor force F_m [N] commanded by the position servo, within +-F_max."""
-    g = gains
-    force = g.M * a_ref + g.beta * v_ref + g.F_bal + g.K_p * (z_ref - z) + g.K_d * (v_ref - z_dot)
-    return -g.F_max if force < -g.F_max else (g.F_max if force > g.F_max else force)
+    # the gains read into locals once (C doubles where drive.pxd compiles this)
+    M, beta, F_bal, K_p, K_d = gains.M, gains.beta, gains.F_bal, gains.K_p, gains.K_d
+    F_max = gains.F_max
+    force = M * a_ref + beta * v_ref + F_bal + K_p * (z_ref - z) + K_d * (v_ref - z_dot)
+    return -F_max if force < -F_max else (F_max if force > F_max else force)
