@@ -62,17 +62,28 @@ class SampledTrajectory:
 
     def on_segment(self, i: int, time: float) -> tuple[float, float, float]:
         """(z, v, a) of the cubic of segment [t_i, t_i+1] at time (also at its ends)."""
-        t, z, m = self.t, self.z, self.curvature
-        h = t[i + 1] - t[i]
-        a, b = (t[i + 1] - time) / h, (time - t[i]) / h
-        position = (
-            a * z[i]
-            + b * z[i + 1]
-            + ((a * a * a - a) * m[i] + (b * b * b - b) * m[i + 1]) * h * h / 6
+        i1 = i + 1
+        return _on_cubic(
+            self.t[i],
+            self.t[i1],
+            self.z[i],
+            self.z[i1],
+            self.curvature[i],
+            self.curvature[i1],
+            time,
         )
-        slope = (z[i + 1] - z[i]) / h
-        velocity = slope + ((1 - 3 * a * a) * m[i] + (3 * b * b - 1) * m[i + 1]) * h / 6
-        return position, velocity, a * m[i] + b * m[i + 1]
+
+
+def _on_cubic(
+    t0: float, t1: float, z0: float, z1: float, m0: float, m1: float, time: float
+) -> tuple[float, float, float]:
+    """(z, v, a) at time of the cubic through (t0, z0) and (t1, z1) with curvatures m0, m1."""
+    h = t1 - t0
+    a, b = (t1 - time) / h, (time - t0) / h
+    position = a * z0 + b * z1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6
+    slope = (z1 - z0) / h
+    velocity = slope + ((1 - 3 * a * a) * m0 + (3 * b * b - 1) * m1) * h / 6
+    return position, velocity, a * m0 + b * m1
 
 
 def sampled_trajectory(t: Sequence[float], z: Sequence[float]) -> SampledTrajectory:
