@@ -31,7 +31,8 @@ pytestmark = pytest.mark.skipif(
 )
 RUNNER = Path(__file__).resolve().parent / "compiled_runner.py"
 #: of the paper's ten runs, both methods at the calibration velocity: the active rig runs every
-#: compiled module (the plant's and the valve's), the conventional one the plant alone
+#: compiled module (the plant's, the valve's, the controller's and the drive's), the conventional
+#: one the plant's and the drive's
 PAPER_RUNS = [f"{method}:{max(SETTING_VELOCITIES)}" for method in ("conventional", "active")]
 PYTHON_312 = Path(os.environ.get("PYENV_ROOT") or "/root/.pyenv") / "versions/3.12.1/bin/python3"
 
