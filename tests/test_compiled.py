@@ -192,3 +192,43 @@ def test_the_bundled_interpreter_runs_the_compiled_plant_bit_identically(
         written[kind] = out_csv.read_bytes()
     assert written["compiled"] == written["interpreted"]
     assert written["compiled"].count(b"\n") == 601
+
+
+FUNCTIONS = """
+import math, random, struct, sys
+sys.path.insert(0, sys.argv[2])
+from compiled_physics import PRIVATE, compiled_library
+from pathlib import Path
+print(compiled_library(Path(sys.argv[1])))
+from importlib import import_module
+def results(package):
+    fuzzy = import_module(package + ".physics.fuzzy").FuzzyInference()
+    quantise = import_module(package + ".physics.controller").quantise
+    rng = random.Random(1)
+    edges = [k / 6.0 for k in range(-7, 8)]  # the labels' peaks, feet and outside
+    args = [(rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)) for _ in range(20000)]
+    args += [(a, b) for a in edges for b in edges]
+    values = [fuzzy(e, de) for e, de in args]
+    values += [quantise(x, 1.0) for x in (0.5, 1.5, 2.5, -0.5, -2.5, 1e300, -0.4)]
+    failures = []
+    for x in (math.inf, math.nan):
+        try:
+            quantise(x, 1.0)
+        except (OverflowError, ValueError) as error:
+            failures.append(type(error).__name__)
+    return struct.pack(f"{len(values)}d", *values).hex(), failures
+compiled, interpreted = results(PRIVATE), results("pncw_cosim")
+print(compiled == interpreted, interpreted[1])
+"""
+
+
+def test_the_compiled_fuzzy_inference_and_quantiser_are_the_interpreted_ones(tmp_path):
+    """Bit for bit over 20 000 random inputs and the labels' corners; quantise keeps Python's
+    round (half to even; OverflowError and ValueError for inf and nan)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    command = [sys.executable, "-c", FUNCTIONS, str(tmp_path), str(ROOT / "benchmarks")]
+    proc = subprocess.run(command, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    loaded, compared = proc.stdout.splitlines()
+    assert loaded.startswith(f"runs its compiled physics ({len(compiled.modules())} modules")
+    assert compared == "True ['OverflowError', 'ValueError']"
