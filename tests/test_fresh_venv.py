@@ -4,6 +4,7 @@ need nothing of the host's Python but the interpreter."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -38,7 +39,12 @@ CHECK = textwrap.dedent("""
 
 
 def run(python, *args, **kw):
-    return subprocess.run([str(python), *args], capture_output=True, text=True, timeout=600, **kw)
+    """The fresh interpreter without the checkout on its path (nor the metadata a wheel's
+    build leaves there)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return subprocess.run(
+        [str(python), *args], capture_output=True, text=True, timeout=600, env=env, **kw
+    )
 
 
 @pytest.fixture(scope="module")

@@ -202,7 +202,7 @@ def source_hash(
         digest.update(f"fmi {fmi}".encode() + b"\0" + MODEL_DESCRIPTION3.read_bytes() + b"\0")
     if runtime == "native":
         digest.update(native_build.source_identity(bundle) + b"\0")
-        digest.update(compiled.identity() + b"\0")
+        digest.update(compiled.identity(bundle) + b"\0")
         platforms = platforms or default_platforms()
         digest.update(",".join(platforms).encode() + b"\0")
         if "win64" in platforms:

@@ -90,12 +90,13 @@ def _compiler_identity(cc: str) -> str:
     return proc.stdout.strip()
 
 
-def digest() -> str:
-    """SHA-256 of everything the compiled modules are made of (names their cache folder)."""
+def digest(bundle: Path | None = None) -> str:
+    """SHA-256 of everything the compiled modules are made of (names their cache folder), for
+    the bundled interpreter at ``bundle`` (None: the build's; native_build.bundled_python)."""
     parts = [PLACEHOLDER, ABI, *CFLAGS, *CYTHON_OPTIONS, str(_cython_version())]
     cc = native_build.compiler()
     parts.append(_compiler_identity(cc) if cc else "no compiler")
-    python = native_build.bundled_python()
+    python = native_build.bundled_python(bundle)
     parts.append(python.version_text if python is not None else "no python")
     for name in modules():
         for suffix in (".py", ".pxd"):
@@ -104,10 +105,11 @@ def digest() -> str:
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
 
-def identity() -> bytes:
-    """What the compiled modules add to an FMU's content hash."""
+def identity(bundle: Path | None = None) -> bytes:
+    """What the compiled modules add to the content hash of an FMU bundling the interpreter
+    at ``bundle`` (None: the build's)."""
     problem = unavailable()
-    return f"interpreted: {problem}".encode() if problem else f"compiled {digest()}".encode()
+    return f"interpreted: {problem}".encode() if problem else f"compiled {digest(bundle)}".encode()
 
 
 def compiled_modules() -> dict[str, bytes]:

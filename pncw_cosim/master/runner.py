@@ -85,7 +85,9 @@ class RunError(RuntimeError):
     def __init__(self, instance: str, time: float, what: str, messages: list[str], result=None):
         self.instance, self.time, self.messages, self.result = instance, time, messages, result
         self.what = what
-        tail = (" FMU log: " + " | ".join(messages[-3:])) if messages else ""
+        # the FMU's last words on the failure: its start lines ([OK]) are not among them
+        said = [m for m in messages if not m.startswith("[OK]")] or messages
+        tail = (" FMU log: " + " | ".join(said[-3:])) if messages else ""
         super().__init__(f"instance '{instance}' at t = {time:.6g} s: {what}{tail}")
 
 
