@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .files import place_argument
 from .fmu.build import add_build_arguments
-from .master.scenario import ScenarioError, available_names
+from .master.scenario import SCHEMA, ScenarioError, available_names
 from .master.schema import shown
 from .params import (
     PARAMETERS_BY_NAME,
@@ -98,6 +98,15 @@ def _scenario_overrides(items: list[str]) -> dict[str, float | str]:
                 None,
                 f"{item!r} is not instance.parameter=VALUE "
                 "(e.g. plant.A_t=1.4e-5 or motion.v_max=0.3)",
+            )
+        if key in SCHEMA.keys:  # fmi, base_step, stop_time, ...: not a parameter
+            raise ScenarioError(
+                "--set",
+                None,
+                None,
+                f"{shown(item)}: {shown(key)} is a key of the scenario file, set there "
+                "(e.g. fmi = 3 at its top); --set takes instance.parameter=VALUE "
+                "or motion.name=VALUE",
             )
         overrides[key] = text if value is None else value
     return overrides
@@ -585,6 +594,7 @@ def _run_command(args) -> int:
         _stderr(f"pncw-cosim: {_signal_name(STOP.signal)} while starting; nothing done")
         return 128 + STOP.signal
     try:
+        _check_loop_variable()
         args.handler(args)
     except Interrupted as exc:
         _stderr(f"pncw-cosim: {_interrupted_text(exc, args)}")
@@ -595,7 +605,8 @@ def _run_command(args) -> int:
             kept = f"; what had finished is in {out}/" if out and Path(out).exists() else ""
             _stderr(f"pncw-cosim: {_signal_name(STOP.signal)}{kept}")
             return 128 + STOP.signal
-        if isinstance(exc, (ParameterError, ScenarioError, SetupError, OSError, TwinInputError)):
+        bad_input = (ParameterError, ScenarioError, SetupError, OSError, TwinInputError, _LoopError)
+        if isinstance(exc, bad_input):
             _stderr(f"pncw-cosim: error: {exc}")
             return 2
         if isinstance(exc, (RunError, RuntimeError)):  # SweepError too
@@ -603,6 +614,20 @@ def _run_command(args) -> int:
             return 1
         raise
     return 0
+
+
+def _check_loop_variable() -> None:
+    """$PNCW_COSIM_LOOP checked before any work: one line naming it (ParameterError: exit 2)."""
+    from .master.stepping import choice
+
+    try:
+        choice()
+    except ValueError as exc:
+        raise _LoopError(str(exc)) from None
+
+
+class _LoopError(ValueError):
+    """A bad $PNCW_COSIM_LOOP: its message is the whole line."""
 
 
 def _signal_name(signum: int) -> str:

@@ -182,24 +182,28 @@ def export_ssp(path, out, *, fmu_dir=None, overrides=None, build=True, progress=
 
 
 def _stepping(progress, stop: float):
-    """The stepping loop's progress(k, n) as text for progress(text), twice a second."""
+    """The stepping loop's progress(k, n) as text for progress(text), twice a second; the
+    speed counts from the first call (stepping only, not the set-up), "…" until known."""
     if progress is None:
         return None
-    started = time.perf_counter()
-    last = [started]
+    first: list = []  # (time, k) of the first call: the loop has started
+    last = [0.0]
 
     def report(k: int, n: int) -> None:
         now = time.perf_counter()
+        if not first:
+            first.append((now, k))
+            last[0] = now
         if now - last[0] < 0.5 and k < n:
             return
         last[0] = now
-        simulated, wall = stop * k / n, now - started
-        rate = simulated / wall if wall > 0 else 0.0
-        left = (stop - simulated) / rate if rate > 0 else float("inf")
-        progress(
-            f"t = {simulated:.2f} s of {stop:.2f} s ({100 * k / n:.0f} %), "
-            f"{rate:.1f}x real time, {left:.1f} s left"
-        )
+        simulated = stop * k / n
+        wall, stepped = now - first[0][0], stop * (k - first[0][1]) / n
+        speed = "…x real time, … s left"
+        if wall > 0 and stepped > 0:
+            rate = stepped / wall
+            speed = f"{rate:.1f}x real time, {(stop - simulated) / rate:.1f} s left"
+        progress(f"t = {simulated:.2f} s of {stop:.2f} s ({100 * k / n:.0f} %), {speed}")
 
     return report
 

@@ -150,8 +150,15 @@ def _summary(result, reason: str | None, overrides: dict | None) -> dict:
         "identity": run_identity(result.scenario),
         "stop_time_s": float(result.t[-1]),
         **({} if result.metrics is None else {"strokes": result.metrics}),  # None: no strokes
+        **({"stepping": _stepping(result.timing)} if "loop" in result.timing else {}),
         **result.extra,
     }
+
+
+def _stepping(timing: dict) -> dict:
+    """Which loop stepped the run and the FMI version(s) of its instances (no times: the
+    summary of a run is the same for the same run)."""
+    return {key: timing[key] for key in ("loop", "fmi") if key in timing}
 
 
 def _target(result, out: Path) -> Path | None:

@@ -21,6 +21,7 @@ import math
 import os
 import shutil
 import signal
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -423,6 +424,7 @@ def run_scenario_object(
             "loop_cpu_s": time.process_time() - loop_cpu,  # the process's, FMUs included
             "macro_steps": n,
             "loop": "python" if compiled is None else "compiled",
+            "fmi": sorted({2 if hasattr(s, "c_calls") else 3 for s in order}),
         }
     except FMICallException as exc:
         raise _fail(result, recording, k, columns, current, h, str(exc), logs) from None
@@ -467,7 +469,14 @@ def _compiled_loop(wanted, source, order, recording, n: int, h: float, coupling:
     """The compiled loop of a run (module stepping), or None: the Python loop was asked
     for, a source paces the run, an instance is not an FMI 2.0 one (no ``c_calls``: FMI 3.0
     instances step through module fmi3), or it is not built."""
-    if wanted != "compiled" or source is not None or any(not hasattr(s, "c_calls") for s in order):
+    if wanted != "compiled" or source is not None:
+        return None
+    if any(not hasattr(s, "c_calls") for s in order):
+        if os.environ.get(stepping.VARIABLE, "").strip().lower() == "compiled":
+            sys.stderr.write(
+                f"pncw-cosim: {stepping.VARIABLE}=compiled: stepping in Python, the compiled "
+                "loop steps FMI 2.0 instances only and this run has FMI 3.0 ones\n"
+            )
         return None
     lib = stepping.library()
     if lib is None:

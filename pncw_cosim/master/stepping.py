@@ -85,13 +85,13 @@ class CLoop(ctypes.Structure):
 
 
 def choice(value: str | None = None) -> str:
-    """The loop asked for: value, else $PNCW_COSIM_LOOP, else "compiled"; ValueError with
-    one line for anything else."""
+    """The loop asked for: value, else $PNCW_COSIM_LOOP, else "compiled" (in any case);
+    ValueError with one line for anything else."""
     asked = value if value is not None else os.environ.get(VARIABLE) or CHOICES[0]
-    if asked not in CHOICES:
+    if asked.strip().lower() not in CHOICES:
         origin = "loop" if value is not None else VARIABLE
         raise ValueError(f"{origin} = {asked[:40]!r}: expected one of {', '.join(CHOICES)}")
-    return asked
+    return asked.strip().lower()
 
 
 def digest() -> str:
