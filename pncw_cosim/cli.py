@@ -438,8 +438,10 @@ def build_parser() -> argparse.ArgumentParser:
         "export-ssp",
         help="write a scenario as an SSP 1.0 archive",
         description="Write a scenario (with --set overrides) as an SSP 1.0 archive: "
-        "SystemStructure.ssd, the FMUs, one .ssv of parameters per instance, every FMU "
-        "at the base step. OMSimulator, libcosim, ecos, FMPy and 'pncw-cosim run' read it.",
+        "SystemStructure.ssd, the FMUs, and for each instance whose parameters the "
+        "scenario or --set changes a resources/<instance>.ssv of those (the others keep "
+        "their FMU's start values), every FMU at the base step. OMSimulator, libcosim, "
+        "ecos, FMPy and 'pncw-cosim run' read it.",
     )
     export.add_argument("scenario", type=Path, help="scenario file, or a shipped one's name")
     export.add_argument(
@@ -498,9 +500,10 @@ def build_parser() -> argparse.ArgumentParser:
     build = sub.add_parser(
         "build",
         help="build the FMUs",
-        description="Build the FMI 2.0 co-simulation FMUs: the native runtime (a C binary "
-        "and a bundled CPython, no Python needed on the host) wherever a C compiler is "
-        "found, else pythonfmu's binaries.",
+        description="Build the co-simulation FMUs, FMI 2.0 (or 3.0 with --fmi 3), for "
+        "linux64 and, where mingw-w64 and the Windows CPython are found, win64: the native "
+        "runtime (a C binary and a bundled CPython, no Python needed on the host) wherever "
+        "a C compiler is found, else pythonfmu's binaries.",
     )
     add_build_arguments(build)
     build.set_defaults(handler=cmd_build)

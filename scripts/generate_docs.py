@@ -46,11 +46,26 @@ def fmu_readme(name: str, table: str) -> str:
         "`in.csv` / `out.csv`: the library's reference result (1 ms steps); fmpy reproduces "
         "it with its output interval fixed at the FMU's 1 ms step (by default it doubles the "
         "interval while a run has more than 1000 points):\n\n"
-        "```python\nfrom fmpy import simulate_fmu\n\n"
-        f'simulate_fmu("{name}.fmu", stop_time={CASES[name][1]:g}, output_interval=1e-3'
-        f"{', input=signal' if _has_inputs(name) else ''})\n```\n\n"
+        f"```python\n{fmu_snippet(name)}```\n\n"
         f"## Interface\n\n{table}\n"
     )
+
+
+def fmu_snippet(name: str) -> str:
+    """Python that reproduces out.csv, run in this folder with the built FMU beside it."""
+    options, stop = CASES[name]
+    lines = ["from fmpy import simulate_fmu"]
+    if _has_inputs(name):
+        lines += ["from fmpy.util import read_csv", "", 'signal = read_csv("in.csv")']
+    else:
+        lines.append("")
+    call = f'simulate_fmu("{name}.fmu", stop_time={stop:g}, output_interval=1e-3'
+    if _has_inputs(name):
+        call += ", input=signal"
+    if options:
+        call += f",\n                      start_values={options!r}"
+    lines += [f"result = {call})", 'print(result["time"][-1], result.dtype.names)']
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:

@@ -477,8 +477,16 @@ def run_build(args: argparse.Namespace, log=print) -> int:
             "and need a Python host (--bundle-python PATH bundles a CPython 3.11)"
         )
     platforms = _platforms(getattr(args, "platforms", None), runtime, log)
+    physics = "interpreted physics"
     if runtime == "native" and not args.passthrough and compiled.unavailable():
         log(f"{compiled.unavailable()}: the FMUs carry their interpreted physics only")
+    elif runtime == "native" and not args.passthrough:
+        physics = "compiled and interpreted physics"
+    where = "+".join(platforms) if platforms else "pythonfmu's platforms"
+    log(
+        f"building {len(names)} FMI {FMI_VERSION_NAMES[fmi]} FMUs ({where}, {runtime} "
+        f"runtime, {physics}) into {out}: each takes some seconds"
+    )
     for name in names:
         log(f"built {build_into(name, out, args.passthrough, runtime, platforms, fmi)}")
     return 0
@@ -653,7 +661,11 @@ def ensure_built(dest: Path, names, log=print, fmi: int = 2) -> dict[str, Path]:
         if foreign:
             _warn_foreign(dest, foreign, log)
         for (passthrough, runtime, bundle, platforms), stale in builds.items():
-            log(f"building {', '.join(stale)} into {dest} (missing or built from other sources)")
+            version = "" if fmi == 2 else f" as FMI {FMI_VERSION_NAMES[fmi]} FMUs"
+            log(
+                f"building {', '.join(stale)}{version} into {dest} "
+                "(missing or built from other sources)"
+            )
             _build_in_fresh_process(dest, stale, passthrough, runtime, bundle, platforms, fmi)
     return paths
 
