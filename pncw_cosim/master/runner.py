@@ -473,15 +473,21 @@ def _compiled_loop(wanted, source, order, recording, n: int, h: float, coupling:
         return None
     if any(not hasattr(s, "c_calls") for s in order):
         if os.environ.get(stepping.VARIABLE, "").strip().lower() == "compiled":
-            sys.stderr.write(
-                f"pncw-cosim: {stepping.VARIABLE}=compiled: stepping in Python, the compiled "
-                "loop steps FMI 2.0 instances only and this run has FMI 3.0 ones\n"
-            )
+            _say_python_loop_for_fmi3()
         return None
     lib = stepping.library()
     if lib is None:
         return None
     return stepping.CompiledLoop(lib, order, recording, n, h, coupling == "jacobi", STOP.flag)
+
+
+@functools.cache
+def _say_python_loop_for_fmi3() -> None:
+    """Once per process: the compiled loop was asked for, FMI 3.0 instances step in Python."""
+    sys.stderr.write(
+        f"pncw-cosim: {stepping.VARIABLE}=compiled: stepping in Python, the compiled loop "
+        "steps FMI 2.0 instances only and this run has FMI 3.0 ones\n"
+    )
 
 
 def _raise_compiled_failure(compiled, code: int, t: float) -> None:
