@@ -234,18 +234,27 @@ int pncw_folder_usable(const char *folder, char *why, size_t why_size) {
     return 1;
 }
 
-/* When the process pid was created (100 ns units since 1601), 0 when there is no such
- * process, or it has ended. */
+/* A process handle's creation time (100 ns units since 1601); 0 when unknown. */
+static unsigned long long handle_creation_time(HANDLE process) {
+    FILETIME created, exited, kernel, user;
+    if (!GetProcessTimes(process, &created, &exited, &kernel, &user)) return 0;
+    unsigned long long time =
+        ((unsigned long long)created.dwHighDateTime << 32) | created.dwLowDateTime;
+    return time > 1 ? time : 0; /* 0 and 1 mean "dead" and "alive, unknown" below */
+}
+
+/* When the process pid was created, 0 when there is no such process or it has ended, 1
+ * when it may be alive but its time is unknown. Only OpenProcess's "no such process"
+ * (ERROR_INVALID_PARAMETER) counts as dead: any other failure may hide a live owner. */
 static unsigned long long creation_time(DWORD pid) {
     HANDLE process = OpenProcess(PROCESS_QUERY_LIMITED_INFORMATION, FALSE, pid);
-    if (!process) return GetLastError() == ERROR_ACCESS_DENIED ? 1 : 0; /* 1: alive, unknown */
-    FILETIME created, exited, kernel, user;
+    if (!process) return GetLastError() == ERROR_INVALID_PARAMETER ? 0 : 1;
     DWORD code = 0;
     unsigned long long result = 1;
     if (GetExitCodeProcess(process, &code) && code != STILL_ACTIVE)
         result = 0; /* ended: its handle merely kept by someone */
-    else if (GetProcessTimes(process, &created, &exited, &kernel, &user))
-        result = ((unsigned long long)created.dwHighDateTime << 32) | created.dwLowDateTime;
+    else if ((result = handle_creation_time(process)) == 0)
+        result = 1;
     CloseHandle(process);
     return result;
 }
@@ -258,8 +267,12 @@ static int join(const wchar_t *folder, const wchar_t *name, wchar_t *out) {
 static int write_mark(const wchar_t *folder) {
     wchar_t path[WIDE_MAX];
     char mark[64];
-    DWORD pid = GetCurrentProcessId();
-    int n = snprintf(mark, sizeof mark, "%lu %llu", (unsigned long)pid, creation_time(pid));
+    unsigned long pid = (unsigned long)GetCurrentProcessId();
+    unsigned long long created = handle_creation_time(GetCurrentProcess());
+    /* without its creation time the mark is not a sound one: the folder is never reclaimed
+     * (it still says that the folder is a private copy, for interpreter_win32.c) */
+    int n = created ? snprintf(mark, sizeof mark, "%lu %llu", pid, created)
+                    : snprintf(mark, sizeof mark, "%lu unknown", pid);
     if (!join(folder, OWNER_FILE, path)) return 0;
     HANDLE file =
         CreateFileW(path, GENERIC_WRITE, 0, NULL, CREATE_NEW, FILE_ATTRIBUTE_NORMAL, NULL);
@@ -332,7 +345,7 @@ static DWORD marked_owner(const wchar_t *folder, unsigned long long *created) {
     }
     mark[got] = '\0';
     unsigned long pid = 0;
-    return sscanf(mark, "%lu %llu", &pid, created) == 2 ? (DWORD)pid : 0;
+    return sscanf(mark, "%lu %llu", &pid, created) == 2 && *created > 1 ? (DWORD)pid : 0;
 }
 
 static int copy_tree(const wchar_t *from, const wchar_t *to);
