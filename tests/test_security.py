@@ -456,3 +456,24 @@ def test_a_member_name_that_could_leave_the_folder_is_refused(name):
 @pytest.mark.parametrize("name", ["modelDescription.xml", "resources/a b.csv", "binaries/", "./x"])
 def test_a_plain_member_name_is_accepted(name):
     assert untrusted.checked_name(name) == name
+
+
+def test_a_windows_junction_is_refused(tmp_path, monkeypatch):
+    """A directory junction carries no S_IFLNK (CPython >= 3.8) but the reparse-point
+    attribute: refused as a link is, also where files have no POSIX owner."""
+    real = os.lstat(tmp_path)
+
+    class Plain:
+        st_mode = real.st_mode  # a directory, no S_IFLNK
+        st_file_attributes = stat.FILE_ATTRIBUTE_DIRECTORY
+
+    class Junction(Plain):
+        st_file_attributes = stat.FILE_ATTRIBUTE_REPARSE_POINT | stat.FILE_ATTRIBUTE_DIRECTORY
+
+    monkeypatch.setattr(trust, "POSIX_OWNERS", False)
+    monkeypatch.setattr(trust.os, "lstat", lambda path: Plain())
+    assert trust.privacy_problem(tmp_path) is None
+    monkeypatch.setattr(trust.os, "lstat", lambda path: Junction())
+    assert trust.privacy_problem(tmp_path).startswith("it is a reparse point")
+    monkeypatch.setattr(trust, "POSIX_OWNERS", True)
+    assert trust.privacy_problem(tmp_path).startswith("it is a reparse point")

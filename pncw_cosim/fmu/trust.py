@@ -28,7 +28,8 @@ from ..files import process_alive
 
 MANIFEST = ".pncw-cosim-manifest.json"
 #: files have a POSIX owner and mode bits (not on Windows, where ACLs say who may write: there
-#: only links are refused, and a user's profile folders are private to the user by default)
+#: only links and reparse points are refused, and a user's profile folders are private to the
+#: user by default)
 POSIX_OWNERS = hasattr(os, "getuid")
 CHUNK = 1 << 20  # bytes read at a time when hashing
 
@@ -54,6 +55,8 @@ def privacy_problem(path: Path, owners: tuple[int, ...] | None = None) -> str | 
         return "it does not exist"
     if stat.S_ISLNK(info.st_mode):
         return "it is a symbolic link"
+    if _reparse_point(path, info):
+        return "it is a reparse point (a junction or another link Windows follows)"
     if not POSIX_OWNERS:
         return None
     if info.st_uid not in (owners or (os.getuid(),)):
@@ -62,6 +65,15 @@ def privacy_problem(path: Path, owners: tuple[int, ...] | None = None) -> str | 
     if info.st_mode & others:
         return f"it is writable by others (mode {stat.S_IMODE(info.st_mode):04o})"
     return None
+
+
+def _reparse_point(path: Path, info: os.stat_result) -> bool:
+    """Whether path is a Windows reparse point: a directory junction has no S_IFLNK."""
+    attributes = getattr(info, "st_file_attributes", 0)
+    if attributes & stat.FILE_ATTRIBUTE_REPARSE_POINT:
+        return True
+    isjunction = getattr(os.path, "isjunction", None)  # Python >= 3.12
+    return bool(isjunction and isjunction(path))
 
 
 def _own_group(gid: int) -> bool:
