@@ -298,3 +298,21 @@ def test_two_platform_archive_is_reproducible(embed, fmus, tmp_path):
     assert _foreign_imports(interpreter, carried) == {}
     assert _imports(folder / "binaries" / "win64" / f"{NAME}.dll") <= SYSTEM_DLLS
     assert len(data) <= 12e6
+
+
+def test_a_shared_windows_downloads_folder_is_refused(tmp_path, monkeypatch):
+    """The wheels the wine tests run come from $PNCW_WINDOWS_DOWNLOADS only when it is a
+    private folder of this user; a folder others can write to fails in one line."""
+    import win64
+
+    shared = tmp_path / "downloads"
+    shared.mkdir(mode=0o700)
+    monkeypatch.setenv(win64.CACHE_VARIABLE, str(shared))
+    assert win64._downloads_folder() == shared
+    shared.chmod(0o777)
+    with pytest.raises(pytest.fail.Exception) as caught:
+        win64._downloads_folder()
+    message = str(caught.value)
+    assert message.startswith(f"{win64.CACHE_VARIABLE}: {shared}: not a private folder")
+    assert "writable by others" in message and "\n" not in message
+    shared.chmod(0o700)
