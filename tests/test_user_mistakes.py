@@ -247,18 +247,28 @@ def test_a_cache_below_another_user_s_folder_is_refused(tmp_path, monkeypatch):
         cache_folder("fmus-x")
 
 
-def test_a_tmpdir_others_could_change_is_refused_before_any_work(tmp_path, fmu_dir):
+TMPDIR_COMMANDS = {
+    "run": ["run", "conventional", "--no-plots", "--fmu-dir", "{fmus}"],
+    "build": ["build", "CylinderTank"],
+    "sweep": ["sweep", "gain_map", "--fmu-dir", "{fmus}"],
+}
+
+
+@pytest.mark.parametrize("verb", TMPDIR_COMMANDS)
+def test_a_tmpdir_others_could_change_is_refused_before_any_work(verb, tmp_path):
     shared = tmp_path / "shared-tmp"
     shared.mkdir()
     shared.chmod(0o777)  # not sticky: another user could swap a scratch folder inside it
     env = {**ENV, "TMPDIR": str(shared)}
-    command = [sys.executable, "-m", "pncw_cosim", "run", "conventional", "--no-plots"]
-    command += ["--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "out")]
+    command = [sys.executable, "-m", "pncw_cosim"]
+    command += [a.format(fmus=tmp_path / "fmus") for a in TMPDIR_COMMANDS[verb]]
+    command += ["--out", str(tmp_path / "out")]
     proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 2, proc.stderr
     line = proc.stderr.strip()
     assert f"TMPDIR {shared}: the folder {shared} is writable by others" in line
     assert "\n" not in line and not list(shared.iterdir()) and not (tmp_path / "out").exists()
+    assert not (tmp_path / "fmus").exists()
 
 
 @pytest.mark.parametrize("option", ["--out", "--fmu-dir"])

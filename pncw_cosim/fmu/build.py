@@ -52,7 +52,15 @@ from .documentation import documentation_files, documentation_sources
 from .model_description3 import model_description3, terminals_and_icons
 from .platforms import FMI_VERSIONS as FMI_VERSION_NAMES
 from .platforms import binary_path, fmu_file_name
-from .trust import MANIFEST, Manifest, cache_root, in_cache, private_folder
+from .trust import (
+    MANIFEST,
+    Manifest,
+    cache_root,
+    in_cache,
+    private_folder,
+    scratch_folder,
+    temp_root,
+)
 
 LIBRARY = Path(__file__).resolve().parents[1]
 DEFAULT_DEST = Path("fmus")
@@ -292,7 +300,8 @@ def _model_description(
 ) -> bytes:
     """modelDescription.xml, from the FMU's slave class loaded from its own resources (FMI
     3.0: translated from the FMI 2.0 one)."""
-    with tempfile.TemporaryDirectory(prefix=f"pncw_{name}_") as stage_dir:
+    staging = tempfile.TemporaryDirectory(prefix=f"pncw_{name}_", dir=scratch_folder("build"))
+    with staging as stage_dir:
         stage = Path(stage_dir)
         for arcname, data in resources.items():
             target = stage / arcname
@@ -454,6 +463,7 @@ def _interpreter(text: str) -> Path:
 
 def run_build(args: argparse.Namespace, log=print) -> int:
     """Build the FMUs args names (default all) into args.out, after checking that folder."""
+    temp_root()  # a TMPDIR others could swap the staging folders in is refused first
     out = Path(args.out)
     refuse_protected(out, "--out")
     check_writable_folder(out)
@@ -635,6 +645,7 @@ def ensure_built(dest: Path, names, log=print, fmi: int = 2) -> dict[str, Path]:
     ForeignFmuWarning) says so. In the per-user cache (a folder this tool owns, checked
     private) such a file is removed and built again instead.
     """
+    temp_root()  # a TMPDIR others could swap the staging folders in is refused first
     dest = Path(dest)
     cache = in_cache(dest)
     if cache:

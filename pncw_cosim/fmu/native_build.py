@@ -30,6 +30,7 @@ from pathlib import Path
 
 from ..files import cut
 from .carried import carried_libraries, glibc_floor
+from .trust import scratch_folder
 
 RUNTIME = Path(__file__).resolve().parent / "runtime"
 #: the runtime's C, in rooms (runtime/contract.h: the contract with fmu/native.py)
@@ -323,7 +324,7 @@ def cached_binary(name: str, command: list[str], make) -> bytes:
             data = entry.read_bytes() if entry.is_file() and not entry.is_symlink() else b""
             if entry.name == f"{stem}-{hashlib.sha256(data).hexdigest()[:32]}":
                 return data
-    with tempfile.TemporaryDirectory(prefix="pncw_cc_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="pncw_cc_", dir=scratch_folder("build")) as tmp:
         target = Path(tmp) / name
         make(target)
         data = target.read_bytes()

@@ -35,11 +35,13 @@ def run_sweep(
     case runs. The FMUs are built when missing or stale, as for a run.
     """
     from ..fmu.build import ensure_built
+    from ..fmu.trust import temp_root
     from ..master import _fmi_of, _fmu_names
     from ..master.scenario import default_fmu_dir
     from ..report.plots import figures_wanted
     from .charts import study_rows, write_chart
 
+    temp_root()  # a TMPDIR others could swap scratch folders in is refused before any work
     require_sweep_extra()  # before the FMUs are built and the cases counted
     path = resolve_study(path)
     study_probe = load_study_scenario(path)
