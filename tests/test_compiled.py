@@ -232,3 +232,28 @@ def test_the_compiled_fuzzy_inference_and_quantiser_are_the_interpreted_ones(tmp
     loaded, compared = proc.stdout.splitlines()
     assert loaded.startswith(f"runs its compiled physics ({len(compiled.modules())} modules")
     assert compared == "True ['OverflowError', 'ValueError']"
+
+
+@pytest.mark.parametrize("damage", ["truncated", "deleted", "a link"])
+def test_a_damaged_compiled_physics_cache_is_compiled_again(damage, tmp_path):
+    """The build's cache of compiled modules: a truncated or missing module, or a link in
+    place of the folder, is set aside (never followed) and compiled again into place."""
+    if compiled.unavailable() is not None:
+        pytest.skip(f"no compiled physics here: {compiled.unavailable()}")
+    fresh = compiled.compiled_modules()
+    folder = compiled.cache_folder("compiled") / compiled.digest()[:24]
+    module = folder / f"{compiled.modules()[0]}{compiled.SUFFIX}"
+    elsewhere = tmp_path / "elsewhere"
+    if damage == "truncated":
+        module.write_bytes(module.read_bytes()[:100])
+    elif damage == "deleted":
+        module.unlink()
+    else:
+        folder.rename(elsewhere)
+        module = elsewhere / module.name
+        module.write_bytes(b"not a module")
+        folder.symlink_to(elsewhere)
+    assert compiled.compiled_modules() == fresh
+    assert folder.is_dir() and not folder.is_symlink()
+    if damage == "a link":
+        assert module.read_bytes() == b"not a module"  # what the link pointed to: left alone

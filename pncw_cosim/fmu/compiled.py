@@ -20,11 +20,13 @@ it runs on (:mod:`.compiled_choice`).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import json
 import os
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -117,9 +119,58 @@ def compiled_modules() -> dict[str, bytes]:
     cache or compiled now (RuntimeError when a step fails)."""
     folder = cache_folder("compiled") / digest()[:24]
     names = modules()
-    if not all((folder / f"{name}{SUFFIX}").is_file() for name in names):
+    found = _verified(folder, names)
+    if found is None:  # missing, or damaged or replaced since: never used, compiled again
+        _set_aside(folder)
         _compile_into(folder, names)
-    return {name: (folder / f"{name}{SUFFIX}").read_bytes() for name in names}
+        found = _verified(folder, names)
+    if found is None:
+        raise RuntimeError(f"{folder}: the compiled physics do not match {DIGESTS} there")
+    return found
+
+
+#: the file beside the compiled modules recording each one's SHA-256
+DIGESTS = "sha256.json"
+
+
+def _read_plain(path: Path) -> bytes:
+    """path's bytes if it is a regular file (a link is not followed); OSError otherwise."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+    with os.fdopen(fd, "rb") as file:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OSError(f"{path}: not a regular file")
+        return file.read()
+
+
+def _verified(folder: Path, names: tuple[str, ...]) -> dict[str, bytes] | None:
+    """The modules in folder when it is a real folder and each matches its recorded SHA-256;
+    None otherwise."""
+    if folder.is_symlink() or not folder.is_dir():
+        return None
+    try:
+        recorded = json.loads(_read_plain(folder / DIGESTS))
+        found = {name: _read_plain(folder / f"{name}{SUFFIX}") for name in names}
+    except (OSError, ValueError):
+        return None
+    if not isinstance(recorded, dict):
+        return None
+    for name, data in found.items():
+        if recorded.get(f"{name}{SUFFIX}") != hashlib.sha256(data).hexdigest():
+            return None
+    return found
+
+
+def _set_aside(folder: Path) -> None:
+    """Rename whatever is at folder away (a link itself, never what it points to), then remove
+    it."""
+    if not os.path.lexists(folder):
+        return
+    aside = Path(tempfile.mkdtemp(dir=folder.parent, prefix=".aside-")) / folder.name
+    with contextlib.suppress(FileNotFoundError):  # another process set it aside first
+        os.replace(folder, aside)
+    if aside.is_symlink() or aside.is_file():
+        aside.unlink()
+    shutil.rmtree(aside.parent, ignore_errors=True)
 
 
 def _compile_into(folder: Path, names: tuple[str, ...]) -> None:
@@ -142,6 +193,11 @@ def _compile_into(folder: Path, names: tuple[str, ...]) -> None:
             target = work / f"{name}{SUFFIX}"
             native_build._strip(target)
             os.replace(target, built / target.name)
+        recorded = {
+            f"{name}{SUFFIX}": hashlib.sha256((built / f"{name}{SUFFIX}").read_bytes()).hexdigest()
+            for name in names
+        }
+        (built / DIGESTS).write_text(json.dumps(recorded, indent=2) + "\n")
         try:
             os.replace(built, folder)
         except OSError:
