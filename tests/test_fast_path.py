@@ -243,3 +243,53 @@ def test_the_contract_s_table_and_words_are_the_adapter_s():
     assert [getattr(native, f"W_{n}") for n in names] == list(range(len(names)))
     modes = ", ".join(f"{i} {mode}" for i, mode in enumerate(MODES))
     assert f'X(W_MODE, "the slave\'s mode: {modes}")' in contract
+
+
+def _status(call) -> int:
+    """The fmi2Status of an fmpy call (fmpy raises for one above fmi2Warning)."""
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        call()
+    except FMICallException as exc:
+        return int(exc.status)
+    return 0
+
+
+def test_a_clock_beyond_the_runtime_s_end_is_refused_and_the_instance_stays_usable(fmus):
+    motor = load(fmus["LinearMotor"], "far-start")
+    refused = _status(lambda: motor.fmu.setupExperiment(startTime=1e13))
+    messages = LOGS.by_instance.pop("far-start", [])
+    expected = "startTime = 10000000000000.0 s is beyond 9000000000.0 s"
+    assert refused == 3 and any(expected in m for m in messages), messages
+    motor.fmu.setupExperiment(startTime=0.0)
+    motor.fmu.enterInitializationMode()
+    motor.fmu.exitInitializationMode()
+    motor.fmu.doStep(0.0, 1e-3)
+    motor.fmu.terminate()
+    motor.fmu.freeInstance()
+
+    valve = load(fmus["ServoValve"], "far-step")
+    fmu = valve.fmu
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    assert _status(lambda: fmu.doStep(0.0, 1e300)) == 3
+    messages = LOGS.by_instance.pop("far-step", [])
+    assert any("communicationStepSize = 1e+300 s is beyond" in m for m in messages), messages
+    last = ctypes.c_double()
+    fmu.dll.fmi2GetRealStatus(fmu.component, 2, ctypes.byref(last))  # fmi2LastSuccessfulTime
+    assert last.value == 0.0
+    fmu.doStep(0.0, 1e-3)
+
+    from test_fmi_fuzz import _serialized, _with_digest
+
+    document = _serialized(valve)
+    document["state"]["ticks"] = 2**63
+    forged = _with_digest(document)
+    assert _status(lambda: fmu.setFMUstate(fmu.deSerializeFMUstate(forged))) == 3
+    messages = LOGS.by_instance.pop("far-step", [])
+    assert any("state field 'ticks' = 9223372036854775808" in m for m in messages), messages
+    fmu.doStep(1e-3, 1e-3)  # the clock the forged state did not move
+    fmu.terminate()
+    fmu.freeInstance()

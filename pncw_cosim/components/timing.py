@@ -14,6 +14,7 @@ import math
 
 TICKS_PER_SECOND = 1_000_000
 TOLERANCE = 1e-3  # ticks: a communication point this close to the FMU's time is on it
+MAX_TICKS = 9 * 10**15  # the C runtime's (slave_bridge.c): below 2**53, every count exact
 
 
 class TimingError(ValueError):
@@ -31,7 +32,22 @@ def whole_ticks(value: float, what: str) -> int:
     ticks = round(scaled) if math.isfinite(scaled) else None
     if ticks is None or abs(scaled - ticks) > TOLERANCE:
         raise TimingError(f"{what} = {value!r} s is not a whole number of 1 us ticks")
+    if abs(ticks) > MAX_TICKS:
+        raise TimingError(
+            f"{what} = {value!r} s is beyond {seconds(MAX_TICKS)!r} s, the clock's end"
+        )
     return ticks
+
+
+def end_ticks(ticks: int, steps: int) -> int:
+    """The tick count ``steps`` after ``ticks``, or TimingError past :data:`MAX_TICKS`."""
+    end = ticks + steps
+    if end > MAX_TICKS:
+        raise TimingError(
+            f"the step of {seconds(steps)!r} s from {seconds(ticks)!r} s ends beyond "
+            f"{seconds(MAX_TICKS)!r} s, the clock's end"
+        )
+    return end
 
 
 def check_point(current: float, ticks: int) -> None:

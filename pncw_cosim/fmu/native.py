@@ -176,13 +176,19 @@ class Adapter:
         slave._cache = None
 
     def _push(self) -> None:
-        """Write everything C serves as the slave now has it."""
+        """Write everything C serves as the slave now has it; never raises (it runs after
+        every call): a value the buffers cannot hold is logged and the outputs marked stale."""
         if self._words is None:
             return
-        self._write_parameters(self.slave._values, self._reals)
-        self._write_inputs(self.slave._input_values, self._reals)
-        self._push_clock()
-        self._push_outputs()
+        try:
+            self._write_parameters(self.slave._values, self._reals)
+            self._write_inputs(self.slave._input_values, self._reals)
+            self._push_clock()
+            self._push_outputs()
+        except Exception as exc:
+            self._words[W_OUTPUTS_VALID] = 0
+            self._words[W_STEP] = STEP_IN_PYTHON
+            self._refuse("buffers", exc)
 
     def _push_clock(self) -> None:
         slave, words = self.slave, self._words

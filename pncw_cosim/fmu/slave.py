@@ -486,6 +486,8 @@ class PncwSlave(Fmi2Slave):
         try:
             timing.check_point(current_time, self._ticks)
             steps = timing.whole_ticks(step_size, "communicationStepSize")
+            if steps > 0:
+                timing.end_ticks(self._ticks, steps)
         except timing.TimingError as exc:
             return self._fail(f"doStep refused: {exc}")
         if steps <= 0:
@@ -558,8 +560,13 @@ class PncwSlave(Fmi2Slave):
         if state.get("fmu") != self.modelName:
             raise FmuUsageError(f"a state of {state.get('fmu')!r}, not of {self.modelName}")
         ticks, mode = state.get("ticks"), state.get("mode")
-        if not (isinstance(ticks, int) and not isinstance(ticks, bool) and ticks >= 0):
-            raise FmuUsageError(f"state field 'ticks' = {ticks!r}: expected a whole count >= 0")
+        if not (isinstance(ticks, int) and not isinstance(ticks, bool)) or not (
+            0 <= ticks <= timing.MAX_TICKS
+        ):
+            raise FmuUsageError(
+                f"state field 'ticks' = {ticks!r:.40}: expected a whole count from 0 "
+                f"to {timing.MAX_TICKS}"
+            )
         if mode not in MODES:
             raise FmuUsageError(f"state field 'mode' = {mode!r}: expected one of {MODES}")
         parameters, inputs = state.get("parameters"), state.get("inputs")
