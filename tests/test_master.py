@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import shutil
 import subprocess
+import sys
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -189,3 +191,22 @@ def test_one_override_syntax_with_bare_names_where_unambiguous(fmu_dir):
     assert "plant.P_d" in str(info.value) and "drive.P_d" in str(info.value)
     with pytest.raises(ScenarioError, match="a parameter name that one instance has"):
         load_scenario(conventional, fmu_dir=fmu_dir, overrides={"no_such": 1.0})
+
+
+@pytest.mark.parametrize("python", ["bogus", "bundled"])
+def test_the_fmu_s_interpreter_choice_runs_or_fails_in_one_line(tmp_path, python):
+    env = {**os.environ, "PNCW_COSIM_PYTHON": python}
+    command = [sys.executable, "-m", "pncw_cosim.cli", "run", "active", "--no-plots"]
+    proc = subprocess.run(
+        [*command, "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+    if python == "bundled":  # the master unpacks the interpreter the FMU is told to run
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    said = proc.stderr.strip().splitlines()[-1]
+    assert "could not be instantiated" in said and "PNCW_COSIM_PYTHON = 'bogus'" in said

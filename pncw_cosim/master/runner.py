@@ -175,23 +175,33 @@ class _Slave:
     def __init__(self, scenario: Scenario, name: str, folder: str, logs: Logs):
         inst = scenario.instances[name]
         self.name, self.inst = name, inst
-        if inst.fmi_version.startswith("3"):  # the FMI 3.0 calls behind the same interface
-            from .fmi3 import Fmu3
-
-            self.fmu = Fmu3(inst.guid, folder, inst.model_identifier, name, logs)
-        else:
-            self.fmu = FMU2Slave(
-                guid=inst.guid,
-                unzipDirectory=folder,
-                modelIdentifier=inst.model_identifier,
-                instanceName=name,
-            )
-            self.fmu.instantiate(callbacks=logs.callbacks, loggingOn=True)
+        try:
+            self.fmu = self._instantiate(inst, name, folder, logs)
+        except RunError:
+            raise
+        except Exception:  # fmpy's "Failed to instantiate model": the FMU's log says why
+            messages = logs.by_instance.get(name, [])
+            raise RunError(name, 0.0, "the FMU could not be instantiated", messages) from None
         self.decimation = inst.decimation
         self.feedthrough = False  # some output it feeds depends directly on its inputs
         self.due = -1  # macro step at which the outputs of the last step become valid
         self.out_names: list[str] = []
         self.inputs: list[tuple[str, _Slave, int]] = []  # (input, source slave, index)
+
+    @staticmethod
+    def _instantiate(inst, name: str, folder: str, logs: Logs):
+        if inst.fmi_version.startswith("3"):  # the FMI 3.0 calls behind the same interface
+            from .fmi3 import Fmu3
+
+            return Fmu3(inst.guid, folder, inst.model_identifier, name, logs)
+        fmu = FMU2Slave(
+            guid=inst.guid,
+            unzipDirectory=folder,
+            modelIdentifier=inst.model_identifier,
+            instanceName=name,
+        )
+        fmu.instantiate(callbacks=logs.callbacks, loggingOn=True)
+        return fmu
 
     def add_output(self, variable: str) -> int:
         if variable not in self.out_names:
@@ -461,7 +471,10 @@ def _extract(fmu: Path, folder: Path) -> str:
     """Unpack an FMU into folder, its bundled interpreters left out; names and sizes checked
     and bounded (:mod:`pncw_cosim.fmu.archive`) before anything is written."""
     try:
-        untrusted.extract(fmu, folder, lambda m: not m.startswith(BUNDLED_PYTHON))
+        if os.environ.get("PNCW_COSIM_PYTHON") == "bundled":  # the FMU runs its own
+            untrusted.extract(fmu, folder, lambda m: True)
+        else:
+            untrusted.extract(fmu, folder, lambda m: not m.startswith(BUNDLED_PYTHON))
     except untrusted.ArchiveError as exc:
         raise RunError("(master)", 0.0, f"{fmu}: {exc}", []) from None
     return str(folder)
