@@ -382,3 +382,13 @@ def test_a_study_whose_segments_end_after_the_run_is_refused_before_any_case(fmu
     path.write_text(STUDY.format(scenario=scenario.name, sets="plant.V_t"))
     with pytest.raises(ScenarioError, match=r"key 'segments\[0\].to' = 9.0"):
         load_study(path, fmu_dir=fmu_dir)
+
+
+def test_setting_an_output_says_it_is_an_output_not_that_it_does_not_exist():
+    from pncw_cosim.fmu.slave import FmuUsageError, slave_class
+
+    slave = slave_class("ServoValve")(instance_name="output-set", resources=None)
+    vr = next(vr for vr, var in slave.vars.items() if var.name == "mdot_v")
+    with pytest.raises(FmuUsageError) as info:
+        slave.set_real([vr], [0.0])
+    assert f"value reference {vr} is 'mdot_v', output: not settable" in str(info.value)

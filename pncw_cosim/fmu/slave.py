@@ -209,6 +209,12 @@ class PncwSlave(Fmi2Slave):
             return found
         except (KeyError, TypeError):
             bad = next(vr for vr in vrs if vr not in table)
+            var = self.vars.get(bad) if isinstance(bad, int) else None
+            if var is not None:  # a variable this call does not take (an output, say)
+                raise FmuUsageError(
+                    f"{self.modelName}: value reference {bad} is {var.name!r}, "
+                    f"{var.causality.name}: not settable or not a {kind} variable"
+                ) from None
             raise FmuUsageError(
                 f"{self.modelName}: value reference {bad} does not exist as a "
                 f"{kind} variable: expected one of {sorted(table)}"
