@@ -235,11 +235,14 @@ def test_the_compiled_fuzzy_inference_and_quantiser_are_the_interpreted_ones(tmp
 
 
 @pytest.mark.parametrize("damage", ["truncated", "deleted", "a link"])
-def test_a_damaged_compiled_physics_cache_is_compiled_again(damage, tmp_path):
+def test_a_damaged_compiled_physics_cache_is_compiled_again(damage, tmp_path, monkeypatch):
     """The build's cache of compiled modules: a truncated or missing module, or a link in
-    place of the folder, is set aside (never followed) and compiled again into place."""
+    place of the folder, is set aside (never followed) and compiled again into place. In a
+    cache of the test's own, with one module (geometry: it cimports no other) to compile."""
     if compiled.unavailable() is not None:
         pytest.skip(f"no compiled physics here: {compiled.unavailable()}")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled, "modules", lambda: ("geometry",))
     fresh = compiled.compiled_modules()
     folder = compiled.cache_folder("compiled") / compiled.digest()[:24]
     module = folder / f"{compiled.modules()[0]}{compiled.SUFFIX}"
