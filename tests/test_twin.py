@@ -33,7 +33,8 @@ from pncw_cosim.twin.signals import ResidualWatch, Samples
 from pncw_cosim.twin.units import code_of, unit_id
 
 CYCLE = 2.824  # s: scenarios/cnc_cycle.toml's stop time
-DURATION = LEAD + CYCLE + 0.6  # a twin started before the pass follows all of it
+DURATION = LEAD + CYCLE + 1.5  # a twin started before the pass follows all of it (its
+# subscription, which starts the pass LEAD later, came 0.73 s after its start on a loaded CI run)
 ROOT = Path(__file__).resolve().parents[1]
 
 
