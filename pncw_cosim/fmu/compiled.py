@@ -87,17 +87,12 @@ def unavailable() -> str | None:
 
 
 @cache
-def _compiler_identity(cc: str) -> str:
-    proc = subprocess.run([cc, "--version"], capture_output=True, text=True)
-    return proc.stdout.strip()
-
-
 def digest(bundle: Path | None = None) -> str:
     """SHA-256 of everything the compiled modules are made of (names their cache folder), for
     the bundled interpreter at ``bundle`` (None: the build's; native_build.bundled_python)."""
     parts = [PLACEHOLDER, ABI, *CFLAGS, *CYTHON_OPTIONS, str(_cython_version())]
     cc = native_build.compiler()
-    parts.append(_compiler_identity(cc) if cc else "no compiler")
+    parts.append(native_build.compiler_identity(cc) if cc else "no compiler")
     python = native_build.bundled_python(bundle)
     parts.append(python.version_text if python is not None else "no python")
     for name in modules():
